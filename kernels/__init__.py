@@ -1,0 +1,8 @@
+"""Warp kernels of vsynth (installed as ``vsynth.kernels``): per-point work only.
+
+Every kernel here has a float64 NumPy twin of the same name in :mod:`vsynth.reference`,
+and a thin host wrapper in :mod:`vsynth.dense` that validates, allocates and launches.
+"""
+
+from .structure import relative_affine_structure as relative_affine_structure
+from .transfer import transfer_points as transfer_points

@@ -1,0 +1,27 @@
+"""The one exception hierarchy of vsynth.
+
+``VSynthError``
+ ├── ``InvalidInput`` (also a ``ValueError``): the caller passed something wrong — a shape,
+ │    a count, a NaN, a label that names nothing. The message names the argument.
+ └── ``DegenerateConfiguration``: the input is well formed, but the geometry cannot
+      determine the quantity asked for (collinear points, a vanishing point on the planes of
+      its pair, two "parallel" pairs whose pencils do not meet, a point at the epipole…).
+      └── ``NoPrincipalLogarithm``: the motion matrix has an eigenvalue on the closed
+           negative real axis, so ``M**t`` is not defined.
+"""
+
+
+class VSynthError(Exception):
+    """Base class of every error vsynth raises on purpose."""
+
+
+class InvalidInput(VSynthError, ValueError):
+    """An argument has the wrong shape, type, size or value; the message names it."""
+
+
+class DegenerateConfiguration(VSynthError):
+    """The data are well formed but do not determine the requested quantity."""
+
+
+class NoPrincipalLogarithm(DegenerateConfiguration):
+    """``M`` has an eigenvalue on the closed negative real axis: ``M**t`` does not exist."""

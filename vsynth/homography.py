@@ -1,0 +1,90 @@
+"""Plane homographies ``x_j ≅ A x_i``: normalised DLT, and the homography compatible with F."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._checks import check_correspondences, check_matrix
+from .conventions import homogeneous, normalizing_similarity, skew
+from .errors import DegenerateConfiguration
+from .reference import relative_affine_structure
+
+_RANK_TOL = 1e-10
+
+
+def _require_not_collinear(x: np.ndarray, name: str) -> None:
+    centred = x - x.mean(axis=0)
+    s = np.linalg.svd(centred, compute_uv=False)
+    if s[1] <= _RANK_TOL * max(s[0], 1e-300):
+        raise DegenerateConfiguration(f"{name}: the points are collinear, they determine no homography")
+
+
+def dlt_homography(X_i: np.ndarray, X_j: np.ndarray) -> np.ndarray:
+    """Homography from ``(N, 3)`` homogeneous correspondences, N >= 4, by the DLT.
+
+    Each vector is scaled to unit norm, so points at infinity (vanishing points) are as
+    welcome as finite ones; condition the coordinates before calling (see
+    :func:`vsynth.conventions.normalizing_similarity`).
+    """
+    p = X_i / np.linalg.norm(X_i, axis=1, keepdims=True)
+    q = X_j / np.linalg.norm(X_j, axis=1, keepdims=True)
+    # [q]× A p = ([q]× ⊗ pᵀ) vec(A): three rows (rank 2) per correspondence.
+    rows = np.einsum("nab,nc->nabc", skew(q), p).reshape(-1, 9)  # (3N,9)
+    _, s, vt = np.linalg.svd(rows, full_matrices=True)
+    if s[7] <= _RANK_TOL * s[0]:
+        raise DegenerateConfiguration(
+            "the correspondences do not determine a homography (three or more collinear points among four)"
+        )
+    return vt[-1].reshape(3, 3)
+
+
+def homography_from_correspondences(x_i, x_j) -> np.ndarray:
+    """Plane homography ``x_j ≅ A x_i`` from N >= 4 correspondences (normalised DLT).
+
+    Parameters
+    ----------
+    x_i, x_j : (N, 2) float64 pixel points on one scene plane.
+
+    Returns
+    -------
+    A : (3, 3) float64, unit Frobenius norm.
+    """
+    x_i, x_j = check_correspondences(x_i, x_j, min_n=4)
+    _require_not_collinear(x_i, "x_i")
+    _require_not_collinear(x_j, "x_j")
+    T_i, T_j = normalizing_similarity(x_i), normalizing_similarity(x_j)
+    A = dlt_homography(homogeneous(x_i) @ T_i.T, homogeneous(x_j) @ T_j.T)
+    A = np.linalg.solve(T_j, A @ T_i)
+    return A / np.linalg.norm(A)
+
+
+def homography_from_fundamental(F, e_ji, x_i, x_j) -> np.ndarray:
+    """The plane homography compatible with F, ``A = [e_ji]× F + e_ji vᵀ`` (HZ Result 13.6).
+
+    With ``A₀ = [e_ji]× F`` every correspondence satisfies ``x_j ≅ A₀ x_i + μ₀ e_ji``; on
+    the plane ``μ₀ = vᵀ x_i``, so v is the least-squares solution of ``x_iᵀ v = μ₀(x_i)``
+    over the N >= 3 (not collinear) points of the plane.
+
+    Parameters
+    ----------
+    F : (3, 3) fundamental matrix.
+    e_ji : (3,) epipole in image j.
+    x_i, x_j : (N, 2) pixel points on the plane.
+
+    Returns
+    -------
+    A : (3, 3) float64, unit Frobenius norm; ``A e_ij ≅ e_ji`` holds exactly.
+    """
+    F = check_matrix(F, "F", (3, 3))
+    e = check_matrix(e_ji, "e_ji", (3,))
+    x_i, x_j = check_correspondences(x_i, x_j, min_n=3)
+    _require_not_collinear(x_i, "x_i")
+    A0 = skew(e) @ F
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mu0 = relative_affine_structure(A0, e, x_i, x_j)  # Eq. 11 with A₀
+    if not np.all(np.isfinite(mu0)):
+        raise DegenerateConfiguration("x_j: a point of the plane coincides with the epipole e_ji")
+    T = normalizing_similarity(x_i)
+    v_n, *_ = np.linalg.lstsq(homogeneous(x_i) @ T.T, mu0, rcond=None)  # conditioned: vᵀx = v_nᵀ(T x)
+    A = A0 + np.outer(e, T.T @ v_n)
+    return A / np.linalg.norm(A)
