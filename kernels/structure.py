@@ -14,6 +14,8 @@ from typing import Any
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
+
 
 @wp.kernel
 def relative_affine_structure(

@@ -12,6 +12,8 @@ from typing import Any
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
+
 mat34d = wp.types.matrix(shape=(3, 4), dtype=wp.float64)
 
 

@@ -40,9 +40,12 @@ def _storage_of(a: wp.array, name: str):
 
 def _resolve_device(device, *arrays):
     """The device of the Warp inputs (checked against ``device``), else ``device``, else Warp's default."""
-    found = {a.device for a in arrays if isinstance(a, wp.array)}
+    found = []
+    for a in arrays:
+        if isinstance(a, wp.array) and a.device not in found:
+            found.append(a.device)
     if len(found) > 1:
-        raise InvalidInput(f"inputs: Warp arrays live on different devices {sorted(map(str, found))}")
+        raise InvalidInput(f"inputs: Warp arrays live on different devices {[str(d) for d in found]}")
     try:
         requested = wp.get_device(device) if device is not None else None
     except Exception as exc:  # Warp raises RuntimeError/ValueError for unknown devices

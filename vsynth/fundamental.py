@@ -31,7 +31,9 @@ def fundamental_matrix_from_correspondences(x_i, x_j) -> np.ndarray:
     q = homogeneous(x_j) @ T_j.T  # (N,3)
     # Design-matrix row: vec(q pᵀ) = (q_u p_u, q_u p_v, q_u, q_v p_u, …, p_u, p_v, 1)
     design = (q[:, :, None] * p[:, None, :]).reshape(-1, 9)  # (N,9)
-    _, s, vt = np.linalg.svd(design, full_matrices=True)
+    if len(design) < 9:  # keep the null vector in the economy SVD
+        design = np.vstack([design, np.zeros((9 - len(design), 9))])
+    _, s, vt = np.linalg.svd(design, full_matrices=False)
     if s[7] <= _RANK_TOL * s[0]:
         raise DegenerateConfiguration(
             "x_i, x_j: the correspondences do not determine F (coincident, collinear or all on one "

@@ -30,7 +30,7 @@ def dlt_homography(X_i: np.ndarray, X_j: np.ndarray) -> np.ndarray:
     q = X_j / np.linalg.norm(X_j, axis=1, keepdims=True)
     # [q]× A p = ([q]× ⊗ pᵀ) vec(A): three rows (rank 2) per correspondence.
     rows = np.einsum("nab,nc->nabc", skew(q), p).reshape(-1, 9)  # (3N,9)
-    _, s, vt = np.linalg.svd(rows, full_matrices=True)
+    _, s, vt = np.linalg.svd(rows, full_matrices=False)  # 3N >= 12 rows
     if s[7] <= _RANK_TOL * s[0]:
         raise DegenerateConfiguration(
             "the correspondences do not determine a homography (three or more collinear points among four)"

@@ -9,6 +9,8 @@ geodesic between the two real ones.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg
 
@@ -114,14 +116,20 @@ def motion_matrix(D) -> np.ndarray:
 
 
 def principal_logarithm(M) -> np.ndarray:
-    """The real principal logarithm of a real square matrix.
+    """The real principal logarithm of a real square matrix (read-only; memoised).
 
     Raises
     ------
     NoPrincipalLogarithm
         if an eigenvalue lies on the closed negative real axis (including 0).
     """
-    M = np.asarray(M, dtype=np.float64)
+    M = np.ascontiguousarray(M, dtype=np.float64)
+    return _principal_logarithm(M.tobytes(), M.shape[0])
+
+
+@functools.lru_cache(maxsize=64)  # scipy's logm takes ~1.4 ms; render loops reuse one M
+def _principal_logarithm(data: bytes, n: int) -> np.ndarray:
+    M = np.frombuffer(data, dtype=np.float64).reshape(n, n)
     w = np.linalg.eigvals(M)
     scale = np.abs(w).max()
     bad = (np.abs(w) <= 1e-12 * scale) | ((w.real <= 0) & (np.abs(w.imag) <= _NEGATIVE_AXIS_TOL * np.abs(w)))
@@ -135,6 +143,8 @@ def principal_logarithm(M) -> np.ndarray:
         if np.abs(L.imag).max() > 1e-8 * max(np.abs(L).max(), 1.0):
             raise NoPrincipalLogarithm("M: the principal logarithm is not real")
         L = L.real
+    L = np.array(L)
+    L.flags.writeable = False
     return L
 
 

@@ -236,10 +236,10 @@ class ViewSynthesis:
 
 
 _NEEDS = {
-    "ppm": "P_i and P_j",
-    "pln": "plane labels and two parallel pairs",
-    "plnvp": "plane labels, one parallel pair and vp_i/vp_j",
-    "vp3": "three vanishing-point pairs vp_i/vp_j",
+    "ppm": "'P_i' and 'P_j'",
+    "pln": "'plane' labels and two pairs in 'parallel'",
+    "plnvp": "'plane' labels, one pair in 'parallel' and 'vp_i'/'vp_j'",
+    "vp3": "three vanishing-point pairs 'vp_i'/'vp_j'",
 }
 
 

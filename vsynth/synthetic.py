@@ -198,17 +198,22 @@ def _scene(K, pose_i, pose_j, box_scale, box_rotation, box_center, object_points
 
 
 def paper_scene() -> Scene:
-    """The setup of the paper's Sec. 6.1: our reconstruction (its exact scene is unpublished).
+    """The setup of the paper's Sec. 6.1 — our reconstruction; its exact scene is unpublished.
 
-    A cube of side 2 centred at the origin, its four vertical faces carrying 10 × 10 grids
-    (400 points), an 11-point object inside, two 1600 × 1200 views with
-    ``K = [[2000, 0, 800], [0, 2000, 600], [0, 0, 1]]`` from cameras at (−3, 2.2, −6.5) and
-    (2.5, 1.2, −6.2) looking at the cube's centre. Reference correspondence: object point 8
-    (the top of the tower).
+    * a cube of side 2 centred at the origin, y vertical; its four vertical faces
+      (x = ±1: planes 0, 1; z = ±1: planes 2, 3) carry 10 × 10 grids at ±0.1, ±0.3 … ±0.9,
+      400 points; the pairs (0, 1) and (2, 3) are parallel;
+    * an 11-point object inside (a three-storey irregular tower, ``_PAPER_OBJECT``);
+      reference correspondence: object point 8, the top of the tower;
+    * two 1600 × 1200 views with ``K = [[900, 0, 800], [0, 900, 600], [0, 0, 1]]`` from
+      cameras at (−2, 1.6, −3.4) and (1.8, 0.9, −3.3) looking at the cube's centre with
+      the world's y axis up (60° of rotation between them);
+    * vanishing points: x and z from two bottom edges of the cube each, y from its four
+      vertical edges.
     """
-    K = np.array([[2000.0, 0.0, 800.0], [0.0, 2000.0, 600.0], [0.0, 0.0, 1.0]])
-    pose_i = ((-3.0, 2.2, -6.5), (0.0, 0.0, 0.0))
-    pose_j = ((2.5, 1.2, -6.2), (0.0, 0.0, 0.0))
+    K = np.array([[900.0, 0.0, 800.0], [0.0, 900.0, 600.0], [0.0, 0.0, 1.0]])
+    pose_i = ((-2.0, 1.6, -3.4), (0.0, 0.0, 0.0))
+    pose_j = ((1.8, 0.9, -3.3), (0.0, 0.0, 0.0))
     return _scene(K, pose_i, pose_j, 1.0, np.eye(3), np.zeros(3), _PAPER_OBJECT, 8, 10, (1600, 1200))
 
 

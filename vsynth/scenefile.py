@@ -1,0 +1,63 @@
+"""SCENE.npz (input of ``vsynth synth``) and OUT.npz (its output).
+
+SCENE.npz keys (NumPy ``.npz``, no pickled objects):
+
+========== ============ ==========================================================
+key        shape        meaning
+========== ============ ==========================================================
+x_i, x_j   (N, 2) float pixel correspondences, view i and view j (required)
+plane      (N,) int     plane label per correspondence, -1 for none
+parallel   (P, 2) int   pairs of labels of parallel planes
+vp_i, vp_j (V, 3) float homogeneous vanishing points
+reference  () int       index of the reference correspondence (off the planes)
+P_i, P_j   (3, 4) float camera matrices (method ``ppm``)
+========== ============ ==========================================================
+
+OUT.npz keys: ``t`` (K,), ``x_t`` (K, N, 2), ``mu`` (N,), ``A_inf`` (3, 3), ``M`` (4, 4),
+``F`` (3, 3), ``e_ij``, ``e_ji``, ``epipole`` (3,), ``reference`` (), ``method`` and
+``motion`` (strings).
+"""
+
+from __future__ import annotations
+
+import os
+import zipfile
+
+import numpy as np
+
+from ._io import atomic_path
+from .errors import InvalidInput
+
+SCENE_KEYS = ("x_i", "x_j", "plane", "parallel", "vp_i", "vp_j", "reference", "P_i", "P_j")
+REQUIRED_KEYS = ("x_i", "x_j")
+
+
+def load_scene(path: str) -> dict:
+    """Read SCENE.npz into keyword arguments of :meth:`vsynth.ViewSynthesis.fit` (unchecked
+    values; ``fit`` validates them and names the key in its errors)."""
+    name = os.path.basename(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {key: data[key] for key in data.files}
+    except FileNotFoundError:
+        raise InvalidInput(f"{path}: no such file") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise InvalidInput(f"{path}: not a readable .npz file without pickled objects ({exc})") from None
+    unknown = sorted(set(arrays) - set(SCENE_KEYS))
+    if unknown:
+        raise InvalidInput(f"{name}: unknown key(s) {unknown}; expected some of {list(SCENE_KEYS)}")
+    for key in REQUIRED_KEYS:
+        if key not in arrays:
+            raise InvalidInput(f"{name}: missing key '{key}'")
+    if "reference" in arrays:
+        ref = arrays["reference"]
+        if ref.shape not in ((), (1,)) or ref.dtype.kind not in "iu":
+            raise InvalidInput(f"reference: expected one integer index, got shape {ref.shape} dtype {ref.dtype}")
+        arrays["reference"] = int(ref.reshape(()))
+    return arrays
+
+
+def save_atomically(path: str, **arrays) -> None:
+    """Write an .npz that appears whole or not at all."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez(f, **arrays)
