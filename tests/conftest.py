@@ -21,7 +21,9 @@ def paper():
 
 
 def _scenes():
-    return [("paper", paper_scene())] + [(f"random{seed}", random_scene(np.random.default_rng(seed))) for seed in range(6)]
+    return [("paper", paper_scene())] + [
+        (f"random{seed}", random_scene(np.random.default_rng(seed))) for seed in range(6)
+    ]
 
 
 SCENES = _scenes()

@@ -5,10 +5,9 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import TIMES
 
 from vsynth.cli import main
-
-from conftest import TIMES
 
 
 def write_scene(path, obs, drop=(), **changes):
@@ -28,7 +27,9 @@ def test_synth_writes_the_documented_keys(tmp_path, paper, method):
     assert main(["synth", scene, "-t", *map(str, TIMES), "-o", str(out), "--method", method, "--dtype", "float64"]) == 0
     with np.load(out) as r:
         assert r["x_t"].shape == (len(TIMES), 411, 2) and r["t"].tolist() == list(TIMES)
-        assert r["mu"].shape == (411,) and r["A_inf"].shape == (3, 3) and r["M"].shape == (4, 4) and r["F"].shape == (3, 3)
+        assert (
+            r["mu"].shape == (411,) and r["A_inf"].shape == (3, 3) and r["M"].shape == (4, 4) and r["F"].shape == (3, 3)
+        )
         assert str(r["method"]) == method
         assert np.abs(r["x_t"] - paper.ground_truth(TIMES)).max() < 1e-6
 
@@ -102,7 +103,9 @@ def test_console_script_is_installed(tmp_path, paper):
     """The installed entry point (not just main()): exit status 2 and one line on stderr."""
     scene = write_scene(tmp_path / "scene.npz", paper.observe(0.0), drop=("x_i",))
     exe = os.path.join(os.path.dirname(sys.executable), "vsynth")
-    r = subprocess.run([exe, "synth", scene, "-t", "0.5", "-o", str(tmp_path / "o.npz")], capture_output=True, text=True)
+    r = subprocess.run(
+        [exe, "synth", scene, "-t", "0.5", "-o", str(tmp_path / "o.npz")], capture_output=True, text=True
+    )
     assert r.returncode == 2
     errors = [line for line in r.stderr.splitlines() if line.startswith("vsynth")]
     assert errors == ["vsynth: error: scene.npz: missing key 'x_i'"] and "Traceback" not in r.stderr

@@ -3,12 +3,11 @@
 import numpy as np
 import pytest
 import warp as wp
+from conftest import CUDA, DEVICES
 
 import vsynth
 from vsynth import DegenerateConfiguration, InvalidInput, reference
 from vsynth.motion import transfer_matrices
-
-from conftest import CUDA, DEVICES
 
 
 def random_problem(rng, n):

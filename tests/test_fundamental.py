@@ -1,11 +1,10 @@
 import numpy as np
 import pytest
+from conftest import SCENES
 
 from vsynth import DegenerateConfiguration, InvalidInput
 from vsynth.conventions import homogeneous, skew
 from vsynth.fundamental import epipoles_from_fundamental, fundamental_matrix_from_correspondences
-
-from conftest import SCENES
 
 
 def true_fundamental(scene):

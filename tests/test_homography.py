@@ -1,12 +1,11 @@
 import numpy as np
 import pytest
+from conftest import SCENES
 
 from vsynth import DegenerateConfiguration, InvalidInput
-from vsynth.conventions import apply_homography, homogeneous
+from vsynth.conventions import apply_homography
 from vsynth.fundamental import epipoles_from_fundamental, fundamental_matrix_from_correspondences
 from vsynth.homography import homography_from_correspondences, homography_from_fundamental
-
-from conftest import SCENES
 
 
 def same_up_to_scale(A, B):

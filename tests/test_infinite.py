@@ -2,6 +2,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import SCENES
 
 from vsynth import DegenerateConfiguration, InvalidInput
 from vsynth.conventions import normalizing_similarity
@@ -15,8 +16,6 @@ from vsynth.infinite import (
     vanishing_point_sines,
 )
 
-from conftest import SCENES
-
 
 class Setup:
     """Everything the four sources need, estimated from noise-free observations (pixels)."""
@@ -26,7 +25,10 @@ class Setup:
         obs = self.obs = scene.observe(0.0)
         self.F = fundamental_matrix_from_correspondences(obs.x_i, obs.x_j)
         self.e_ij, self.e_ji = epipoles_from_fundamental(self.F)
-        self.H = [homography_from_fundamental(self.F, self.e_ji, obs.x_i[obs.plane == k], obs.x_j[obs.plane == k]) for k in range(4)]
+        self.H = [
+            homography_from_fundamental(self.F, self.e_ji, obs.x_i[obs.plane == k], obs.x_j[obs.plane == k])
+            for k in range(4)
+        ]
         r = obs.reference
         self.x0 = obs.x_i[r], obs.x_j[r]
         self.frame = normalizing_similarity(obs.x_i, obs.x_j)
@@ -43,7 +45,9 @@ class Setup:
             return infinite_homography_from_plane_pair_and_vanishing_point(
                 self.H[0], self.H[1], self.e_ji, *self.x0, o.vp_i[:1], o.vp_j[:1], frame=self.frame
             )
-        return infinite_homography_from_parallel_planes([(self.H[0], self.H[1]), (self.H[2], self.H[3])], self.e_ji, *self.x0, frame=self.frame)
+        return infinite_homography_from_parallel_planes(
+            [(self.H[0], self.H[1]), (self.H[2], self.H[3])], self.e_ji, *self.x0, frame=self.frame
+        )
 
 
 @pytest.fixture(scope="module", params=SCENES, ids=[name for name, _ in SCENES])
@@ -75,9 +79,13 @@ def test_vanishing_point_on_the_planes_is_degenerate(setup):
 
 def test_coincident_planes_and_pairs_parallel_to_each_other(setup):
     with pytest.raises(DegenerateConfiguration, match="coincide"):
-        infinite_homography_from_parallel_planes([(setup.H[0], setup.H[0]), (setup.H[2], setup.H[3])], setup.e_ji, *setup.x0, frame=setup.frame)
+        infinite_homography_from_parallel_planes(
+            [(setup.H[0], setup.H[0]), (setup.H[2], setup.H[3])], setup.e_ji, *setup.x0, frame=setup.frame
+        )
     with pytest.raises(DegenerateConfiguration, match="same vanishing line"):
-        infinite_homography_from_parallel_planes([(setup.H[0], setup.H[1]), (setup.H[1], setup.H[0])], setup.e_ji, *setup.x0, frame=setup.frame)
+        infinite_homography_from_parallel_planes(
+            [(setup.H[0], setup.H[1]), (setup.H[1], setup.H[0])], setup.e_ji, *setup.x0, frame=setup.frame
+        )
     with pytest.raises(InvalidInput, match="two"):
         infinite_homography_from_parallel_planes([(setup.H[0], setup.H[1])], setup.e_ji, *setup.x0)
 
@@ -104,7 +112,9 @@ def test_pencil_residual_tolerates_noise(paper, rng):
         _, e_ji = epipoles_from_fundamental(F)
         H = [homography_from_fundamental(F, e_ji, obs.x_i[obs.plane == k], obs.x_j[obs.plane == k]) for k in range(4)]
         r = obs.reference
-        infinite_homography_from_parallel_planes([(H[0], H[1]), (H[2], H[3])], e_ji, obs.x_i[r], obs.x_j[r], frame=normalizing_similarity(obs.x_i, obs.x_j))
+        infinite_homography_from_parallel_planes(
+            [(H[0], H[1]), (H[2], H[3])], e_ji, obs.x_i[r], obs.x_j[r], frame=normalizing_similarity(obs.x_i, obs.x_j)
+        )
 
 
 def test_cameras_bad_input(paper):

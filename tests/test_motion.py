@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from conftest import SCENES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -18,8 +19,6 @@ from vsynth.motion import (
 )
 from vsynth.reference import relative_affine_structure
 from vsynth.synthetic import camera_matrix, look_at
-
-from conftest import SCENES
 
 
 def depths(P, X):
@@ -71,7 +70,9 @@ def random_motion(rng, f=1000.0):
     P_i = camera_matrix(K, *look_at(rng.normal(0, 3, 3) + (0, 0, -8), rng.normal(0, 0.5, 3)))
     P_j = camera_matrix(K, *look_at(rng.normal(0, 3, 3) + (0, 0, -8), rng.normal(0, 0.5, 3)))
     T_i, T_j = (np.vstack([P, [0, 0, 0, 1.0]]) for P in (P_i, P_j))
-    return np.diag([1, 1, 1, rng.uniform(2, 10)]) @ T_j @ np.linalg.inv(T_i) @ np.diag([1, 1, 1, 1 / rng.uniform(2, 10)])
+    return (
+        np.diag([1, 1, 1, rng.uniform(2, 10)]) @ T_j @ np.linalg.inv(T_i) @ np.diag([1, 1, 1, 1 / rng.uniform(2, 10)])
+    )
 
 
 @settings(max_examples=40, deadline=None)

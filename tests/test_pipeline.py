@@ -3,13 +3,12 @@ and random ones, against the ground truth of Eq. 22."""
 
 import numpy as np
 import pytest
+from conftest import SCENES, TIMES, TRANSFER_TOL
+from test_infinite import tilted_scene
 
 from vsynth import DegenerateConfiguration, InvalidInput, NoPrincipalLogarithm, ViewSynthesis
 from vsynth.pipeline import METHODS, MOTIONS
 from vsynth.synthetic import camera_matrix, look_at
-
-from conftest import SCENES, TIMES, TRANSFER_TOL
-from test_infinite import tilted_scene
 
 
 @pytest.fixture(scope="module", params=SCENES, ids=[name for name, _ in SCENES])

@@ -1,10 +1,9 @@
 import numpy as np
 import pytest
+from conftest import SCENES, TIMES
 
 from vsynth.conventions import skew
 from vsynth.synthetic import paper_scene
-
-from conftest import SCENES, TIMES
 
 
 def se3_power(R, t, s):

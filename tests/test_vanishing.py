@@ -7,7 +7,7 @@ from vsynth.vanishing import line_through, vanishing_point_from_lines, vanishing
 
 
 def test_segments_meet_in_the_projected_direction(paper):
-    K, P = paper.K, paper.P_i
+    P = paper.P_i
     direction = np.array([1.0, 0.0, 0.0, 0.0])  # the box's x axis, a point at infinity
     expected = P @ direction
     vertices = paper.project(paper.vertices, P)

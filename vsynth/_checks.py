@@ -6,7 +6,7 @@ Each helper returns a float64 NumPy copy (or view) of a valid argument and raise
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -16,7 +16,9 @@ from .pipeline import METHODS, MOTIONS
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vsynth", description="View synthesis from two uncalibrated views (Canclini et al.).")
+    parser = argparse.ArgumentParser(
+        prog="vsynth", description="View synthesis from two uncalibrated views (Canclini et al.)."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="the paper's synthetic setup at σ = 1 px, the four A∞ sources")
@@ -29,9 +31,13 @@ def _parser() -> argparse.ArgumentParser:
 
     synth = sub.add_parser("synth", help="transfer the correspondences of SCENE.npz to the virtual views at T")
     synth.add_argument("scene", metavar="SCENE.npz")
-    synth.add_argument("-t", type=float, nargs="+", required=True, metavar="T", help="values of t (0: view i, 1: view j)")
+    synth.add_argument(
+        "-t", type=float, nargs="+", required=True, metavar="T", help="values of t (0: view i, 1: view j)"
+    )
     synth.add_argument("-o", "--out", required=True, metavar="OUT.npz")
-    synth.add_argument("--method", choices=METHODS, default=None, help="source of A∞ (default: the strongest the file supports)")
+    synth.add_argument(
+        "--method", choices=METHODS, default=None, help="source of A∞ (default: the strongest the file supports)"
+    )
     synth.add_argument("--motion", choices=MOTIONS, default="closed", help="how D is obtained (default: %(default)s)")
     synth.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda (default: Warp's default)")
     synth.add_argument("--dtype", choices=("float32", "float64"), default="float32", help="kernel storage precision")
@@ -64,7 +70,9 @@ def main(argv=None) -> int:
 
             if args.trials < 1:
                 raise VSynthError(f"--trials: expected a positive count, got {args.trials}")
-            run_demo(args.out, trials=args.trials, sigma=args.sigma, seed=args.seed, motion=args.motion, device=args.device)
+            run_demo(
+                args.out, trials=args.trials, sigma=args.sigma, seed=args.seed, motion=args.motion, device=args.device
+            )
         else:
             _synth(args)
     except VSynthError as exc:

@@ -34,7 +34,11 @@ class Errors:
 
     @property
     def rmse(self) -> np.ndarray:
-        return np.sqrt(np.mean(self.distances**2, axis=(0, 2))) if len(self.distances) else np.full(self.distances.shape[1], np.nan)
+        return (
+            np.sqrt(np.mean(self.distances**2, axis=(0, 2)))
+            if len(self.distances)
+            else np.full(self.distances.shape[1], np.nan)
+        )
 
     @property
     def mean(self) -> np.ndarray:
@@ -46,7 +50,16 @@ class Errors:
 
 
 def synthetic_errors(
-    scene: Scene, methods, t, sigma: float, trials: int, rng: np.random.Generator, *, motion="closed", device=None, progress=True
+    scene: Scene,
+    methods,
+    t,
+    sigma: float,
+    trials: int,
+    rng: np.random.Generator,
+    *,
+    motion="closed",
+    device=None,
+    progress=True,
 ) -> dict[str, Errors]:
     """Monte-Carlo distances (Eq. 43) of the scene's object points for each method."""
     t = np.asarray(t, dtype=np.float64)
@@ -68,13 +81,34 @@ def synthetic_errors(
     return {m: Errors(m, np.array(found[m]).reshape(-1, len(t), len(obj)), failures[m]) for m in methods}
 
 
-def run_demo(out_dir: str, *, trials: int = 200, sigma: float = 1.0, seed: int = 0, motion: str = "closed", device=None, progress: bool = True) -> dict[str, Errors]:
+def run_demo(
+    out_dir: str,
+    *,
+    trials: int = 200,
+    sigma: float = 1.0,
+    seed: int = 0,
+    motion: str = "closed",
+    device=None,
+    progress: bool = True,
+) -> dict[str, Errors]:
     """Run the demo, print its table, write ``demo_rmse.csv`` and ``demo_rmse.png``."""
     t = np.linspace(0.0, 1.0, 11)
     scene = paper_scene()
-    errors = synthetic_errors(scene, DEMO_METHODS, t, sigma, trials, np.random.default_rng(seed), motion=motion, device=device, progress=progress)
-    print(f"Paper scene (Sec. 6.1), σ = {sigma:g} px, {trials} trials, seed {seed}, D {motion}: RMSE of the "
-          f"{len(scene.object_index)} object points (px)")
+    errors = synthetic_errors(
+        scene,
+        DEMO_METHODS,
+        t,
+        sigma,
+        trials,
+        np.random.default_rng(seed),
+        motion=motion,
+        device=device,
+        progress=progress,
+    )
+    print(
+        f"Paper scene (Sec. 6.1), σ = {sigma:g} px, {trials} trials, seed {seed}, D {motion}: RMSE of the "
+        f"{len(scene.object_index)} object points (px)"
+    )
     print(format_table(t, errors))
     os.makedirs(out_dir, exist_ok=True)
     csv_path = os.path.join(out_dir, "demo_rmse.csv")
@@ -100,7 +134,9 @@ def write_csv(path: str, t, errors: dict[str, Errors], sigma: float) -> None:
         w.writerow(["method", "sigma_px", "t", "rmse_px", "mean_px", "trials_ok", "trials_failed"])
         for m, e in errors.items():
             for k, tk in enumerate(t):
-                w.writerow([m, sigma, f"{tk:.4f}", f"{e.rmse[k]:.6f}", f"{e.mean[k]:.6f}", len(e.distances), e.n_failed])
+                w.writerow(
+                    [m, sigma, f"{tk:.4f}", f"{e.rmse[k]:.6f}", f"{e.mean[k]:.6f}", len(e.distances), e.n_failed]
+                )
 
 
 def plot_rmse(path: str, t, errors: dict[str, Errors], title: str) -> None:

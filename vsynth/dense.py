@@ -164,5 +164,7 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None):
     x_t = x_t.numpy()
     bad = _first_non_finite(x_t)
     if bad is not None:
-        raise DegenerateConfiguration(f"x_i[{bad[1]}]: the point maps to infinity in the virtual view at t = {t[bad[0]]:g}")
+        raise DegenerateConfiguration(
+            f"x_i[{bad[1]}]: the point maps to infinity in the virtual view at t = {t[bad[0]]:g}"
+        )
     return x_t

@@ -21,7 +21,7 @@ tests assume coordinates of order one: pass conditioned coordinates (as
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -170,18 +170,17 @@ def infinite_homography_from_parallel_planes(
     A_omega2 = T @ check_matrix(A_omega2, "pairs[1][1]", (3, 3)) @ np.linalg.inv(T)
     A1, A2 = (normalized_plane_homography(A, e, x0_i, x0_j) for A in (A_pi, A_omega))
     B1, B2 = (normalized_plane_homography(A, e, x0_i, x0_j) for A in (A_pi2, A_omega2))
-    G = _pencil_direction(A1, A2, e, "pairs[0]")  # P Δ, Eq. 37
-    H = _pencil_direction(B1, B2, e, "pairs[1]")  # P Δ', Eq. 40
+    G = _pencil_direction(A1, A2, e, "pairs[0]")  # P Δ = ē dᵀ, Eq. 37
+    _pencil_direction(B1, B2, e, "pairs[1]")  # P Δ' = ē d'ᵀ, Eq. 40 (checked, used through d')
     ee = e @ e
-    d, d2 = e @ (A1 - A2) / ee, e @ (B1 - B2) / ee  # G = ē dᵀ, H = ē d'ᵀ
-    rhs = e @ (A1 - B1) / ee  # A1 + u G = B1 + u' H  ⇒  −u d + u' d' = eᵀ(A1 − B1)/‖ē‖²
+    d, d2 = e @ (A1 - A2) / ee, e @ (B1 - B2) / ee
+    rhs = e @ (A1 - B1) / ee  # A1 + u P Δ = B1 + u' P Δ'  ⇒  −u d + u' d' = eᵀ(A1 − B1)/‖ē‖²
     system = np.column_stack([-d, d2])  # (3,2)
     unit = system / np.linalg.norm(system, axis=0)
     s = np.linalg.svd(unit, compute_uv=False)
     if s[1] < 1e-6:
         raise DegenerateConfiguration(
-            "pairs: the two parallel pairs have the same vanishing line (all four planes parallel); "
-            "they do not fix A∞"
+            "pairs: the two parallel pairs have the same vanishing line (all four planes parallel); they do not fix A∞"
         )
     (u, u2), *_ = np.linalg.lstsq(system, rhs, rcond=None)
     residual = np.linalg.norm(system @ [u, u2] - rhs) / max(np.linalg.norm(rhs), 1e-300)
@@ -246,4 +245,6 @@ def vanishing_point_sines(A_pi, A_omega, e_ji, x0_i, x0_j, vp_i) -> np.ndarray:
     A1 = normalized_plane_homography(check_matrix(A_pi, "A_pi", (3, 3)), e, x0_i, x0_j)
     A2 = normalized_plane_homography(check_matrix(A_omega, "A_omega", (3, 3)), e, x0_i, x0_j)
     line = e @ (A1 - A2)
-    return np.array([_sine_to_line(p, line, np.asarray(x0_i, dtype=np.float64)) for p in check_homogeneous(vp_i, "vp_i")])
+    return np.array(
+        [_sine_to_line(p, line, np.asarray(x0_i, dtype=np.float64)) for p in check_homogeneous(vp_i, "vp_i")]
+    )

@@ -48,7 +48,9 @@ def scale_epipole(A_inf, e_ji, x0_i, x0_j) -> tuple[np.ndarray, float]:
         raise DegenerateConfiguration("x0_j: the reference point coincides with the epipole e_ji; choose another")
     (beta, s), *_ = np.linalg.lstsq(B, A @ p, rcond=None)
     if s == 0 or beta == 0:
-        raise DegenerateConfiguration("x0_i, x0_j: the reference correspondence gives a zero scale (point at infinity?)")
+        raise DegenerateConfiguration(
+            "x0_i, x0_j: the reference correspondence gives a zero scale (point at infinity?)"
+        )
     return s * e, float(beta)
 
 

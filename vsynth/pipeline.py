@@ -87,7 +87,8 @@ class ViewSynthesis:
         self.__dict__.update(attributes)
 
     def __repr__(self) -> str:
-        return f"ViewSynthesis(method={self.method!r}, motion={self.motion!r}, N={len(self.x_i)}, reference={self.reference})"
+        n = len(self.x_i)
+        return f"ViewSynthesis(method={self.method!r}, motion={self.motion!r}, N={n}, reference={self.reference})"
 
     @classmethod
     def fit(
@@ -250,7 +251,9 @@ def _unit(v: np.ndarray) -> np.ndarray:
 def _require_finite_structure(mu: np.ndarray, points: str, epipole: str) -> None:
     bad = ~np.isfinite(mu)
     if bad.any():
-        raise DegenerateConfiguration(f"{points}[{int(np.argmax(bad))}]: the point coincides with the epipole {epipole}")
+        raise DegenerateConfiguration(
+            f"{points}[{int(np.argmax(bad))}]: the point coincides with the epipole {epipole}"
+        )
 
 
 def _check_cues(n, T, plane, parallel, vp_i, vp_j, P_i, P_j) -> _Cues:
@@ -271,16 +274,22 @@ def _check_cues(n, T, plane, parallel, vp_i, vp_j, P_i, P_j) -> _Cues:
         if pairs.ndim == 1 and pairs.size == 2:
             pairs = pairs[None, :]
         if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.shape[0] == 0 or pairs.dtype.kind not in "iu":
-            raise InvalidInput(f"parallel: expected (P, 2) integer plane labels, got shape {pairs.shape} dtype {pairs.dtype}")
+            raise InvalidInput(
+                f"parallel: expected (P, 2) integer plane labels, got shape {pairs.shape} dtype {pairs.dtype}"
+            )
         if labels is None:
             raise InvalidInput("parallel: given without plane labels (plane)")
         present = sorted(set(labels[labels >= 0].tolist()))
         for (row, col), label in np.ndenumerate(pairs):
             count = int(np.sum(labels == label))
             if count == 0:
-                raise InvalidInput(f"parallel[{row}, {col}]: label {int(label)} names no plane (labels present: {present})")
+                raise InvalidInput(
+                    f"parallel[{row}, {col}]: label {int(label)} names no plane (labels present: {present})"
+                )
             if count < 4:
-                raise InvalidInput(f"parallel[{row}, {col}]: plane {int(label)} has {count} correspondences, at least 4 are needed")
+                raise InvalidInput(
+                    f"parallel[{row}, {col}]: plane {int(label)} has {count} correspondences, at least 4 are needed"
+                )
         for row, (a, b) in enumerate(pairs):
             if a == b:
                 raise InvalidInput(f"parallel[{row}]: a plane cannot be parallel to itself (label {int(a)} twice)")

@@ -145,7 +145,9 @@ class Scene:
         vp = [[vanishing_point_from_segments(v[np.array(edges)]) for edges in _VP_EDGES] for v in (v_i, v_j)]
         return np.array(vp[0]), np.array(vp[1])
 
-    def observe(self, sigma: float = 0.0, rng: np.random.Generator | None = None, *, sigma_3d: float = 0.0) -> Observation:
+    def observe(
+        self, sigma: float = 0.0, rng: np.random.Generator | None = None, *, sigma_3d: float = 0.0
+    ) -> Observation:
         """Noisy image measurements of the scene.
 
         ``sigma`` (pixels): i.i.d. Gaussian noise on every image coordinate — the
@@ -169,7 +171,9 @@ class Scene:
             measured.append((x, v))
         (x_i, v_i), (x_j, v_j) = measured
         vp_i, vp_j = self.vanishing_points(v_i, v_j)
-        return Observation(x_i, x_j, self.plane.copy(), self.parallel.copy(), vp_i, vp_j, self.reference, self.P_i, self.P_j)
+        return Observation(
+            x_i, x_j, self.plane.copy(), self.parallel.copy(), vp_i, vp_j, self.reference, self.P_i, self.P_j
+        )
 
     def motion(self) -> np.ndarray:
         """``T_ij = T_j T_i⁻¹`` with ``T_k = [[P_k], [0 0 0 1]]`` (Sec. 5)."""
@@ -194,7 +198,9 @@ def _scene(K, pose_i, pose_j, box_scale, box_rotation, box_center, object_points
     plane = np.concatenate([labels, np.full(n_obj, -1)])
     object_index = np.arange(len(face_points), len(points))
     P_i, P_j = (camera_matrix(K, *look_at(*pose)) for pose in (pose_i, pose_j))
-    return Scene(K, P_i, P_j, points, plane, to_world(box_vertices()), object_index, int(object_index[reference]), image_size)
+    return Scene(
+        K, P_i, P_j, points, plane, to_world(box_vertices()), object_index, int(object_index[reference]), image_size
+    )
 
 
 def paper_scene() -> Scene:
@@ -236,7 +242,13 @@ def random_scene(rng: np.random.Generator, *, grid: int = 6, n_object: int = 11)
     width, height = 1600, 1200
     while True:
         f = rng.uniform(900.0, 2500.0)
-        K = np.array([[f, rng.uniform(-3, 3), width / 2 + rng.uniform(-60, 60)], [0.0, f * rng.uniform(0.97, 1.03), height / 2 + rng.uniform(-60, 60)], [0, 0, 1.0]])
+        K = np.array(
+            [
+                [f, rng.uniform(-3, 3), width / 2 + rng.uniform(-60, 60)],
+                [0.0, f * rng.uniform(0.97, 1.03), height / 2 + rng.uniform(-60, 60)],
+                [0, 0, 1.0],
+            ]
+        )
         box_scale = rng.uniform(0.6, 1.6, 3)
         box_rotation = _random_rotation(rng)
         object_points = rng.uniform(-0.7, 0.7, (n_object, 3))
@@ -245,9 +257,17 @@ def random_scene(rng: np.random.Generator, *, grid: int = 6, n_object: int = 11)
         for _ in range(2):
             direction = rng.normal(size=3)
             direction /= np.linalg.norm(direction)
-            poses.append((target + direction * rng.uniform(6.0, 12.0), target + rng.normal(0.0, 0.3, 3), rng.normal(0.0, 0.2, 3) + (0, 1, 0)))
+            poses.append(
+                (
+                    target + direction * rng.uniform(6.0, 12.0),
+                    target + rng.normal(0.0, 0.3, 3),
+                    rng.normal(0.0, 0.2, 3) + (0, 1, 0),
+                )
+            )
         try:
-            scene = _scene(K, poses[0], poses[1], box_scale, box_rotation, np.zeros(3), object_points, 0, grid, (width, height))
+            scene = _scene(
+                K, poses[0], poses[1], box_scale, box_rotation, np.zeros(3), object_points, 0, grid, (width, height)
+            )
         except (ValueError, np.linalg.LinAlgError):
             continue
         if _acceptable(scene):
