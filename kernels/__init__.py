@@ -4,5 +4,6 @@ Every kernel here has a float64 NumPy twin of the same name in :mod:`vsynth.refe
 and a thin host wrapper in :mod:`vsynth.dense` that validates, allocates and launches.
 """
 
+from .correction import sampson_correction as sampson_correction
 from .structure import relative_affine_structure as relative_affine_structure
 from .transfer import transfer_points as transfer_points

@@ -1,3 +1,5 @@
+import zlib
+
 import numpy as np
 import pytest
 import warp as wp
@@ -31,5 +33,5 @@ SCENES = _scenes()
 
 @pytest.fixture
 def rng(request):
-    # a fresh, reproducible stream per test
-    return np.random.default_rng(abs(hash(request.node.nodeid)) % 2**32)
+    # a fresh stream per test, reproducible across runs (str hashes are salted per process)
+    return np.random.default_rng(zlib.crc32(request.node.nodeid.encode()))

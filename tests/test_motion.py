@@ -120,3 +120,15 @@ def test_bad_input():
         relative_motion_from_correspondences(np.ones((4, 4)), np.ones((4, 4)))
     with pytest.raises(DegenerateConfiguration, match="epipole"):
         scale_epipole(np.eye(3), np.array([100.0, 50.0, 1.0]), np.array([10.0, 10.0]), np.array([100.0, 50.0]))
+
+
+def test_logarithm_matches_scipy(rng):
+    import scipy.linalg
+
+    for _ in range(20):
+        M = random_motion(rng)
+        B, _ = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+        L = principal_logarithm(B)
+        expected = scipy.linalg.logm(B).real
+        assert np.abs(L - expected).max() < 1e-12 * max(np.abs(expected).max(), 1.0)
+        assert np.abs(scipy.linalg.expm(L) - B).max() < 1e-12 * np.abs(B).max()

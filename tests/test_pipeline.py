@@ -64,7 +64,9 @@ def test_vanishing_points_on_the_planes_are_skipped(paper):
     vs = ViewSynthesis.fit(obs.x_i, obs.x_j, method="plnvp", **obs.fit_arguments())
     assert vs.vanishing_points_used.tolist() == [0]  # y and z lie in the planes x = ±1
     args = obs.fit_arguments()
-    args.update(vp_i=obs.vp_i[1:], vp_j=obs.vp_j[1:])
+    args.update(
+        vp_i=obs.vp_i[1:], vp_j=obs.vp_j[1:], vp_segments_i=obs.segments_i[1:], vp_segments_j=obs.segments_j[1:]
+    )
     with pytest.raises(DegenerateConfiguration, match="vp_i: every vanishing point lies on the planes"):
         ViewSynthesis.fit(obs.x_i, obs.x_j, method="plnvp", **args)
 
@@ -97,7 +99,14 @@ def test_bad_input(paper):
         (dict(vp_j=obs.vp_j[:2]), InvalidInput, "vp_j: expected 3 vectors"),
         (dict(P_i=None), InvalidInput, "P_i, P_j: give both"),
         (dict(P_j=np.eye(3)), InvalidInput, r"P_j: expected shape \(3, 4\)"),
-        (dict(P_i=None, P_j=None, parallel=None, vp_i=None, vp_j=None), InvalidInput, "no source of A∞"),
+        (
+            dict(P_i=None, P_j=None, parallel=None, vp_i=None, vp_j=None, vp_segments_i=None, vp_segments_j=None),
+            InvalidInput,
+            "no source of A∞",
+        ),
+        (dict(vp_segments_j=None), InvalidInput, "vp_segments_i, vp_segments_j: give"),
+        (dict(vp_segments_j=[np.zeros((1, 2, 2))] * 3), InvalidInput, r"vp_segments_j\[0\]: expected finite \(L >= 2"),
+        (dict(threshold=-1.0, refine=True), InvalidInput, "threshold: expected a positive"),
     ]
     for changes, error, message in cases:
         with pytest.raises(error, match=message):

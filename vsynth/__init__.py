@@ -12,6 +12,7 @@ if not _os.path.isdir(_os.path.join(__path__[0], "kernels")):
     __path__.append(_os.path.dirname(_os.path.abspath(__path__[0])))
 
 from .dense import relative_affine_structure as relative_affine_structure  # noqa: E402
+from .dense import sampson_correction as sampson_correction  # noqa: E402
 from .dense import transfer_points as transfer_points  # noqa: E402
 from .errors import DegenerateConfiguration as DegenerateConfiguration  # noqa: E402
 from .errors import InvalidInput as InvalidInput  # noqa: E402

@@ -1,4 +1,4 @@
-"""The ``vsynth`` command line: ``demo`` and ``synth``.
+"""The ``vsynth`` command line: ``demo``, ``experiment`` and ``synth``.
 
 Invalid input or a degenerate configuration ends the run with one line on stderr naming the
 key or the problem, exit status 2, and no output file.
@@ -12,6 +12,7 @@ import sys
 import numpy as np
 
 from .errors import VSynthError
+from .experiments import EXPERIMENTS
 from .pipeline import METHODS, MOTIONS
 
 
@@ -20,6 +21,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="vsynth", description="View synthesis from two uncalibrated views (Canclini et al.)."
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    device_help = "Warp device, e.g. cpu or cuda (default: Warp's default)"
 
     demo = sub.add_parser("demo", help="the paper's synthetic setup at σ = 1 px, the four A∞ sources")
     demo.add_argument("--out", default="vsynth-demo", help="output folder for the CSV and PNG (default: %(default)s)")
@@ -27,7 +29,15 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--sigma", type=float, default=1.0, help="noise, pixels (default: %(default)s)")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--motion", choices=MOTIONS, default="closed", help="how D is obtained (default: %(default)s)")
-    demo.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda (default: Warp's default)")
+    demo.add_argument("--device", default=None, help=device_help)
+
+    exp = sub.add_parser("experiment", help="the paper's experiments (fig6, fig7a, fig7b, fig9) and an outlier study")
+    exp.add_argument("name", choices=EXPERIMENTS)
+    exp.add_argument("--trials", type=int, default=1000, help="noise realisations per level (default: %(default)s)")
+    exp.add_argument("--seed", type=int, default=0)
+    exp.add_argument("--out", default="experiments", help="output folder (default: %(default)s)")
+    exp.add_argument("--refine", action="store_true", help="also run the refined pipeline on the same observations")
+    exp.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
 
     synth = sub.add_parser("synth", help="transfer the correspondences of SCENE.npz to the virtual views at T")
     synth.add_argument("scene", metavar="SCENE.npz")
@@ -39,8 +49,13 @@ def _parser() -> argparse.ArgumentParser:
         "--method", choices=METHODS, default=None, help="source of A∞ (default: the strongest the file supports)"
     )
     synth.add_argument("--motion", choices=MOTIONS, default="closed", help="how D is obtained (default: %(default)s)")
-    synth.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda (default: Warp's default)")
+    synth.add_argument("--device", default=None, help=device_help)
     synth.add_argument("--dtype", choices=("float32", "float64"), default="float32", help="kernel storage precision")
+    synth.add_argument("--refine", action="store_true", help="robust, maximum-likelihood estimation (for real data)")
+    synth.add_argument(
+        "--threshold", type=float, default=None, help="refine: inlier threshold, px (default: estimated)"
+    )
+    synth.add_argument("--seed", type=int, default=0, help="refine: seed of the random sampling")
     return parser
 
 
@@ -49,30 +64,44 @@ def _synth(args) -> None:
     from .scenefile import load_scene, save_atomically
 
     scene = load_scene(args.scene)
-    vs = ViewSynthesis.fit(scene.pop("x_i"), scene.pop("x_j"), method=args.method, motion=args.motion, **scene)
+    x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
+    options = dict(refine=True, threshold=args.threshold, seed=args.seed, device=args.device) if args.refine else {}
+    vs = ViewSynthesis.fit(x_i, x_j, method=args.method, motion=args.motion, **options, **scene)
     t = np.asarray(args.t, dtype=np.float64)
     x_t = vs.transfer(t, device=args.device, dtype=args.dtype)
     save_atomically(
         args.out, t=t, x_t=x_t, mu=vs.mu, A_inf=vs.A_inf, M=vs.M, F=vs.F, e_ij=vs.e_ij, e_ji=vs.e_ji,
-        epipole=vs.epipole, reference=vs.reference, method=vs.method, motion=vs.motion,
+        epipole=vs.epipole, reference=vs.reference, method=vs.method, motion=vs.motion, inliers=vs.inliers,
     )  # fmt: skip
-    print(f"{args.out}: {len(t)} views × {x_t.shape[1]} points, method {vs.method}, D {vs.motion}")
+    refined = ", refined" if vs.refine else ""
+    print(f"{args.out}: {len(t)} views × {x_t.shape[1]} points, method {vs.method}, D {vs.motion}{refined}")
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     import warp as wp
+    from threadpoolctl import threadpool_limits
 
+    threadpool_limits(1, user_api="blas")  # small matrices: BLAS threads only cost (2.6× measured)
     wp.config.log_level = wp.LOG_WARNING  # no greeting, no module-load lines
     try:
+        if getattr(args, "trials", 1) < 1:
+            raise VSynthError(f"--trials: expected a positive count, got {args.trials}")
         if args.command == "demo":
             from .demo import run_demo
 
-            if args.trials < 1:
-                raise VSynthError(f"--trials: expected a positive count, got {args.trials}")
             run_demo(
                 args.out, trials=args.trials, sigma=args.sigma, seed=args.seed, motion=args.motion, device=args.device
             )
+        elif args.command == "experiment":
+            from .experiments import run_experiment
+
+            command = "vsynth " + " ".join(sys.argv[1:] if argv is None else argv)
+            text = run_experiment(
+                args.name, trials=args.trials, seed=args.seed, out=args.out, refine=args.refine,
+                workers=args.workers, command=command,
+            )  # fmt: skip
+            print(text)
         else:
             _synth(args)
     except VSynthError as exc:

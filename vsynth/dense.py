@@ -168,3 +168,59 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None):
             f"x_i[{bad[1]}]: the point maps to infinity in the virtual view at t = {t[bad[0]]:g}"
         )
     return x_t
+
+
+def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=np.float32, out=None):
+    """Move correspondences onto the epipolar geometry of F (iterated Sampson correction).
+
+    Parameters
+    ----------
+    F : (3, 3) fundamental matrix, ``x_jᵀ F x_i = 0``.
+    x_i, x_j : (N, 2) NumPy arrays, or Warp arrays of N vec2f / vec2d (pixels).
+    iterations : 1 is Sampson's first-order correction; 2-3 reach the optimal
+        (Hartley-Sturm) correction to within rounding for all but pathological points.
+    device, dtype : as in :func:`relative_affine_structure`.
+    out : a pair of Warp arrays of N vec2 to write into (Warp inputs only).
+
+    Returns
+    -------
+    (y_i, y_j): two (N, 2) NumPy arrays of ``dtype``, or two Warp arrays for Warp inputs.
+    """
+    F64 = wp.mat33d(*check_matrix(F, "F", (3, 3)).ravel())
+    if not isinstance(iterations, (int, np.integer)) or iterations < 1:
+        raise InvalidInput(f"iterations: expected a positive integer, got {iterations!r}")
+    device = _resolve_device(device, x_i, x_j)
+    if isinstance(x_i, wp.array):
+        _, vec2 = _storage_of(x_i, "x_i")
+        n = x_i.shape[0]
+        _check_warp(x_i, "x_i", vec2, (n,))
+        _check_warp(x_j, "x_j", vec2, (n,))
+        if out is None:
+            out = (wp.empty(n, dtype=vec2, device=device), wp.empty(n, dtype=vec2, device=device))
+        for k, o in enumerate(out):
+            _check_warp(o, f"out[{k}]", vec2, (n,))
+        inputs = [x_i, x_j, F64, int(iterations)]
+        wp.launch(kernels.sampson_correction, dim=n, inputs=inputs, outputs=list(out), device=device)
+        return out
+    if out is not None:
+        raise InvalidInput("out: only for Warp-array inputs")
+    xi = check_points(x_i, "x_i")
+    xj = check_points(x_j, "x_j", n=len(xi))
+    _, vec2 = _storage(dtype)
+    wi = wp.array(xi.astype(dtype), dtype=vec2, device=device)
+    wj = wp.array(xj.astype(dtype), dtype=vec2, device=device)
+    y_i, y_j = wp.empty_like(wi), wp.empty_like(wj)
+    wp.launch(
+        kernels.sampson_correction,
+        dim=len(xi),
+        inputs=[wi, wj, F64, int(iterations)],
+        outputs=[y_i, y_j],
+        device=device,
+    )
+    y_i, y_j = y_i.numpy(), y_j.numpy()
+    bad = _first_non_finite(y_i) or _first_non_finite(y_j)
+    if bad is not None:
+        raise DegenerateConfiguration(
+            f"x_i[{bad[0]}]: the correspondence sits at both epipoles, it cannot be corrected"
+        )
+    return y_i, y_j

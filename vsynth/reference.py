@@ -36,3 +36,26 @@ def transfer_points(mats, x_i, mu) -> np.ndarray:
     X = np.column_stack([homogeneous(x_i), np.asarray(mu, dtype=np.float64)])  # (N,4)
     y = np.einsum("kab,nb->kna", np.asarray(mats, dtype=np.float64), X)  # (K,N,3)
     return y[..., :2] / y[..., 2:]
+
+
+def sampson_correction(x_i, x_j, F, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """Iterated Sampson correction of correspondences onto ``x_jᵀ F x_i = 0`` → (ŷ_i, ŷ_j).
+
+    Each iteration: ``ẑ ← z − Jᵀ (c(ẑ) + J (z − ẑ)) / (J Jᵀ)`` with ``c = x_jᵀ F x_i`` and
+    ``J = ∂c/∂(u_i, v_i, u_j, v_j)`` at ẑ; the first is Sampson's correction.
+
+    x_i, x_j : (N, 2), F : (3, 3).
+    """
+    F = np.asarray(F, dtype=np.float64)
+    z_i, z_j = np.asarray(x_i, dtype=np.float64), np.asarray(x_j, dtype=np.float64)
+    c_i, c_j = z_i.copy(), z_j.copy()
+    for _ in range(iterations):
+        p, q = homogeneous(c_i), homogeneous(c_j)
+        Fp = p @ F.T  # (N,3)
+        Ftq = q @ F  # (N,3)
+        c = np.einsum("nk,nk->n", q, Fp)
+        lin = c + np.einsum("nk,nk->n", Ftq[:, :2], z_i - c_i) + np.einsum("nk,nk->n", Fp[:, :2], z_j - c_j)
+        k = lin / (np.einsum("nk,nk->n", Ftq[:, :2], Ftq[:, :2]) + np.einsum("nk,nk->n", Fp[:, :2], Fp[:, :2]))
+        c_i = z_i - k[:, None] * Ftq[:, :2]
+        c_j = z_j - k[:, None] * Fp[:, :2]
+    return c_i, c_j

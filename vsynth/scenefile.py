@@ -11,11 +11,13 @@ parallel   (P, 2) int   pairs of labels of parallel planes
 vp_i, vp_j (V, 3) float homogeneous vanishing points
 reference  () int       index of the reference correspondence (off the planes)
 P_i, P_j   (3, 4) float camera matrices (method ``ppm``)
+vp_segments_i, vp_segments_j
+           (V, L, 2, 2) image segments meeting in each vanishing point (optional)
 ========== ============ ==========================================================
 
 OUT.npz keys: ``t`` (K,), ``x_t`` (K, N, 2), ``mu`` (N,), ``A_inf`` (3, 3), ``M`` (4, 4),
 ``F`` (3, 3), ``e_ij``, ``e_ji``, ``epipole`` (3,), ``reference`` (), ``method`` and
-``motion`` (strings).
+``motion`` (strings), ``inliers`` (N,) bool (inliers of F; all True without ``--refine``).
 """
 
 from __future__ import annotations
@@ -28,7 +30,19 @@ import numpy as np
 from ._io import atomic_path
 from .errors import InvalidInput
 
-SCENE_KEYS = ("x_i", "x_j", "plane", "parallel", "vp_i", "vp_j", "reference", "P_i", "P_j")
+SCENE_KEYS = (
+    "x_i",
+    "x_j",
+    "plane",
+    "parallel",
+    "vp_i",
+    "vp_j",
+    "reference",
+    "P_i",
+    "P_j",
+    "vp_segments_i",
+    "vp_segments_j",
+)
 REQUIRED_KEYS = ("x_i", "x_j")
 
 

@@ -8,6 +8,7 @@ the SE(3) geodesic between the two real ones, ``x_gt(t) = dehom([I|0] T_ij^t T_i
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -100,11 +101,14 @@ class Observation:
     reference: int
     P_i: np.ndarray  # (3, 4)
     P_j: np.ndarray  # (3, 4)
+    segments_i: tuple  # per vanishing point, (L, 2, 2) image segments of box edges
+    segments_j: tuple
 
     def fit_arguments(self) -> dict:
         """Keyword arguments for :meth:`vsynth.ViewSynthesis.fit`."""
         return dict(
             plane=self.plane, parallel=self.parallel, vp_i=self.vp_i, vp_j=self.vp_j,
+            vp_segments_i=self.segments_i, vp_segments_j=self.segments_j,
             reference=self.reference, P_i=self.P_i, P_j=self.P_j,
         )  # fmt: skip
 
@@ -140,10 +144,10 @@ class Scene:
         """Pixel projections ``dehom(P X)`` of (N, 3) world points."""
         return dehomogenize(homogeneous(X) @ P.T)
 
-    def vanishing_points(self, v_i: np.ndarray, v_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Vanishing points of the box axes (x, y, z) from the images of its vertices."""
-        vp = [[vanishing_point_from_segments(v[np.array(edges)]) for edges in _VP_EDGES] for v in (v_i, v_j)]
-        return np.array(vp[0]), np.array(vp[1])
+    def segments(self, v: np.ndarray) -> tuple:
+        """The edge segments (L, 2, 2) meeting in each axis's vanishing point, from the image
+        ``v`` (8, 2) of the vertices."""
+        return tuple(v[np.array(edges)] for edges in _VP_EDGES)
 
     def observe(
         self, sigma: float = 0.0, rng: np.random.Generator | None = None, *, sigma_3d: float = 0.0
@@ -170,10 +174,11 @@ class Scene:
                 v = v + rng.normal(0.0, sigma, v.shape)
             measured.append((x, v))
         (x_i, v_i), (x_j, v_j) = measured
-        vp_i, vp_j = self.vanishing_points(v_i, v_j)
-        return Observation(
-            x_i, x_j, self.plane.copy(), self.parallel.copy(), vp_i, vp_j, self.reference, self.P_i, self.P_j
-        )
+        s_i, s_j = self.segments(v_i), self.segments(v_j)
+        vp_i = np.array([vanishing_point_from_segments(s) for s in s_i])
+        vp_j = np.array([vanishing_point_from_segments(s) for s in s_j])
+        plane, parallel = self.plane.copy(), self.parallel.copy()
+        return Observation(x_i, x_j, plane, parallel, vp_i, vp_j, self.reference, self.P_i, self.P_j, s_i, s_j)
 
     def motion(self) -> np.ndarray:
         """``T_ij = T_j T_i⁻¹`` with ``T_k = [[P_k], [0 0 0 1]]`` (Sec. 5)."""
@@ -293,3 +298,14 @@ def _acceptable(scene: Scene) -> bool:
             if s[1] < 0.15 * s[0]:  # the face is seen nearly edge-on
                 return False
     return True
+
+
+def with_outliers(obs: Observation, fraction: float, rng: np.random.Generator, image_size=(1600, 1200)) -> Observation:
+    """The observation with ``round(fraction · P)`` of its P plane correspondences made gross
+    outliers: their x_j replaced by points uniform over image j (labels kept, so they are
+    outliers to F and to their plane's homography). Object points stay genuine."""
+    on_planes = np.flatnonzero(obs.plane >= 0)
+    bad = rng.choice(on_planes, size=int(round(fraction * len(on_planes))), replace=False)
+    x_j = obs.x_j.copy()
+    x_j[bad] = rng.uniform((0.0, 0.0), image_size, (len(bad), 2))
+    return dataclasses.replace(obs, x_j=x_j)

@@ -1,0 +1,184 @@
+"""Maximum-likelihood refinements with ``scipy.optimize.least_squares``.
+
+* :func:`refine_fundamental` — F minimising the Sampson distances of the inliers (the
+  first-order geometric error), in the 7-parameter orthonormal representation
+  ``F = U diag(1, s, 0) Vᵀ`` (Bartoli & Sturm), so rank 2 holds throughout.
+* :func:`refine_infinite_homography` — A∞ from *all* plane and vanishing-point constraints
+  jointly. Every homography compatible with F is ``[e]× F + e vᵀ``; A∞ has ``v∞``, a plane
+  ``v_k = v∞ + c_k l_p`` where ``l_p`` (unit) is the vanishing line shared by the planes of
+  parallel pair p. Residuals, all in the units of the points: the transfer error of every
+  plane inlier in image j, and for each vanishing point the distances of its segments'
+  endpoints to the lines through their midpoints and the vanishing point — ``p_i`` in
+  image i (a parameter), ``A∞ p_i`` in image j.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+from .conventions import homogeneous, normalizing_similarity, skew, unit_determinant
+from .errors import DegenerateConfiguration
+from .reference import relative_affine_structure
+from .robust import sampson_distances
+from .vanishing import vanishing_point_from_segments
+
+
+def refine_fundamental(F0, x_i, x_j) -> np.ndarray:
+    """F minimising the Sampson distances of the correspondences (inliers), rank 2.
+
+    F0 : (3, 3) initial estimate; x_i, x_j : (N, 2) with N >= 8. Returns unit-norm F.
+    """
+    # Condition with one similarity for both views: Sampson distances scale uniformly, so
+    # the minimiser is unchanged and the 7 parameters are of comparable size.
+    T = normalizing_similarity(x_i, x_j)
+    p, q = homogeneous(x_i) @ T.T, homogeneous(x_j) @ T.T
+    T_inv = np.linalg.inv(T)
+    U, S, Vt = np.linalg.svd(T_inv.T @ F0 @ T_inv)
+    U *= np.linalg.det(U)
+    Vt *= np.linalg.det(Vt)
+
+    def unpack(x):
+        U1 = U @ Rotation.from_rotvec(x[:3]).as_matrix()
+        V1t = Rotation.from_rotvec(x[3:6]).as_matrix().T @ Vt
+        return U1 @ np.diag([1.0, x[6], 0.0]) @ V1t
+
+    x0 = np.r_[np.zeros(6), S[1] / S[0]]
+    result = least_squares(lambda x: sampson_distances(unpack(x)[None], p, q)[0], x0, method="lm")
+    F = T.T @ unpack(result.x) @ T
+    return F / np.linalg.norm(F)
+
+
+def plane_vector(A0, e, x_i, x_j) -> np.ndarray:
+    """v with ``x_j ≅ (A0 + e vᵀ) x_i`` on a plane: least squares of ``x_iᵀ v = μ₀`` (Eq. 11)."""
+    mu0 = relative_affine_structure(A0, e, x_i, x_j)
+    v, *_ = np.linalg.lstsq(homogeneous(x_i), mu0, rcond=None)
+    return v
+
+
+def compatible_vector(A0, e, A) -> np.ndarray:
+    """v with ``λ A ≈ A0 + e vᵀ`` (least squares in λ, v): A projected onto the homographies
+    compatible with F."""
+    design = np.column_stack([A.ravel(), -np.kron(e[:, None], np.eye(3))])  # vec(λA − e vᵀ) = vec(A0)
+    (lam, *v), *_ = np.linalg.lstsq(design, A0.ravel(), rcond=None)
+    return np.asarray(v)
+
+
+@dataclass
+class VanishingConstraint:
+    """One vanishing-point pair: either its segments in both images, or the points."""
+
+    segments_i: np.ndarray | None = None  # (L, 2, 2)
+    segments_j: np.ndarray | None = None  # (L, 2, 2)
+    vp_i: np.ndarray | None = None  # (3,)
+    vp_j: np.ndarray | None = None  # (3,)
+    weight: float = field(default=100.0)  # for bare points: residual = weight · sin(angle)
+
+
+def _tangent_basis(v: np.ndarray) -> np.ndarray:
+    """3×2 orthonormal basis of the plane orthogonal to v."""
+    return np.linalg.svd(v[None, :])[2][1:].T
+
+
+class _Segments:
+    """Segments (L, 2, 2) prepared for :meth:`residuals`."""
+
+    def __init__(self, segments: np.ndarray):
+        self.a = segments[:, 0]  # (L,2) first endpoints
+        self.m = segments.mean(axis=1)  # (L,2) midpoints
+
+    def residuals(self, v: np.ndarray) -> np.ndarray:
+        """Distance of each first endpoint to the line through its midpoint and v, ×√2 (both
+        endpoints are that far, on either side)."""
+        mx, my = self.m[:, 0], self.m[:, 1]
+        lx, ly, lz = my * v[2] - v[1], v[0] - mx * v[2], mx * v[1] - my * v[0]  # l = m × v
+        return (lx * self.a[:, 0] + ly * self.a[:, 1] + lz) / np.hypot(lx, ly) * np.sqrt(2.0)
+
+
+def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=()) -> np.ndarray:
+    """A∞ from all plane and vanishing-point constraints jointly (see the module docstring).
+
+    Parameters
+    ----------
+    F : (3, 3) fundamental matrix; e_ji : (3,) its left epipole.
+    A_inf0 : (3, 3) initial A∞ (e.g. an algebraic estimate).
+    planes : label → (x_i, x_j) inlier correspondences of that plane (corrected onto F).
+    pairs : (a, b) labels of parallel planes, each label a key of ``planes``.
+    vanishing : :class:`VanishingConstraint` per vanishing-point pair.
+
+    Returns
+    -------
+    (3, 3) A∞ with det 1, compatible with F.
+    """
+    e = np.asarray(e_ji, dtype=np.float64)
+    A0 = skew(e) @ F
+    v_inf0 = compatible_vector(A0, e, A_inf0)
+    pair_init = []
+    for a, b in pairs:
+        da = plane_vector(A0, e, *planes[a]) - v_inf0
+        db = plane_vector(A0, e, *planes[b]) - v_inf0
+        l0 = np.linalg.svd(np.vstack([da, db]))[2][0]
+        pair_init.append((l0, _tangent_basis(l0), da @ l0, db @ l0))
+    vp_init, segments = [], []
+    for c in vanishing:
+        if c.segments_i is not None:
+            p0 = vanishing_point_from_segments(c.segments_i)
+            vp_init.append((p0, _tangent_basis(p0)))
+            segments.append((_Segments(c.segments_i), _Segments(c.segments_j)))
+        else:
+            vp_init.append((None, None))
+            segments.append(None)
+    pts = {k: (homogeneous(xi), xj) for k, (xi, xj) in planes.items()}
+
+    def unpack(x):
+        v_inf, k = x[:3], 3
+        lines = []
+        for l0, B, _, _ in pair_init:
+            lp = l0 + B @ x[k : k + 2]
+            lines.append((lp / np.linalg.norm(lp), x[k + 2], x[k + 3]))
+            k += 4
+        vps = []
+        for p0, B in vp_init:
+            if p0 is None:
+                vps.append(None)
+            else:
+                p = p0 + B @ x[k : k + 2]
+                vps.append(p / np.linalg.norm(p))
+                k += 2
+        return v_inf, lines, vps
+
+    def residuals(x):
+        v_inf, lines, vps = unpack(x)
+        A = A0 + np.outer(e, v_inf)
+        out = []
+        for (a, b), (lp, ca, cb) in zip(pairs, lines):
+            for label, c in ((a, ca), (b, cb)):
+                p, xj = pts[label]
+                y = p @ (A + np.outer(e, c * lp)).T
+                out.append((y[:, :2] / y[:, 2:] - xj).ravel())
+        for con, seg, p in zip(vanishing, segments, vps):
+            if p is not None:
+                out.append(seg[0].residuals(p))
+                out.append(seg[1].residuals(A @ p))
+            else:
+                u = A @ con.vp_i
+                s = np.cross(u / np.linalg.norm(u), con.vp_j / np.linalg.norm(con.vp_j))
+                out.append(con.weight * s)
+        return np.concatenate(out)
+
+    x0 = [v_inf0]
+    for _, _, ca, cb in pair_init:
+        x0.append([0.0, 0.0, ca, cb])
+    x0 += [np.zeros(2) for p0, _ in vp_init if p0 is not None]
+    x0 = np.concatenate(x0)
+    if residuals(x0).size < x0.size:
+        raise DegenerateConfiguration("refine: fewer constraints than unknowns for A∞")
+    result = least_squares(residuals, x0, method="lm", x_scale="jac")
+    A = A0 + np.outer(e, unpack(result.x)[0])
+    det = np.linalg.det(A)
+    if not np.isfinite(det) or abs(det) <= 1e-12 * np.linalg.norm(A) ** 3:
+        raise DegenerateConfiguration("refine: the refined infinite homography is singular")
+    return unit_determinant(A)

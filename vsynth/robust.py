@@ -1,0 +1,234 @@
+"""Robust estimation against gross outliers: MSAC with local optimisation.
+
+Hypotheses are drawn in batches from a seeded generator and scored with MSAC's truncated
+quadratic loss, ``Σ min(r², T²)``; each new best is locally optimised (refitted on its
+inliers, a few rounds); the number of iterations adapts to the inlier ratio,
+``log(1 − confidence) / log(1 − wˢ)``. Without a given threshold the noise scale is
+estimated from the data: a first run with a generous threshold, then
+``σ̂ = 1.4826 · median |r|`` over its inliers and ``T = 3 σ̂`` (clamped), then the final run.
+
+Estimators:
+
+* :func:`fundamental_matrix_msac` — normalised 8-point hypotheses, Sampson distance;
+* :func:`homography_msac` — homographies compatible with F, ``[e_ji]× F + e_ji vᵀ``, from
+  3-point hypotheses, transfer distance in image j.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._checks import check_correspondences, check_matrix
+from .conventions import homogeneous, normalizing_similarity, skew
+from .errors import DegenerateConfiguration
+from .reference import relative_affine_structure
+
+_BATCH = 64
+
+
+@dataclass(frozen=True)
+class RobustFit:
+    """Result of a robust fit: the model, its inlier mask and what the search did."""
+
+    model: np.ndarray
+    inliers: np.ndarray  # (N,) bool
+    threshold: float  # inlier threshold used, in the units of the residuals
+    sigma: float  # estimated noise scale of the inliers' residuals
+    iterations: int  # hypotheses drawn
+
+
+def _required_iterations(inlier_ratio: float, sample_size: int, confidence: float) -> float:
+    good = inlier_ratio**sample_size
+    if good <= 0:
+        return np.inf
+    if good >= 1:
+        return 0
+    return np.log(1 - confidence) / np.log(1 - good)
+
+
+def msac(
+    n: int,
+    sample_size: int,
+    hypotheses: Callable[[np.ndarray], np.ndarray],
+    residuals: Callable[[np.ndarray], np.ndarray],
+    refit: Callable[[np.ndarray], np.ndarray],
+    threshold: float,
+    rng: np.random.Generator,
+    *,
+    confidence: float = 0.999,
+    max_iterations: int = 5000,
+    min_iterations: int = 2 * _BATCH,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Generic MSAC with local optimisation.
+
+    hypotheses : (B, sample_size) index array → (B, …) models (NaN where degenerate).
+    residuals : (B, …) models → (B, n) absolute residuals.
+    refit : (n,) bool inlier mask → one model (…), by least squares on the inliers.
+
+    Returns (model, inliers, iterations).
+    """
+    best_score, best_model, drawn = np.inf, None, 0
+    needed = float(min_iterations)
+    while drawn < min(max(needed, min_iterations), max_iterations):
+        samples = np.argpartition(rng.random((_BATCH, n)), sample_size, axis=1)[:, :sample_size]
+        models = hypotheses(samples)
+        drawn += _BATCH
+        r = residuals(models)  # (B,n)
+        scores = np.where(np.isfinite(r), np.minimum(r**2, threshold**2), threshold**2).sum(axis=1)
+        k = int(np.argmin(scores))
+        if scores[k] >= best_score:
+            continue
+        model, score = models[k], scores[k]
+        for _ in range(4):  # local optimisation: refit on the inliers while it helps
+            inliers = residuals(model[None])[0] < threshold
+            if inliers.sum() <= sample_size:
+                break
+            try:
+                candidate = refit(inliers)
+            except (DegenerateConfiguration, np.linalg.LinAlgError):
+                break
+            r_c = residuals(candidate[None])[0]
+            s_c = np.where(np.isfinite(r_c), np.minimum(r_c**2, threshold**2), threshold**2).sum()
+            if s_c >= score:
+                break
+            model, score = candidate, s_c
+        best_score, best_model = score, model
+        ratio = float(np.mean(residuals(best_model[None])[0] < threshold))
+        needed = _required_iterations(ratio, sample_size, confidence)
+    if best_model is None:
+        raise DegenerateConfiguration("robust fit: every sample was degenerate")
+    inliers = residuals(best_model[None])[0] < threshold
+    return best_model, inliers, drawn
+
+
+# Gaussian noise of per-coordinate σ gives residual norms whose median is σ·m and whose
+# 99.7 % quantile is σ·q: (m, q) for a 1-D residual (half-normal) and a 2-D one (Rayleigh).
+_RESIDUAL_LAW = {1: (0.6745, 3.0), 2: (1.1774, 3.41)}
+
+
+def _robust(n, sample_size, hypotheses, residuals, refit, threshold, rng, min_inliers, what, dof, initial) -> RobustFit:
+    """MSAC at a given threshold, or with the threshold estimated from the data."""
+    median_factor, quantile = _RESIDUAL_LAW[dof]
+    if threshold is None:
+        _, inliers, _ = msac(n, sample_size, hypotheses, residuals, refit, initial, rng)
+        r = residuals(refit(inliers)[None])[0][inliers]
+        threshold = float(np.clip(quantile * np.median(r) / median_factor, 1e-3 * initial, initial))
+    model, inliers, drawn = msac(n, sample_size, hypotheses, residuals, refit, threshold, rng)
+    if inliers.sum() < min_inliers:
+        raise DegenerateConfiguration(f"{what}: only {int(inliers.sum())} inliers, at least {min_inliers} are needed")
+    model = refit(inliers)
+    r = residuals(model[None])[0]
+    inliers = r < threshold
+    return RobustFit(model, inliers, threshold, float(np.median(r[inliers])) / median_factor, drawn)
+
+
+def sampson_distances(F: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """First-order geometric distance of correspondences to ``x_jᵀ F x_i = 0``.
+
+    F : (B, 3, 3); p, q : (N, 3) homogeneous points of views i and j → (B, N).
+    """
+    Fp = p @ F.transpose(0, 2, 1)  # (B,N,3)
+    Ftq = q @ F  # (B,N,3)  Fᵀq
+    c = (Fp * q).sum(axis=-1)
+    return np.abs(c) / np.sqrt(Fp[..., 0] ** 2 + Fp[..., 1] ** 2 + Ftq[..., 0] ** 2 + Ftq[..., 1] ** 2)
+
+
+def _eight_point_batch(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Rank-2 F for each batch of conditioned correspondences: (B, m, 3) ×2 → (B, 3, 3)."""
+    design = (q[..., :, None] * p[..., None, :]).reshape(p.shape[0], p.shape[1], 9)
+    if design.shape[1] < 9:
+        design = np.concatenate([design, np.zeros((design.shape[0], 9 - design.shape[1], 9))], axis=1)
+    _, _, vt = np.linalg.svd(design)
+    F = vt[:, -1].reshape(-1, 3, 3)
+    U, S, Vt = np.linalg.svd(F)
+    S[:, 2] = 0
+    return U @ (S[:, :, None] * Vt)
+
+
+def fundamental_matrix_msac(
+    x_i, x_j, rng: np.random.Generator, *, threshold: float | None = None, initial_threshold: float = 30.0
+) -> RobustFit:
+    """F robust to gross outliers: MSAC over 8-point hypotheses, Sampson distance, LO.
+
+    Parameters
+    ----------
+    x_i, x_j : (N, 2) correspondences, N >= 8.
+    rng : seeded generator (the result is reproducible given it).
+    threshold : inlier threshold on the Sampson distance, in the units of the points;
+        default: estimated from the data (``3 σ̂`` after a first run at ``initial_threshold``).
+
+    Returns
+    -------
+    RobustFit with ``model`` the (3, 3) F (unit norm) refitted on the inliers.
+    """
+    from .fundamental import fundamental_matrix_from_correspondences
+
+    x_i, x_j = check_correspondences(x_i, x_j, min_n=8)
+    p, q = homogeneous(x_i), homogeneous(x_j)
+    T_i, T_j = normalizing_similarity(x_i), normalizing_similarity(x_j)
+    pn, qn = p @ T_i.T, q @ T_j.T
+
+    def hypotheses(samples):
+        F = _eight_point_batch(pn[samples], qn[samples])
+        F = T_j.T @ F @ T_i
+        return F / np.linalg.norm(F, axis=(1, 2), keepdims=True)
+
+    def refit(inliers):
+        return fundamental_matrix_from_correspondences(x_i[inliers], x_j[inliers])
+
+    residuals = lambda F: sampson_distances(F, p, q)  # noqa: E731
+    return _robust(len(x_i), 8, hypotheses, residuals, refit, threshold, rng, 8, "F", 1, initial_threshold)
+
+
+def homography_msac(
+    F,
+    e_ji,
+    x_i,
+    x_j,
+    rng: np.random.Generator,
+    *,
+    threshold: float | None = None,
+    initial_threshold: float = 30.0,
+    dof: int = 2,
+) -> RobustFit:
+    """The plane homography compatible with F, robust to gross outliers (3-point MSAC).
+
+    ``A = [e_ji]× F + e_ji vᵀ``: three correspondences fix v (``x_iᵀ v = μ₀``, HZ Result
+    13.6); residual: transfer distance ``‖x_j − A x_i‖`` in image j. ``dof``: 2 for raw
+    correspondences, 1 for corrected ones (their residual runs along the epipolar line),
+    which sets how the threshold follows from the estimated noise.
+
+    Returns
+    -------
+    RobustFit with ``model`` the (3, 3) homography refitted on the inliers.
+    """
+    from .homography import homography_from_fundamental
+
+    F = check_matrix(F, "F", (3, 3))
+    e = check_matrix(e_ji, "e_ji", (3,))
+    x_i, x_j = check_correspondences(x_i, x_j, min_n=4)
+    A0 = skew(e) @ F
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mu0 = relative_affine_structure(A0, e, x_i, x_j)  # (N,) on the plane: vᵀ x_i = μ₀
+    p = homogeneous(x_i)
+
+    def hypotheses(samples):
+        P = p[samples]  # (B,3,3)
+        ok = np.abs(np.linalg.det(P)) > 1e-12 * np.abs(P).max(axis=(1, 2)) ** 3
+        v = np.full((len(samples), 3), np.nan)
+        v[ok] = np.linalg.solve(P[ok], mu0[samples][ok][..., None])[..., 0]
+        return A0[None] + e[None, :, None] * v[:, None, :]
+
+    def residuals(A):
+        y = p @ A.transpose(0, 2, 1)  # (B,N,3)
+        return np.linalg.norm(y[..., :2] / y[..., 2:] - x_j, axis=-1)
+
+    def refit(inliers):
+        return homography_from_fundamental(F, e, x_i[inliers], x_j[inliers])
+
+    return _robust(
+        len(x_i), 3, hypotheses, residuals, refit, threshold, rng, 4, "plane homography", dof, initial_threshold
+    )
