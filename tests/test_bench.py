@@ -1,0 +1,25 @@
+"""The benchmark runs end to end (tiny sizes; nothing here asserts on time)."""
+
+import json
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_bench_writes_json(tmp_path):
+    sys.path.insert(0, ROOT)
+    try:
+        from bench.__main__ import main
+    finally:
+        sys.path.remove(ROOT)
+    out = tmp_path / "r.json"
+    main(["--device", "cpu", "--sizes", "2000", "--ks", "1", "3", "--budget", "0.01", "--out", str(out)])
+    result = json.loads(out.read_text())
+    rows = result["rows"]
+    assert {r["op"] for r in rows} == {"mu", "transfer"} and {r["K"] for r in rows} == {0, 1, 3}
+    impls = {r["impl"] for r in rows}
+    assert {"vsynth-warp", "numpy-float32", "numpy-float64", "copy"} <= impls
+    for r in rows:
+        assert r["seconds"] > 0 and r["GBps"] > 0 and r["bytes_per_point"] in (20, 20, 36)
+    assert result["device"] == "cpu" and "warp" in result["versions"]
