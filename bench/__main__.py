@@ -196,14 +196,14 @@ def run(args) -> dict:
         for op, k in [("mu", 0)] + [("transfer", k) for k in args.ks]:
             problem = make_problem(n, max(k, 1), rng)
             nbytes = peers.bytes_per_point(op, k) * n
-            copies = [("copy", lambda: peers.copy_same_bytes(nbytes, device))]
+            copies = [("copy", lambda nbytes=nbytes: peers.copy_same_bytes(nbytes, device))]
             if device == "cpu" and threads > 1:
-                copies.append((f"copy-{threads}threads", lambda: peers.copy_same_bytes(nbytes, device, threads)))
+                copies.append((f"copy-{threads}threads", lambda nbytes=nbytes: peers.copy_same_bytes(nbytes, device, threads)))
             if device.startswith("cuda"):
-                copies.append(("torch-copy", lambda: peers.torch_copy_same_bytes(nbytes, device)))
+                copies.append(("torch-copy", lambda nbytes=nbytes: peers.torch_copy_same_bytes(nbytes, device)))
             found = {}
             for name, factory in copies + [
-                (nm, (lambda f=f: f(problem))) for nm, f in implementations(op, device, threads)
+                (nm, (lambda f=f, p=problem: f(p))) for nm, f in implementations(op, device, threads)
             ]:
                 if memory_needed(op, name, n, max(k, 1)) > budget:
                     print(

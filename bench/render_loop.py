@@ -86,7 +86,7 @@ def main(argv=None) -> None:
         if device.is_cpu and threads and threads > 1:
             run(threads)
             results[f"{name}, {threads} threads"] = statistics.median(
-                sweep(lambda: run(threads)) for _ in range(args.sweeps)
+                sweep(lambda run=run: run(threads)) for _ in range(args.sweeps)
             )
     if device.is_cuda:
         with wp.ScopedCapture(device=device) as capture:

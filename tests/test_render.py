@@ -161,5 +161,5 @@ def test_bad_input(fitted):
     with pytest.raises(vsynth.NoPrincipalLogarithm):
         TransferPlan(np.diag([-1.0, -1.0, 1.0, 1.0]))
     if not CUDA:
-        with pytest.raises(Exception):
+        with pytest.raises(InvalidInput, match="device"):
             TransferPlan(fitted.M, device="cuda")

@@ -147,7 +147,10 @@ class TransferPlan:
         M = check_matrix(M, "M", (4, 4))
         if int(capacity) < 1:
             raise InvalidInput(f"capacity: expected a positive count, got {capacity}")
-        self.device = wp.get_device(device)
+        try:
+            self.device = wp.get_device(device)
+        except Exception as exc:  # Warp raises RuntimeError/ValueError for unknown devices
+            raise InvalidInput(f"device: {device!r} is not available ({exc})") from None
         self.capacity = int(capacity)
         balanced, (self._d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
         self._log = principal_logarithm(balanced)  # raises NoPrincipalLogarithm once, here
