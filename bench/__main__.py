@@ -198,7 +198,9 @@ def run(args) -> dict:
             nbytes = peers.bytes_per_point(op, k) * n
             copies = [("copy", lambda nbytes=nbytes: peers.copy_same_bytes(nbytes, device))]
             if device == "cpu" and threads > 1:
-                copies.append((f"copy-{threads}threads", lambda nbytes=nbytes: peers.copy_same_bytes(nbytes, device, threads)))
+                copies.append(
+                    (f"copy-{threads}threads", lambda nbytes=nbytes: peers.copy_same_bytes(nbytes, device, threads))
+                )
             if device.startswith("cuda"):
                 copies.append(("torch-copy", lambda nbytes=nbytes: peers.torch_copy_same_bytes(nbytes, device)))
             found = {}

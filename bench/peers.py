@@ -26,9 +26,13 @@ def bytes_per_point(op: str, k: int) -> int:
 # ------------------------------------------------------------------- vsynth (Warp)
 
 
+def _columns(x, device):
+    """(N, 2) points → (2, N) device columns: the structure of arrays the kernels read."""
+    return wp.array(np.ascontiguousarray(x.T), device=device)
+
+
 def warp_mu(p, device, threads=None):
-    xi = wp.array(p.x_i, dtype=wp.vec2f, device=device)
-    xj = wp.array(p.x_j, dtype=wp.vec2f, device=device)
+    xi, xj = _columns(p.x_i, device), _columns(p.x_j, device)
     mu = wp.empty(len(p.x_i), dtype=wp.float32, device=device)
     return lambda: launch_structure(p.A, p.e, xi, xj, mu, threads=threads)
 
@@ -36,9 +40,9 @@ def warp_mu(p, device, threads=None):
 def warp_transfer(p, device, threads=None):
     plan = TransferPlan(p.M, capacity=len(p.t), device=device)
     plan.set_times(p.t)
-    xi = wp.array(p.x_i, dtype=wp.vec2f, device=device)
+    xi = _columns(p.x_i, device)
     mu = wp.array(p.mu, dtype=wp.float32, device=device)
-    out = wp.empty((len(p.t), len(p.x_i)), dtype=wp.vec2f, device=device)
+    out = wp.empty((len(p.t), 2, len(p.x_i)), dtype=wp.float32, device=device)  # views as columns
     return lambda: plan.launch(xi, mu, out, threads=threads)
 
 

@@ -1,11 +1,15 @@
-"""Transfer of N points to K virtual views in one launch (paper Eq. 29).
+"""Transfer of N points to virtual views (paper Eq. 29).
 
 ``x(t_k) = dehom(A_k x_i + μ b_k)`` with ``[A_k | b_k]`` the top three rows of ``M^{t_k}``.
-Each thread reads its point once and writes it K times. Float64 arithmetic whatever the
-storage dtype (see ``structure.py``).
+Float64 arithmetic whatever the storage dtype; structure of arrays (see ``structure.py``).
 
-Bytes per point: reads x_i and μ (3 scalars), writes K × 2 scalars — (12 + 8K) B in float32,
-(24 + 16K) B in float64; the K 3×4 matrices (96 B each) are shared by all threads.
+* :func:`transfer_points` — all K views in one launch: each thread reads its point once and
+  writes it K times. The GPU path.
+* :func:`transfer_view` — one view per launch into plain 1-D arrays: the form Warp's CPU
+  backend vectorises (the K-loop kernel runs scalar there: 5× slower per view, measured).
+
+Bytes per point and launch of all K views: reads x_i and μ (3 scalars), writes K × 2 —
+(12 + 8K) B in float32, (24 + 16K) B in float64; the K 3×4 matrices (96 B each) are shared.
 """
 
 from typing import Any
@@ -17,17 +21,41 @@ wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile
 mat34d = wp.types.matrix(shape=(3, 4), dtype=wp.float64)
 
 
+@wp.func
+def _project(m: mat34d, X: wp.vec4d):
+    """``dehom(m X)`` of one projective point, float64."""
+    y = m * X
+    w = wp.float64(1.0) / y[2]
+    return wp.vec2d(y[0] * w, y[1] * w)
+
+
 @wp.kernel
 def transfer_points(
-    x_i: wp.array(dtype=Any),  # (N,) vec2f | vec2d, pixels
-    mu: wp.array(dtype=Any),  # (N,) float32 | float64
+    u_i: wp.array(dtype=Any),  # (N,) float32 | float64, pixels in view i
+    v_i: wp.array(dtype=Any),
+    mu: wp.array(dtype=Any),  # (N,)
     mats: wp.array(dtype=mat34d),  # (K,) [A_t | b_t]
-    x_t: wp.array2d(dtype=Any),  # (K, N) vec2, pixels, out
+    u_t: wp.array2d(dtype=Any),  # (K, N) out
+    v_t: wp.array2d(dtype=Any),  # (K, N) out
 ):
     n = wp.tid()
-    a = x_i[n]
-    X = wp.vec4d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(1.0), wp.float64(mu[n]))  # X^P, Eq. 12
+    X = wp.vec4d(wp.float64(u_i[n]), wp.float64(v_i[n]), wp.float64(1.0), wp.float64(mu[n]))  # X^P, Eq. 12
     for k in range(mats.shape[0]):
-        y = mats[k] * X
-        w = wp.float64(1.0) / y[2]
-        x_t[k, n] = x_t.dtype(mu.dtype(y[0] * w), mu.dtype(y[1] * w))
+        x = _project(mats[k], X)
+        u_t[k, n] = u_t.dtype(x[0])
+        v_t[k, n] = v_t.dtype(x[1])
+
+
+@wp.kernel
+def transfer_view(
+    u_i: wp.array(dtype=Any),  # (N,) float32 | float64, pixels in view i
+    v_i: wp.array(dtype=Any),
+    mu: wp.array(dtype=Any),  # (N,)
+    m: mat34d,  # [A_t | b_t] of one t
+    u_t: wp.array(dtype=Any),  # (N,) out
+    v_t: wp.array(dtype=Any),  # (N,) out
+):
+    n = wp.tid()
+    x = _project(m, wp.vec4d(wp.float64(u_i[n]), wp.float64(v_i[n]), wp.float64(1.0), wp.float64(mu[n])))
+    u_t[n] = u_t.dtype(x[0])
+    v_t[n] = v_t.dtype(x[1])

@@ -54,7 +54,7 @@ def test_warp_arrays_and_bad_input(rng):
     x = rng.uniform(0, 1000, (50, 2))
     wi, wj = wp.array(x, dtype=wp.vec2d), wp.array(x + 3, dtype=wp.vec2d)
     y_i, y_j = vsynth.sampson_correction(F, wi, wj, 2)
-    assert isinstance(y_i, wp.array) and y_j.shape == (50,)
+    assert isinstance(y_i, wp.array) and y_j.shape == (2, 50)  # columns (structure of arrays)
     with pytest.raises(InvalidInput, match="iterations"):
         vsynth.sampson_correction(F, x, x, 0)
     with pytest.raises(InvalidInput, match=r"F: expected shape \(3, 3\)"):

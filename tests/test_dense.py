@@ -71,7 +71,10 @@ def test_warp_arrays_in_warp_arrays_out(rng, device):
     expected = vsynth.transfer_points(M, x_i, mu.numpy(), [0.2, 0.9], device=device)
     assert np.array_equal(out.numpy(), expected)
     fresh = vsynth.transfer_points(M, wi, mu, 0.5)
-    assert isinstance(fresh, wp.array) and fresh.shape == (1, 1000)
+    assert isinstance(fresh, wp.array) and fresh.shape == (1, 2, 1000)  # views as columns (K, 2, N)
+    assert np.array_equal(fresh.numpy()[0].T, vsynth.transfer_points(M, x_i, mu.numpy(), 0.5, device=device)[0])
+    columns = wp.array(np.ascontiguousarray(x_i.T, dtype=np.float32), device=device)  # (2, N) in
+    assert np.array_equal(vsynth.relative_affine_structure(A, e, columns, wj).numpy(), mu.numpy())
 
 
 def test_bad_input(rng):
@@ -90,11 +93,11 @@ def test_bad_input(rng):
         vsynth.transfer_points(M, bad, np.ones(10), 0.5)
     wi = wp.array(x_i.astype(np.float32), dtype=wp.vec2f)
     wj64 = wp.array(x_j, dtype=wp.vec2d)
-    with pytest.raises(InvalidInput, match="x_j.*vec2f"):
+    with pytest.raises(InvalidInput, match="x_j: expected 10 points of float32"):
         vsynth.relative_affine_structure(A, e, wi, wj64)
-    with pytest.raises(InvalidInput, match="x_j.*Warp array"):
+    with pytest.raises(InvalidInput, match="x_j: expected 10 points of float32 like x_i, got 10 of float64"):
         vsynth.relative_affine_structure(A, e, wi, x_j)
-    with pytest.raises(InvalidInput, match="out"):
+    with pytest.raises(InvalidInput, match=r"x_t: expected \(>= 2, 2, 10\)"):
         vsynth.transfer_points(M, wi, wp.ones(10, dtype=wp.float32), [0.1, 0.2], out=wp.empty((1, 10), dtype=wp.vec2f))
     if not CUDA:
         with pytest.raises(InvalidInput, match="device"):

@@ -7,8 +7,9 @@ from conftest import CUDA, DEVICES
 
 import vsynth
 from vsynth import InvalidInput, reference
+from vsynth._layout import point_columns
 from vsynth.motion import transfer_matrices
-from vsynth.render import TransferPlan, as_warp, launch_structure
+from vsynth.render import TransferPlan, launch_structure
 
 
 @pytest.fixture(scope="module")
@@ -103,8 +104,8 @@ def test_interactive_times_without_synchronising(rng, fitted, device):
 
 def test_numpy_and_dlpack_views_are_zero_copy(rng, fitted):
     x_i, x_j, mu = dense(rng, 1000, fitted)
-    a = as_warp(x_i, True)
-    assert a.dtype == wp.vec2f and a.shape == (1000,) and a.ptr == x_i.ctypes.data
+    u, v = point_columns(x_i, "x_i")  # (N, 2) rows seen as two strided columns
+    assert u.ptr == x_i.ctypes.data and v.ptr == x_i.ctypes.data + 4 and u.strides == (8,)
     out = np.zeros((1, 1000, 2), np.float32)
     plan = TransferPlan(fitted.M, device="cpu")
     plan.set_times(0.5)
@@ -156,7 +157,7 @@ def test_bad_input(fitted):
         plan.launch(x, wp.zeros(10, dtype=wp.float32), wp.zeros((1, 10), dtype=wp.vec2f))
     with pytest.raises(InvalidInput, match="x_i: expected"):
         plan.launch(np.zeros((10, 3), np.float32), wp.zeros(10, dtype=wp.float32), wp.zeros((2, 10), dtype=wp.vec2f))
-    with pytest.raises(InvalidInput, match="x_j, mu"):
+    with pytest.raises(InvalidInput, match="x_j: expected 10 points"):
         launch_structure(fitted.A_inf, fitted.epipole, x, wp.zeros(9, dtype=wp.vec2f), wp.zeros(10, dtype=wp.float32))
     with pytest.raises(vsynth.NoPrincipalLogarithm):
         TransferPlan(np.diag([-1.0, -1.0, 1.0, 1.0]))

@@ -6,7 +6,7 @@ import pytest
 from conftest import SCENES, TIMES, TRANSFER_TOL
 from test_fundamental import true_fundamental
 
-from vsynth import DegenerateConfiguration, ViewSynthesis
+from vsynth import ViewSynthesis
 from vsynth.conventions import apply_homography
 from vsynth.fundamental import epipoles_from_fundamental, fundamental_matrix_from_correspondences
 from vsynth.infinite import infinite_homography_from_cameras
@@ -123,7 +123,9 @@ def test_refined_pipeline_under_noise_and_outliers(paper, rng):
     assert np.all(rmse["outliers"] < 1.15 * rmse["refined"]), rmse
 
 
-def test_refine_reports_inliers_and_rejects_an_outlier_reference(paper, rng):
+def test_refine_reports_inliers_and_any_reference_only_fixes_a_gauge(paper, rng):
+    """Corrected onto F, even a gross outlier serves as reference: it fixes the scale of e
+    and μ (a gauge), not the views — x(t) agrees with the one from a genuine reference."""
     obs = corrupt(paper.observe(0.5, rng), rng, 0.25)
     vs = ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True, **obs.fit_arguments())
     assert vs.inliers.sum() < len(obs.x_i) and set(vs.plane_inliers) == {0, 1, 2, 3}
@@ -131,5 +133,8 @@ def test_refine_reports_inliers_and_rejects_an_outlier_reference(paper, rng):
     args = obs.fit_arguments()
     args["reference"] = bad
     args["plane"] = np.where(np.arange(len(obs.x_i)) == bad, -1, obs.plane)
-    with pytest.raises(DegenerateConfiguration, match=f"reference: correspondence {bad} is an outlier"):
-        ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True, **args)
+    other = ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True, **args)
+    assert abs(other.beta - vs.beta) > 1e-3  # a different gauge…
+    obj = paper.object_index
+    x, y = (v.transfer([0.3, 0.8], dtype=np.float64)[:, obj] for v in (vs, other))
+    assert np.abs(x - y).max() < 1e-3  # …the same views (measured 5e-8 px; one plane point fewer)

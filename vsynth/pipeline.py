@@ -525,9 +525,7 @@ def _reference(reference, n, labels, used_planes, q_j, e_ji, inliers) -> int:
                 f"reference: correspondence {ref} lies on plane {int(labels[ref])}, a reference plane of the "
                 "method; the reference point must be off the planes"
             )
-        if not inliers[ref]:
-            raise DegenerateConfiguration(f"reference: correspondence {ref} is an outlier of the epipolar geometry")
-        return ref
+        return ref  # an outlier is fine once corrected onto F: the reference fixes only a gauge
     off_planes = (np.zeros(n, bool) if labels is None else labels == -1) & inliers
     candidates = np.flatnonzero(off_planes if off_planes.any() else ~on_used & inliers)
     if candidates.size == 0:

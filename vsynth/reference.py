@@ -59,3 +59,9 @@ def sampson_correction(x_i, x_j, F, iterations: int) -> tuple[np.ndarray, np.nda
         c_i = z_i - k[:, None] * Ftq[:, :2]
         c_j = z_j - k[:, None] * Fp[:, :2]
     return c_i, c_j
+
+
+def transfer_view(m, x_i, mu) -> np.ndarray:
+    """One view of :func:`transfer_points`: ``dehom(A_t x_i + μ b_t)`` for one ``[A_t | b_t]``
+    (3, 4) → ``(N, 2)``."""
+    return transfer_points(np.asarray(m)[None], x_i, mu)[0]

@@ -1,22 +1,22 @@
 """Entry points for render loops: Warp-native, preallocated, asynchronous, capturable.
 
-:class:`TransferPlan` keeps what a t-sweep needs between steps: the logarithm of M
-(computed once), a pinned host buffer and a device buffer for up to ``capacity`` matrices
-``[A_t | b_t]``. Per step it allocates no device memory and never synchronises the host:
+* :func:`launch_structure` enqueues the μ kernel, :func:`launch_correction` the Sampson
+  correction, each into preallocated outputs.
+* :class:`TransferPlan` keeps what a t-sweep needs between steps: the logarithm of M
+  (computed once), pinned host buffers and a device buffer for up to ``capacity`` matrices
+  ``[A_t | b_t]``; :meth:`TransferPlan.launch` enqueues the transfer into a preallocated
+  output.
 
-* :meth:`TransferPlan.write_times` fills a pinned buffer on the host (``M^t`` by
-  ``expm(t·L)``, ~30 µs per t);
-* :meth:`TransferPlan.upload` enqueues one asynchronous host→device copy of it;
-* :meth:`TransferPlan.launch` enqueues the transfer kernel into a preallocated output, for
-  all written times or a range of them.
+None of them allocates device memory or synchronises the host; they run on the device of
+their inputs and on its current stream (or the given one), so they can be captured in a
+CUDA graph (``wp.ScopedCapture``) and replayed. On the CPU, where Warp runs a launch on one
+thread and releases the GIL meanwhile, ``threads`` splits the points into contiguous chunks
+launched concurrently; there the transfer runs one vectorised launch per view (see
+``kernels/transfer.py``), on a GPU one launch writes all K views.
 
-:func:`launch_structure` enqueues the μ kernel likewise. Everything runs on the device and
-current stream of the inputs (or a given stream), so the upload and the launches can be
-captured in a CUDA graph (``wp.ScopedCapture``) and replayed. On the CPU, where Warp runs a kernel on one thread and releases the GIL
-while it runs, ``threads`` splits a launch into contiguous chunks run concurrently.
-
-Inputs may be Warp arrays, PyTorch tensors (zero-copy through ``wp.from_torch``) or any
-DLPack exporter (``wp.from_dlpack``); see :func:`as_warp`.
+Inputs: Warp arrays, PyTorch tensors (``wp.from_torch``) or any DLPack exporter, NumPy on the
+CPU included — zero-copy. Points as N vec2, (N, 2) or (2, N); views as (K, 2, N) (the
+contiguous, fastest layout), (K, N, 2) or (K, N) vec2. See :mod:`vsynth._layout`.
 """
 
 from __future__ import annotations
@@ -30,39 +30,11 @@ import warp as wp
 from vsynth import kernels
 
 from ._checks import check_matrix, check_times
+from ._layout import as_warp, point_columns, same_device, scalar_column, view_columns
 from .errors import InvalidInput
 from .motion import principal_logarithm
 
-_VECTORS = {wp.float32: wp.vec2f, wp.float64: wp.vec2d}
 _POOLS: dict[int, ThreadPoolExecutor] = {}
-
-
-def as_warp(value, vector: bool, name: str = "array"):
-    """A zero-copy Warp view of a Warp array, a PyTorch tensor or a DLPack exporter.
-
-    ``vector``: an (N, 2) float tensor becomes N vec2; else the array keeps its shape.
-    """
-    if isinstance(value, wp.array):
-        return value
-    if type(value).__module__.startswith("torch"):
-        dtype = None
-        if vector:
-            dtype = {"torch.float32": wp.vec2f, "torch.float64": wp.vec2d}.get(str(value.dtype))
-            if dtype is None or value.ndim < 2 or value.shape[-1] != 2:
-                raise InvalidInput(
-                    f"{name}: expected a float32/float64 tensor of shape (..., 2), got {tuple(value.shape)} {value.dtype}"
-                )
-        return wp.from_torch(value.contiguous() if not value.is_contiguous() else value, dtype=dtype)
-    if hasattr(value, "__dlpack__"):  # NumPy (zero-copy on the CPU), CuPy, JAX…
-        a = wp.from_dlpack(value)
-        if vector:
-            if a.ndim < 2 or a.shape[-1] != 2 or a.dtype not in _VECTORS:
-                raise InvalidInput(f"{name}: expected float32/float64 data of shape (..., 2), got {a.shape} {a.dtype}")
-            a = wp.array(ptr=a.ptr, dtype=_VECTORS[a.dtype], shape=a.shape[:-1], device=a.device, copy=False)
-        return a
-    raise InvalidInput(
-        f"{name}: expected a Warp array, a PyTorch tensor or a DLPack exporter, got {type(value).__name__}"
-    )
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
@@ -71,55 +43,67 @@ def _pool(threads: int) -> ThreadPoolExecutor:
     return _POOLS[threads]
 
 
-def _chunks(n: int, threads: int):
-    edges = np.linspace(0, n, threads + 1).astype(int)
-    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
-
-
-def _run(kernel, n: int, device, stream, threads, arguments) -> None:
-    """Launch ``kernel`` over n points; on the CPU with ``threads`` > 1 as concurrent chunks.
-
-    ``arguments(start, stop)`` returns (inputs, outputs) for the chunk [start, stop)."""
+def _split(n: int, device, threads) -> list[tuple[int, int]]:
+    """Contiguous chunks of the points: one per thread on the CPU, else one."""
     if device.is_cpu and threads and threads > 1 and n >= 2 * threads:
-        futures = []
-        for a, b in _chunks(n, threads):
-            inputs, outputs = arguments(a, b)
-            futures.append(
-                _pool(threads).submit(wp.launch, kernel, dim=b - a, inputs=inputs, outputs=outputs, device=device)
-            )
-        for f in futures:
-            f.result()
+        edges = np.linspace(0, n, threads + 1).astype(int)
+        return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+    return [(0, n)]
+
+
+def _run(chunks, work) -> None:
+    """``work(start, stop)`` for each chunk: concurrently if there are several."""
+    if len(chunks) == 1:
+        work(*chunks[0])
         return
-    inputs, outputs = arguments(0, n)
-    wp.launch(kernel, dim=n, inputs=inputs, outputs=outputs, device=device, stream=stream)
-
-
-def _same_device(*arrays):
-    device = arrays[0].device
-    for a in arrays[1:]:
-        if a.device != device:
-            raise InvalidInput(f"arrays: on {device} and {a.device}; all must share one device")
-    return device
+    for f in [_pool(len(chunks)).submit(work, a, b) for a, b in chunks]:
+        f.result()
 
 
 def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | None = None) -> None:
-    """Enqueue the μ kernel (Eq. 11) writing into the preallocated ``mu``.
-
-    x_i, x_j : N vec2f / vec2d (Warp, PyTorch or DLPack); mu : N scalars of the same precision.
-    No allocation, no synchronisation; device and stream of the inputs unless ``stream``.
-    """
+    """Enqueue the μ kernel (Eq. 11) writing into the preallocated ``mu`` (N,)."""
     A = wp.mat33d(*check_matrix(A_inf, "A_inf", (3, 3)).ravel())
     e = wp.vec3d(*check_matrix(e_ji, "e_ji", (3,)))
-    x_i, x_j = as_warp(x_i, True, "x_i"), as_warp(x_j, True, "x_j")
-    mu = as_warp(mu, False, "mu")
-    n = x_i.shape[0]
-    if x_j.shape != (n,) or mu.shape != (n,) or x_j.dtype != x_i.dtype:
+    u_i, v_i = point_columns(x_i, "x_i")
+    u_j, v_j = point_columns(x_j, "x_j")
+    n = u_i.shape[0]
+    if u_j.shape[0] != n or u_j.dtype != u_i.dtype:
         raise InvalidInput(
-            f"x_j, mu: expected {n} points of {x_i.dtype.__name__} and {n} scalars, got {x_j.shape}, {mu.shape}"
+            f"x_j: expected {n} points of {u_i.dtype.__name__} like x_i, got {u_j.shape[0]} of {u_j.dtype.__name__}"
         )
-    device = _same_device(x_i, x_j, mu)
-    _run(kernels.relative_affine_structure, n, device, stream, threads,
-         lambda a, b: ([x_i[a:b], x_j[a:b], A, e], [mu[a:b]]))  # fmt: skip
+    mu = scalar_column(mu, "mu", n, u_i.dtype)
+    device = same_device(u_i, u_j, mu)
+
+    def work(a, b):
+        inputs = [u_i[a:b], v_i[a:b], u_j[a:b], v_j[a:b], A, e]
+        wp.launch(
+            kernels.relative_affine_structure, dim=b - a, inputs=inputs, outputs=[mu[a:b]], device=device, stream=stream
+        )
+
+    _run(_split(n, device, threads), work)
+
+
+def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None, threads: int | None = None) -> None:
+    """Enqueue the Sampson correction of (x_i, x_j) onto F into the preallocated (y_i, y_j)."""
+    F64 = wp.mat33d(*check_matrix(F, "F", (3, 3)).ravel())
+    if not isinstance(iterations, (int, np.integer)) or iterations < 1:
+        raise InvalidInput(f"iterations: expected a positive integer, got {iterations!r}")
+    cols = [point_columns(a, name) for a, name in ((x_i, "x_i"), (x_j, "x_j"), (y_i, "y_i"), (y_j, "y_j"))]
+    n, dtype = cols[0][0].shape[0], cols[0][0].dtype
+    for (u, _), name in zip(cols[1:], ("x_j", "y_i", "y_j")):
+        if u.shape[0] != n or u.dtype != dtype:
+            raise InvalidInput(
+                f"{name}: expected {n} points of {dtype.__name__} like x_i, got {u.shape[0]} of {u.dtype.__name__}"
+            )
+    device = same_device(*(c[0] for c in cols))
+    (u_i, v_i), (u_j, v_j), (cu_i, cv_i), (cu_j, cv_j) = cols
+
+    def work(a, b):
+        inputs = [u_i[a:b], v_i[a:b], u_j[a:b], v_j[a:b], F64, int(iterations)]
+        outputs = [cu_i[a:b], cv_i[a:b], cu_j[a:b], cv_j[a:b]]
+        wp.launch(kernels.sampson_correction, dim=b - a, inputs=inputs, outputs=outputs, device=device, stream=stream)
+
+    _run(_split(n, device, threads), work)
 
 
 class TransferPlan:
@@ -155,7 +139,7 @@ class TransferPlan:
         balanced, (self._d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
         self._log = principal_logarithm(balanced)  # raises NoPrincipalLogarithm once, here
         mat34d = kernels.transfer.mat34d
-        if self.device.is_cpu:  # the kernel reads the host buffer itself
+        if self.device.is_cpu:  # the kernels read the host buffer itself
             self._host = [wp.zeros(self.capacity, dtype=mat34d, device="cpu")]
             self.matrices = self._host[0]
         else:
@@ -196,9 +180,10 @@ class TransferPlan:
         self, x_i, mu, x_t, *, first: int = 0, count: int | None = None, stream=None, threads: int | None = None
     ) -> None:
         """Enqueue the transfer of N points to views ``first … first + count − 1`` of the
-        written times (default: all), into ``x_t[:count]``.
+        written times (default: all) into ``x_t[:count]``.
 
-        x_i : N vec2 (Warp, PyTorch or DLPack); mu : N scalars; x_t : (>= count, N) vec2.
+        x_i : N points; mu : (N,) of their precision; x_t : views, (>= count, 2, N) or
+        (>= count, N, 2).
         """
         if self.count == 0:
             raise InvalidInput("t: no times written; call write_times or set_times first")
@@ -207,16 +192,38 @@ class TransferPlan:
             raise InvalidInput(
                 f"first, count: views {first}…{first + count - 1} are not among the {self.count} written"
             )
-        x_i, mu = as_warp(x_i, True, "x_i"), as_warp(mu, False, "mu")
-        x_t = as_warp(x_t, True, "x_t")
-        n = x_i.shape[0]
-        if mu.shape != (n,) or x_t.ndim != 2 or x_t.shape[0] < count or x_t.shape[1] != n or x_t.dtype != x_i.dtype:
-            raise InvalidInput(
-                f"mu, x_t: expected ({n},) and (>= {count}, {n}) of {x_i.dtype.__name__}, got {mu.shape} and {x_t.shape}"
-            )
-        device = _same_device(x_i, mu, x_t)
+        u_i, v_i = point_columns(x_i, "x_i")
+        n, dtype = u_i.shape[0], u_i.dtype
+        mu = scalar_column(mu, "mu", n, dtype)
+        u_t, v_t = view_columns(x_t, "x_t", count, n, dtype)
+        device = same_device(u_i, mu, u_t)
         if device != self.device:
             raise InvalidInput(f"x_i: on {device}, but the plan's matrices are on {self.device}")
-        mats = self.matrices[first : first + count]
-        _run(kernels.transfer_points, n, device, stream, threads,
-             lambda a, b: ([x_i[a:b], mu[a:b], mats], [x_t[:count, a:b]]))  # fmt: skip
+        if device.is_cpu:
+            rows = self._views[0][first : first + count]  # the CPU kernels read host matrices
+
+            def work(a, b):
+                for k, m in enumerate(rows):
+                    inputs = [u_i[a:b], v_i[a:b], mu[a:b], kernels.transfer.mat34d(*m.ravel())]
+                    wp.launch(
+                        kernels.transfer_view,
+                        dim=b - a,
+                        inputs=inputs,
+                        outputs=[u_t[k, a:b], v_t[k, a:b]],
+                        device=device,
+                    )
+
+            _run(_split(n, device, threads), work)
+            return
+        inputs = [u_i, v_i, mu, self.matrices[first : first + count]]
+        wp.launch(
+            kernels.transfer_points,
+            dim=n,
+            inputs=inputs,
+            outputs=[u_t[:count], v_t[:count]],
+            device=device,
+            stream=stream,
+        )
+
+
+__all__ = ["TransferPlan", "as_warp", "launch_correction", "launch_structure"]
