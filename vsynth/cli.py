@@ -39,6 +39,17 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument("--refine", action="store_true", help="also run the refined pipeline on the same observations")
     exp.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
 
+    real = sub.add_parser("real", help="synthesise and evaluate on two views of a VGG Oxford multi-view set")
+    real.add_argument("path", metavar="PATH", help="folder of the set (2D/, 3D/, images/)")
+    real.add_argument("--views", nargs=2, required=True, metavar=("A", "B"))
+    real.add_argument("-t", type=float, default=0.5, help="virtual view to evaluate (default: %(default)s)")
+    real.add_argument("--planes", choices=("3d", "auto"), default="3d", help="segment planes from the 3D points or the images alone")
+    real.add_argument("--method", choices=("pln", "plnvp", "ppm"), default="pln")
+    real.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True, help="refined estimation (default: on)")
+    real.add_argument("--heldout", nargs="*", default=None, metavar="V", help="frames between A and B to synthesise and compare")
+    real.add_argument("--seed", type=int, default=0)
+    real.add_argument("--out", default=None, help="folder for the figure (default: none)")
+
     synth = sub.add_parser("synth", help="transfer the correspondences of SCENE.npz to the virtual views at T")
     synth.add_argument("scene", metavar="SCENE.npz")
     synth.add_argument(
@@ -102,6 +113,11 @@ def main(argv=None) -> int:
                 workers=args.workers, command=command,
             )  # fmt: skip
             print(text)
+        elif args.command == "real":
+            from .real import run_real
+
+            print(run_real(args.path, *args.views, t=args.t, planes=args.planes, method=args.method, refine=args.refine,
+                           seed=args.seed, heldout=args.heldout, out=args.out))  # fmt: skip
         else:
             _synth(args)
     except VSynthError as exc:

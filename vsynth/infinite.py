@@ -184,6 +184,8 @@ def infinite_homography_from_parallel_planes(
         )
     (u, u2), *_ = np.linalg.lstsq(system, rhs, rcond=None)
     residual = np.linalg.norm(system @ [u, u2] - rhs) / max(np.linalg.norm(rhs), 1e-300)
+    if max_residual is None:  # the caller wants the residual itself (pencil_residual)
+        return residual
     if residual > max_residual:
         raise DegenerateConfiguration(
             f"pairs: the two pencils of plane homographies do not meet in one A∞ (relative residual "
@@ -248,3 +250,9 @@ def vanishing_point_sines(A_pi, A_omega, e_ji, x0_i, x0_j, vp_i) -> np.ndarray:
     return np.array(
         [_sine_to_line(p, line, np.asarray(x0_i, dtype=np.float64)) for p in check_homogeneous(vp_i, "vp_i")]
     )
+
+
+def pencil_residual(pairs, e_ji, x0_i, x0_j, *, frame=None) -> float:
+    """The relative residual of the Sec. 5.2.2 system for two parallel pairs: how far their
+    pencils of plane homographies are from meeting in one A∞ (0 when they do)."""
+    return infinite_homography_from_parallel_planes(pairs, e_ji, x0_i, x0_j, frame=frame, max_residual=None)

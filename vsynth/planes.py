@@ -1,0 +1,280 @@
+"""Plane segmentation for a pair of views, and the test of which planes are parallel.
+
+Two ways to label the correspondences with planes:
+
+* :func:`planes_from_points3d` — as the paper did with its structure-from-motion points:
+  sequential RANSAC plane fits in 3D, each validated by a homography RANSAC in the images
+  (only the points a plane homography transfers are kept); their 3D normals decide which
+  are parallel (the vanishing-point test below is reported beside);
+* :func:`planes_from_images` — from the correspondences alone: sequential RANSAC of
+  homographies compatible with F.
+
+Which planes are parallel (:func:`parallel_pairs`): for two planes π, ω the map
+``H = A(ω)⁻¹ A(π)`` of image i onto itself is a planar homology whose vertex is the epipole
+and whose axis is the image of the line π ∩ ω. For parallel planes that line is at infinity,
+so the axis is their vanishing line: the vanishing points of the image segments lying on
+either plane must be on it. Pairs whose homology is nearly the identity (``|μ − 1|``, its
+characteristic ratio, small: planes too close, or motion parallel to them) are rejected as
+degenerate. With 3D points the normals decide as well. Two accepted pairs must finally give
+one A∞ (the pencil test of :func:`vsynth.infinite.infinite_homography_from_parallel_planes`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .conventions import homogeneous, normalizing_similarity
+from .errors import DegenerateConfiguration
+from .fundamental import epipoles_from_fundamental
+from .homography import homography_from_fundamental
+from .robust import homography_msac
+from .vanishing import vanishing_point_from_segments
+
+#: Smallest |μ − 1| of the homology of two planes for a usable parallel pair.
+MIN_HOMOLOGY_STRENGTH = 0.01
+#: Largest sine by which a vanishing point of the planes' segments may miss being a fixed
+#: point of their homology (on its axis) for a parallel pair.
+MAX_AXIS_SINE = 0.02
+
+
+@dataclass
+class Plane:
+    """A plane found in a pair of views."""
+
+    label: int
+    members: np.ndarray  # indices into the correspondences
+    homography: np.ndarray  # (3, 3), x_j ≅ A x_i, compatible with F
+    normal: np.ndarray | None = None  # unit 3D normal (3D segmentation only)
+    offset: float | None = None  # n·X = offset
+
+
+@dataclass
+class PairDecision:
+    """Why two planes were, or were not, accepted as parallel."""
+
+    a: int
+    b: int
+    accepted: bool
+    strength: float  # |μ − 1| of their homology
+    axis_sines: list = field(default_factory=list)  # of the vanishing points on the planes
+    normal_angle_deg: float | None = None
+    reason: str = ""
+
+
+def labels_of(planes: list[Plane], n: int) -> np.ndarray:
+    labels = np.full(n, -1)
+    for p in planes:
+        labels[p.members] = p.label
+    return labels
+
+
+def _fit_plane(X: np.ndarray) -> tuple[np.ndarray, float]:
+    c = X.mean(axis=0)
+    n = np.linalg.svd(X - c)[2][-1]
+    return n, float(n @ c)
+
+
+def dominant_directions(segments3d: np.ndarray, rng, *, angle_deg: float = 5.0, min_lines: int = 4, max_directions: int = 3) -> list[np.ndarray]:
+    """Main directions of 3D segments (L, 6) by sequential RANSAC on their unit directions."""
+    d = segments3d[:, 3:] - segments3d[:, :3]
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    cos_tol = np.cos(np.radians(angle_deg))
+    remaining, found = np.arange(len(d)), []
+    while len(remaining) >= min_lines and len(found) < max_directions:
+        support = np.abs(d[remaining] @ d[remaining].T) > cos_tol  # every segment as a hypothesis
+        best = remaining[support[int(np.argmax(support.sum(axis=1)))]]
+        if len(best) < min_lines:
+            break
+        # principal direction of the supporting segments (sign-free)
+        found.append(np.linalg.eigh(d[best].T @ d[best])[1][:, -1])
+        remaining = np.setdiff1d(remaining, best)
+    return found
+
+
+def planes_from_points3d(X, x_i, x_j, F, rng, *, threshold: float, normals=None, min_points: int = 12,
+                         max_planes: int = 8, pixel_threshold: float = 1.5) -> list[Plane]:  # fmt: skip
+    """Sequential 3D plane RANSAC on the points X (N, 3) of the correspondences, each plane
+    validated by an F-compatible homography RANSAC on its correspondences (pixels).
+
+    ``normals``: candidate plane normals (e.g. the dominant directions of the set's 3D
+    segments, :func:`dominant_directions`); then a hypothesis is a normal and one point, which
+    keeps RANSAC from slicing diagonally through several surfaces. Without, three points.
+    """
+    _, e_ji = epipoles_from_fundamental(F)
+    remaining = np.arange(len(X))
+    planes = []
+    while len(remaining) >= min_points and len(planes) < max_planes:
+        best = None
+        for _ in range(400):
+            if normals:
+                n = normals[rng.integers(len(normals))]
+                origin = X[rng.choice(remaining)]
+            else:
+                sample = rng.choice(remaining, 3, replace=False)
+                n = np.cross(X[sample[1]] - X[sample[0]], X[sample[2]] - X[sample[0]])
+                if np.linalg.norm(n) < 1e-12:
+                    continue
+                n, origin = n / np.linalg.norm(n), X[sample[0]]
+            inliers = remaining[np.abs((X[remaining] - origin) @ n) < threshold]
+            if best is None or len(inliers) > len(best[0]):
+                best = (inliers, n)
+        if best is None or len(best[0]) < min_points:
+            break
+        best, n = best
+        for _ in range(3):  # refit the plane (normal too) to its inliers: a 2° normal error
+            n, d = _fit_plane(X[best])  # smears a plane 20 depth units long by 0.7 units
+            best = remaining[np.abs(X[remaining] @ n - d) < threshold]
+            if len(best) < 3:
+                break
+        try:
+            fit = homography_msac(F, e_ji, x_i[best], x_j[best], rng, threshold=pixel_threshold)
+        except DegenerateConfiguration:
+            remaining = np.setdiff1d(remaining, best)
+            continue
+        members = best[fit.inliers]
+        remaining = np.setdiff1d(remaining, best)
+        if len(members) >= min_points:
+            n, d = _fit_plane(X[members])
+            planes.append(Plane(len(planes), members, fit.model, n, d))
+    return planes
+
+
+def planes_from_images(x_i, x_j, F, rng, *, threshold: float = 1.0, min_points: int = 12, max_planes: int = 8) -> list[Plane]:
+    """Sequential RANSAC of homographies compatible with F on the correspondences (pixels)."""
+    _, e_ji = epipoles_from_fundamental(F)
+    remaining = np.arange(len(x_i))
+    planes = []
+    while len(remaining) >= min_points and len(planes) < max_planes:
+        try:
+            fit = homography_msac(F, e_ji, x_i[remaining], x_j[remaining], rng, threshold=threshold)
+        except DegenerateConfiguration:
+            break
+        members = remaining[fit.inliers]
+        if len(members) < min_points:
+            break
+        H = homography_from_fundamental(F, e_ji, x_i[members], x_j[members])
+        planes.append(Plane(len(planes), members, H))
+        remaining = np.setdiff1d(remaining, members)
+    return planes
+
+
+def homology_strength(A_pi: np.ndarray, A_omega: np.ndarray) -> tuple[float, np.ndarray]:
+    """|μ − 1| of the planar homology ``A(ω)⁻¹ A(π)`` and its axis (a line of image i).
+
+    The homology has a double eigenvalue (its axis: fixed points) and a single one (its
+    vertex); μ is their ratio.
+    """
+    H = np.linalg.solve(A_omega, A_pi)
+    H = H / np.cbrt(np.linalg.det(H))
+    w, V = np.linalg.eig(H)
+    # the single eigenvalue is the one farthest from the other two
+    spread = [abs(w[k] - w[(k + 1) % 3]) + abs(w[k] - w[(k + 2) % 3]) for k in range(3)]
+    single = int(np.argmax(spread))
+    double = [k for k in range(3) if k != single]
+    lam = w[double].mean()
+    mu = w[single] / lam
+    axis = np.cross(V[:, double[0]], V[:, double[1]])
+    axis = np.real(axis / (axis[np.argmax(np.abs(axis))]))
+    return float(abs(mu - 1)), axis
+
+
+def segments_on_plane(plane: Plane, seg_i: np.ndarray, seg_j: np.ndarray, tol: float = 1.5) -> np.ndarray:
+    """Matched segments lying on a plane: both endpoints of the segment in image i, moved by
+    the plane homography, fall within ``tol`` pixels of the matched segment's line in image j."""
+    ends = homogeneous(seg_i.reshape(-1, 2)) @ plane.homography.T
+    ends = (ends[:, :2] / ends[:, 2:]).reshape(-1, 2, 2)
+    lines = np.cross(homogeneous(seg_j[:, 0]), homogeneous(seg_j[:, 1]))
+    lines /= np.linalg.norm(lines[:, :2], axis=1, keepdims=True)
+    dist = np.abs(np.einsum("lk,lek->le", lines, homogeneous(ends.reshape(-1, 2)).reshape(-1, 2, 3)))
+    long_enough = np.linalg.norm(seg_i[:, 1] - seg_i[:, 0], axis=1) > 15
+    return np.flatnonzero((dist.max(axis=1) < tol) & long_enough)
+
+
+def vanishing_points(segments: np.ndarray, rng, *, max_points: int = 3, min_segments: int = 2, angle_deg: float = 1.5):
+    """Vanishing points of image segments (L, 2, 2), clustered by direction (sequential RANSAC).
+
+    A segment supports a vanishing point when the direction from its midpoint to the point is
+    within ``angle_deg`` of its own. Returns [(vp (3,), segment indices)], most supported first.
+    """
+    remaining = np.arange(len(segments))
+    found = []
+    mid = segments.mean(axis=1)
+    direction = segments[:, 1] - segments[:, 0]
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    lines = np.cross(homogeneous(segments[:, 0]), homogeneous(segments[:, 1]))
+    cos_tol = np.cos(np.radians(angle_deg))
+
+    def support(v, idx):
+        to = v[:2][None, :] - v[2] * mid[idx]  # direction from the midpoint towards v (also at infinity)
+        norm = np.linalg.norm(to, axis=1)
+        cos = np.abs((to * direction[idx]).sum(axis=1)) / np.maximum(norm, 1e-300)
+        return idx[cos > cos_tol]
+
+    while len(remaining) >= min_segments and len(found) < max_points:
+        best = np.array([], dtype=int)
+        for _ in range(200):
+            a, b = rng.choice(remaining, 2, replace=False)
+            v = np.cross(lines[a], lines[b])
+            if np.linalg.norm(v) == 0:
+                continue
+            s = support(v / np.linalg.norm(v), remaining)
+            if len(s) > len(best):
+                best = s
+        if len(best) < min_segments:
+            break
+        v = vanishing_point_from_segments(segments[best])
+        best = support(v, remaining)
+        if len(best) < min_segments:
+            break
+        found.append((vanishing_point_from_segments(segments[best]), best))
+        remaining = np.setdiff1d(remaining, best)
+    return found
+
+
+def fixed_point_sine(vp: np.ndarray, A_pi: np.ndarray, A_omega: np.ndarray, frame: np.ndarray) -> float:
+    """How far a vanishing point of image i is from being fixed by the homology of π, ω:
+    the sine between ``A(π) v`` and ``A(ω) v`` (rays of image j, conditioned frame).
+
+    The fixed points of a homology are its axis and its vertex; for parallel planes every
+    vanishing point of the planes is on the axis, so both homographies take it to one point.
+    (This avoids computing the axis itself, ill-conditioned when the vertex — the epipole —
+    lies near it, as under forward motion along the planes.)"""
+    p, q = frame @ (A_pi @ vp), frame @ (A_omega @ vp)
+    return float(np.linalg.norm(np.cross(p, q)) / (np.linalg.norm(p) * np.linalg.norm(q)))
+
+
+def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, max_normal_angle_deg: float = 8.0,
+                   min_strength: float = MIN_HOMOLOGY_STRENGTH, max_axis_sine: float = MAX_AXIS_SINE) -> list[PairDecision]:  # fmt: skip
+    """Decide, for every two planes, whether they are a usable parallel pair (and why)."""
+    frame = normalizing_similarity(x_i)
+    on_plane = {p.label: segments_on_plane(p, seg_i, seg_j) for p in planes}
+    decisions = []
+    for ia, a in enumerate(planes):
+        for b in planes[ia + 1 :]:
+            strength, _ = homology_strength(a.homography, b.homography)
+            d = PairDecision(a.label, b.label, False, strength)
+            if a.normal is not None and b.normal is not None:
+                d.normal_angle_deg = float(np.degrees(np.arccos(min(1.0, abs(a.normal @ b.normal)))))
+            segs = np.union1d(on_plane[a.label], on_plane[b.label])
+            vps = vanishing_points(seg_i[segs], rng, max_points=2) if len(segs) >= 2 else []
+            d.axis_sines = [fixed_point_sine(vp, a.homography, b.homography, frame) for vp, _ in vps]
+            if d.normal_angle_deg is not None and d.normal_angle_deg > max_normal_angle_deg:
+                d.reason = f"normals {d.normal_angle_deg:.1f}° apart"
+            elif strength < min_strength:
+                d.reason = f"homology nearly the identity (|μ−1| = {strength:.3f} < {min_strength}): degenerate"
+            elif d.normal_angle_deg is None and d.axis_sines and max(d.axis_sines) > max_axis_sine:
+                d.reason = f"a vanishing point of their segments is not on the homology axis (sine {max(d.axis_sines):.3f})"
+            elif d.normal_angle_deg is None and len(d.axis_sines) < 2:
+                d.reason = f"{len(d.axis_sines)} vanishing point(s) from segments on the planes; two directions are needed"
+            else:
+                d.accepted = True
+                if d.normal_angle_deg is not None:
+                    d.reason = f"parallel: normals {d.normal_angle_deg:.1f}° apart"
+                    if d.axis_sines:
+                        d.reason += f" (vanishing points of their segments off the homology axis by sines ≤ {max(d.axis_sines):.3f})"
+                else:
+                    d.reason = f"parallel: the vanishing points of their segments are on the homology axis (sines ≤ {max(d.axis_sines):.3f})"
+            decisions.append(d)
+    return decisions

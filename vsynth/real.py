@@ -1,0 +1,240 @@
+"""``vsynth real``: view synthesis on a pair of VGG Oxford views, and its evaluation.
+
+1. Correspondences of the pair from the n-view tables; F robustly (MSAC + ML).
+2. Planes: from the 3D points (``3d``) or from the images alone (``auto``), see
+   :mod:`vsynth.planes`; parallel pairs by the homology test; the two pairs (``pln``) whose
+   pencils meet best, or the strongest pair plus the vanishing points of the matched
+   segments (``plnvp``).
+3. The pipeline (refined by default) and, beside it, A∞ from the camera matrices (``ppm``,
+   the floor of what a better A∞ could give).
+4. Ground truth by Eq. 22 from the given cameras (made metric, ``K [R | t]``) and 3D points:
+   RMSE, median and 95th percentile over all points seen in both views.
+5. Held-out frames between the two views: t from where their camera centres lie along the
+   path, transferred points against the corners actually observed there; the floor is the
+   ideal camera on the path (Eq. 22) against the same corners.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .conventions import dehomogenize, homogeneous, normalizing_similarity
+from .datasets import VGGSet
+from .errors import DegenerateConfiguration, InvalidInput, VSynthError
+from .fundamental import epipoles_from_fundamental
+from .infinite import MAX_PENCIL_RESIDUAL, pencil_residual
+from .motion import matrix_power
+from .pipeline import ViewSynthesis
+from .planes import dominant_directions, labels_of, parallel_pairs, planes_from_images, planes_from_points3d, vanishing_points
+from .refine import refine_fundamental
+from .robust import fundamental_matrix_msac
+
+
+@dataclass
+class Evaluation:
+    set_name: str
+    views: tuple
+    t: float
+    method: str
+    planes_mode: str
+    n_points: int
+    rmse: float | None = None
+    median: float | None = None
+    p95: float | None = None
+    floor: dict = field(default_factory=dict)  # ppm: rmse, median, p95
+    planes: list = field(default_factory=list)
+    decisions: list = field(default_factory=list)
+    pairs: list = field(default_factory=list)
+    heldout: list = field(default_factory=list)  # per frame: view, t, n, and (rmse, median, p95) of each source
+    note: str = ""
+
+
+def ground_truth(P_a, P_b, X, t) -> np.ndarray:
+    """Eq. 22: ``dehom([I|0] T_ab^t T_a X)`` for metric cameras ``K [R | t]`` → (K, N, 2)."""
+    T_a, T_b = (np.vstack([P, [0.0, 0.0, 0.0, 1.0]]) for P in (P_a, P_b))
+    X_a = homogeneous(X) @ T_a.T
+    y = np.einsum("kab,nb->kna", matrix_power(T_b @ np.linalg.inv(T_a), t)[:, :3, :], X_a)
+    return y[..., :2] / y[..., 2:]
+
+
+def _stats(d: np.ndarray) -> tuple[float, float, float]:
+    return float(np.sqrt(np.mean(d**2))), float(np.median(d)), float(np.percentile(d, 95))
+
+
+def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
+    """The two accepted parallel pairs, on four planes, whose pencils meet best (smallest
+    Sec. 5.2.2 residual); ([], None) when no two pairs meet within MAX_PENCIL_RESIDUAL."""
+    accepted = [(d.a, d.b) for d in decisions if d.accepted]
+    H = {p.label: p.homography for p in planes}
+    T = normalizing_similarity(x_i, x_j)
+    best = None
+    for p, q in itertools.combinations(accepted, 2):
+        if len({*p, *q}) < 4:
+            continue
+        try:
+            residual = pencil_residual([(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x_i[reference], x_j[reference], frame=T)
+        except DegenerateConfiguration:
+            continue
+        if best is None or residual < best[0]:
+            best = (residual, [p, q])
+    if best is None or best[0] > MAX_PENCIL_RESIDUAL:
+        return [], None if best is None else best[0]
+    return best[1], best[0]
+
+
+def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3d", method: str = "pln",
+                  refine: bool = True, seed: int = 0, heldout=None) -> tuple[Evaluation, dict]:  # fmt: skip
+    """Run and evaluate the pipeline on views a, b of the set at ``path``.
+
+    Returns the evaluation and what a figure needs (points, labels, transfers)."""
+    if planes not in ("3d", "auto"):
+        raise InvalidInput(f"planes: expected '3d' or 'auto', got {planes!r}")
+    if method not in ("pln", "plnvp", "ppm"):
+        raise InvalidInput(f"method: expected pln, plnvp or ppm, got {method!r}")
+    data = VGGSet(path)
+    ia, ib = data.index(a), data.index(b)
+    a, b = data.views[ia], data.views[ib]
+    corr = data.correspondences(a, b)
+    x_i, x_j, ids = corr.x_a, corr.x_b, corr.ids
+    P_a, P_b = data.metric_cameras[ia], data.metric_cameras[ib]
+    X = data.metric_points[ids]
+    ev = Evaluation(data.name, (a, b), t, method, planes, len(ids))
+    rng = np.random.default_rng(seed)
+    robust = fundamental_matrix_msac(x_i, x_j, rng)
+    F = refine_fundamental(robust.model, x_i[robust.inliers], x_j[robust.inliers])
+    _, e_ji = epipoles_from_fundamental(F)
+    if planes == "3d":
+        depth = (homogeneous(X) @ P_a.T)[:, 2]
+        normals = dominant_directions(data.metric_lines, rng) if len(data.lines3d) else None
+        found = planes_from_points3d(X, x_i, x_j, F, rng, threshold=0.015 * np.median(depth), normals=normals, min_points=10, pixel_threshold=3.0)
+    else:
+        found = planes_from_images(x_i, x_j, F, rng)
+    seg_i, seg_j, _ = data.line_matches(a, b)
+    decisions = parallel_pairs(found, x_i, seg_i, seg_j, rng) if found else []
+    labels = labels_of(found, len(ids))
+    ev.planes = [(p.label, len(p.members)) for p in found]
+    ev.decisions = decisions
+    off = np.flatnonzero(labels == -1)
+    reference = int(off[len(off) // 2]) if len(off) else None
+    truth = ground_truth(P_a, P_b, X, [t])[0]
+    fit_args = dict(plane=labels, refine=refine, seed=seed)
+    # the floor: A∞ from the camera matrices
+    floor = ViewSynthesis.fit(x_i, x_j, method="ppm", P_i=P_a, P_j=P_b, refine=refine, seed=seed)
+    ev.floor = dict(zip(("rmse", "median", "p95"), _stats(np.linalg.norm(floor.transfer(t, dtype=np.float64)[0] - truth, axis=1))))
+    vs = floor if method == "ppm" else None
+    if method == "pln":
+        ev.pairs, residual = _choose_pairs(found, decisions, e_ji, x_i, x_j, reference if reference is not None else 0)
+        if len(ev.pairs) < 2:
+            detail = "" if residual is None else f" (best pencil residual {residual:.3f} > {MAX_PENCIL_RESIDUAL})"
+            ev.note = f"no two parallel pairs of planes that meet in one A∞{detail}: the two-pair method does not apply to this pair"
+        else:
+            vs = ViewSynthesis.fit(x_i, x_j, method="pln", parallel=ev.pairs, reference=reference, **fit_args)
+    elif method == "plnvp":
+        accepted = sorted((d for d in decisions if d.accepted), key=lambda d: -d.strength)
+        vps = vanishing_points(seg_i, rng) if len(seg_i) >= 2 else []
+        if not accepted or not vps:
+            ev.note = "no parallel pair of planes" if not accepted else "no vanishing point from the matched segments"
+        else:
+            ev.pairs = [(accepted[0].a, accepted[0].b)]
+            segs_i = [seg_i[m] for _, m in vps]
+            segs_j = [seg_j[m] for _, m in vps]
+            try:
+                vs = ViewSynthesis.fit(x_i, x_j, method="plnvp", parallel=ev.pairs, vp_segments_i=segs_i, vp_segments_j=segs_j,
+                                       reference=reference, **fit_args)  # fmt: skip
+            except VSynthError as exc:
+                ev.note = f"plnvp: {exc}"
+    figure = dict(data=data, a=a, b=b, x_i=x_i, labels=labels, truth=truth)
+    if vs is not None:
+        x_t = vs.transfer(t, dtype=np.float64)[0]
+        ev.rmse, ev.median, ev.p95 = _stats(np.linalg.norm(x_t - truth, axis=1))
+        figure["x_t"] = x_t
+    for k in heldout or []:
+        ik = data.index(k)
+        C_a, C_b, C_k = data.centre(a), data.centre(b), data.centre(data.views[ik])
+        tk = float((C_k - C_a) @ (C_b - C_a) / ((C_b - C_a) @ (C_b - C_a)))  # where C_k lies along the path
+        seen = data.corner_table[ids, ik] >= 0
+        observed = data.corners(data.views[ik])[data.corner_table[ids[seen], ik]]
+        error = lambda x: _stats(np.linalg.norm(x - observed, axis=1))  # noqa: E731
+        ideal = error(ground_truth(P_a, P_b, X[seen], [tk])[0])  # the ideal camera on the path, Eq. 22
+        with_cameras = error(floor.transfer(tk, dtype=np.float64)[0][seen])
+        synthesised = error(vs.transfer(tk, dtype=np.float64)[0][seen]) if vs is not None and vs is not floor else None
+        ev.heldout.append(dict(view=data.views[ik], t=tk, n=int(seen.sum()), method=synthesised, ppm=with_cameras, ideal=ideal))
+    return ev, figure
+
+
+def format_evaluation(ev: Evaluation) -> str:
+    lines = [f"{ev.set_name} views {ev.views[0]}-{ev.views[1]}: {ev.n_points} common points, t = {ev.t:g}, "
+             f"method {ev.method}, planes {ev.planes_mode}"]  # fmt: skip
+    if ev.planes:
+        lines.append("  planes (label: points): " + ", ".join(f"{p}: {n}" for p, n in ev.planes))
+    for d in ev.decisions:
+        lines.append(f"  pair {d.a}-{d.b}: {'ACCEPTED' if d.accepted else 'rejected'} — {d.reason} (|μ−1| = {d.strength:.3f})")
+    if ev.pairs:
+        lines.append(f"  used parallel pairs: {ev.pairs}")
+    if ev.note:
+        lines.append(f"  {ev.note}")
+    if ev.rmse is not None:
+        lines.append(f"  A∞ from planes ({ev.method}): RMSE {ev.rmse:.3f} px, median {ev.median:.3f}, 95th percentile {ev.p95:.3f}")
+    f = ev.floor
+    lines.append(f"  A∞ from the cameras (floor): RMSE {f['rmse']:.3f} px, median {f['median']:.3f}, 95th percentile {f['p95']:.3f}")
+    for h in ev.heldout:
+        parts = [f"  held-out frame {h['view']} (t = {h['t']:.3f}, {h['n']} observed corners):"]
+        if h["method"] is not None:
+            parts.append(f"{ev.method} RMSE {h['method'][0]:.3f} px (median {h['method'][1]:.3f});")
+        parts.append(f"A∞ from cameras {h['ppm'][0]:.3f} px (median {h['ppm'][1]:.3f});")
+        parts.append(f"floor, ideal camera on the path {h['ideal'][0]:.3f} px (median {h['ideal'][1]:.3f})")
+        lines.append(" ".join(parts))
+    return "\n".join(lines)
+
+
+def plot_pair(path: str, ev: Evaluation, fig_data: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ._io import atomic_path
+
+    data = fig_data["data"]
+    img = data.image(fig_data["a"])
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.4), dpi=110, layout="constrained")
+    for ax in axes:
+        if img is not None:
+            ax.imshow(img, cmap="gray")
+        else:
+            w, h = data.image_size(fig_data["a"])
+            ax.set_xlim(0, w)
+            ax.set_ylim(h, 0)
+        ax.set_aspect("equal")
+    labels, x_i = fig_data["labels"], fig_data["x_i"]
+    cmap = plt.get_cmap("tab10")
+    axes[0].scatter(*x_i[labels < 0].T, s=6, c="white", edgecolors="k", linewidths=0.3, label="off the planes")
+    for lab in sorted(set(labels[labels >= 0].tolist())):
+        used = any(lab in p for p in ev.pairs)
+        axes[0].scatter(*x_i[labels == lab].T, s=10 if used else 5, color=cmap(lab % 10), label=f"plane {lab}" + (" (used)" if used else ""))
+    axes[0].legend(fontsize=7, loc="lower right")
+    axes[0].set_title(f"{ev.set_name} {ev.views[0]}: planes ({ev.planes_mode})", fontsize=10)
+    axes[1].scatter(*fig_data["truth"].T, s=14, marker="D", facecolors="none", edgecolors="k", linewidths=0.6, label="ground truth (Eq. 22)")
+    if "x_t" in fig_data:
+        axes[1].scatter(*fig_data["x_t"].T, s=12, marker="x", c="r", linewidths=0.8, label=f"synthesised ({ev.method}), RMSE {ev.rmse:.2f} px")
+    axes[1].legend(fontsize=7, loc="lower right")
+    axes[1].set_title(f"t = {ev.t:g} between {ev.views[0]} and {ev.views[1]}", fontsize=10)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+def run_real(path: str, a: str, b: str, *, t: float, planes: str, method: str, refine: bool, seed: int, heldout, out: str | None) -> str:
+    ev, fig = evaluate_pair(path, a, b, t=t, planes=planes, method=method, refine=refine, seed=seed, heldout=heldout)
+    text = format_evaluation(ev)
+    if out:
+        os.makedirs(out, exist_ok=True)
+        plot_pair(os.path.join(out, f"{ev.set_name}_{ev.views[0]}-{ev.views[1]}_{method}_{planes}.png"), ev, fig)
+    return text
+
+
+__all__ = ["evaluate_pair", "format_evaluation", "ground_truth", "run_real", "dehomogenize"]
