@@ -12,7 +12,6 @@ import os
 import sys
 import time
 
-import numpy as np
 import warp as wp
 from threadpoolctl import threadpool_limits
 
@@ -35,6 +34,8 @@ def main(data: str) -> None:
     here = os.path.dirname(os.path.abspath(__file__))
     figures = os.path.join(here, "real-data")
     os.makedirs(figures, exist_ok=True)
+    for old in os.listdir(figures):
+        os.remove(os.path.join(figures, old))
     rows, logs = [], []
     started = time.time()
     for name, pairs in PAIRS.items():
@@ -44,12 +45,18 @@ def main(data: str) -> None:
         for a, b in pairs:
             for planes in ("3d", "auto"):
                 for method in ("pln", "plnvp"):
-                    heldout = ["001", "002", "003"] if (name, a, b, planes, method) == ("oxford_corridor", "000", "004", "3d", "pln") else None
+                    heldout = (
+                        ["001", "002", "003"]
+                        if (name, a, b, planes, method) == ("oxford_corridor", "000", "004", "3d", "pln")
+                        else None
+                    )
                     ev, fig = evaluate_pair(path, a, b, planes=planes, method=method, refine=True, heldout=heldout)
                     logs.append(format_evaluation(ev))
-                    figure = f"{name}_{a}-{b}_{method}_{planes}.png"
-                    if planes == "3d" or ev.rmse is not None:
-                        plot_pair(os.path.join(figures, figure), ev, fig)
+                    figure = f"{name}_{a}-{b}.png"  # one figure per pair: its first result
+                    if not os.path.exists(os.path.join(figures, figure)) and (
+                        ev.rmse is not None or (planes, method) == ("auto", "plnvp")
+                    ):
+                        plot_pair(os.path.join(figures, figure), ev, fig, dpi=60)
                     rows.append((ev, figure))
                     print(logs[-1].splitlines()[0], "→", "n/a" if ev.rmse is None else f"{ev.rmse:.3f} px", flush=True)
     lines = ["# Real photographs: the VGG Oxford multi-view sets", "",
@@ -59,7 +66,7 @@ def main(data: str) -> None:
              "a better A∞ could give. \"n/a\": the method does not apply (the reason is in the log below).", "",
              "| sequence | views | # points | t | planes | method | RMSE (px) | median | 95th pct | ppm RMSE | ppm median | pairs used |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    for ev, figure in rows:
+    for ev, _figure in rows:
         value = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
         lines.append(f"| {ev.set_name} | {ev.views[0]}-{ev.views[1]} | {ev.n_points} | {ev.t:g} | {ev.planes_mode} | {ev.method} | "
                      f"{value(ev.rmse)} | {value(ev.median)} | {value(ev.p95)} | {ev.floor['rmse']:.3f} | {ev.floor['median']:.3f} | "
@@ -74,7 +81,9 @@ def main(data: str) -> None:
             lines.append(f"| {h['view']} | {h['t']:.3f} | {h['n']} | {s} | {h['ppm'][0]:.3f} (median {h['ppm'][1]:.3f}) | "
                          f"{h['ideal'][0]:.3f} (median {h['ideal'][1]:.3f}) |")  # fmt: skip
     lines += ["", "## Figures", ""]
-    lines += [f"![{f}](real-data/{f})" for ev, f in rows if os.path.exists(os.path.join(figures, f))]
+    lines += [
+        f"![{f}](real-data/{f})" for f in dict.fromkeys(f for _, f in rows) if os.path.exists(os.path.join(figures, f))
+    ]
     lines += ["", "## Log", "", "```"] + logs + ["```", ""]
     with open(os.path.join(here, "real-data.md"), "w") as f:
         f.write("\n".join(lines))

@@ -43,10 +43,16 @@ def _parser() -> argparse.ArgumentParser:
     real.add_argument("path", metavar="PATH", help="folder of the set (2D/, 3D/, images/)")
     real.add_argument("--views", nargs=2, required=True, metavar=("A", "B"))
     real.add_argument("-t", type=float, default=0.5, help="virtual view to evaluate (default: %(default)s)")
-    real.add_argument("--planes", choices=("3d", "auto"), default="3d", help="segment planes from the 3D points or the images alone")
+    real.add_argument(
+        "--planes", choices=("3d", "auto"), default="3d", help="segment planes from the 3D points or the images alone"
+    )
     real.add_argument("--method", choices=("pln", "plnvp", "ppm"), default="pln")
-    real.add_argument("--refine", action=argparse.BooleanOptionalAction, default=True, help="refined estimation (default: on)")
-    real.add_argument("--heldout", nargs="*", default=None, metavar="V", help="frames between A and B to synthesise and compare")
+    real.add_argument(
+        "--refine", action=argparse.BooleanOptionalAction, default=True, help="refined estimation (default: on)"
+    )
+    real.add_argument(
+        "--heldout", nargs="*", default=None, metavar="V", help="frames between A and B to synthesise and compare"
+    )
     real.add_argument("--seed", type=int, default=0)
     real.add_argument("--out", default=None, help="folder for the figure (default: none)")
 

@@ -76,7 +76,9 @@ def _fit_plane(X: np.ndarray) -> tuple[np.ndarray, float]:
     return n, float(n @ c)
 
 
-def dominant_directions(segments3d: np.ndarray, rng, *, angle_deg: float = 5.0, min_lines: int = 4, max_directions: int = 3) -> list[np.ndarray]:
+def dominant_directions(
+    segments3d: np.ndarray, rng, *, angle_deg: float = 5.0, min_lines: int = 4, max_directions: int = 3
+) -> list[np.ndarray]:
     """Main directions of 3D segments (L, 6) by sequential RANSAC on their unit directions."""
     d = segments3d[:, 3:] - segments3d[:, :3]
     d = d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -141,7 +143,9 @@ def planes_from_points3d(X, x_i, x_j, F, rng, *, threshold: float, normals=None,
     return planes
 
 
-def planes_from_images(x_i, x_j, F, rng, *, threshold: float = 1.0, min_points: int = 12, max_planes: int = 8) -> list[Plane]:
+def planes_from_images(
+    x_i, x_j, F, rng, *, threshold: float = 1.0, min_points: int = 12, max_planes: int = 8
+) -> list[Plane]:
     """Sequential RANSAC of homographies compatible with F on the correspondences (pixels)."""
     _, e_ji = epipoles_from_fundamental(F)
     remaining = np.arange(len(x_i))
@@ -233,6 +237,10 @@ def vanishing_points(segments: np.ndarray, rng, *, max_points: int = 3, min_segm
     return found
 
 
+def _sine(p: np.ndarray, q: np.ndarray) -> float:
+    return float(np.linalg.norm(np.cross(p, q)) / (np.linalg.norm(p) * np.linalg.norm(q)))
+
+
 def fixed_point_sine(vp: np.ndarray, A_pi: np.ndarray, A_omega: np.ndarray, frame: np.ndarray) -> float:
     """How far a vanishing point of image i is from being fixed by the homology of π, ω:
     the sine between ``A(π) v`` and ``A(ω) v`` (rays of image j, conditioned frame).
@@ -241,8 +249,7 @@ def fixed_point_sine(vp: np.ndarray, A_pi: np.ndarray, A_omega: np.ndarray, fram
     vanishing point of the planes is on the axis, so both homographies take it to one point.
     (This avoids computing the axis itself, ill-conditioned when the vertex — the epipole —
     lies near it, as under forward motion along the planes.)"""
-    p, q = frame @ (A_pi @ vp), frame @ (A_omega @ vp)
-    return float(np.linalg.norm(np.cross(p, q)) / (np.linalg.norm(p) * np.linalg.norm(q)))
+    return _sine(frame @ (A_pi @ vp), frame @ (A_omega @ vp))
 
 
 def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, max_normal_angle_deg: float = 8.0,
@@ -259,15 +266,21 @@ def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, max_normal_an
                 d.normal_angle_deg = float(np.degrees(np.arccos(min(1.0, abs(a.normal @ b.normal)))))
             segs = np.union1d(on_plane[a.label], on_plane[b.label])
             vps = vanishing_points(seg_i[segs], rng, max_points=2) if len(segs) >= 2 else []
+            if len(vps) == 2 and _sine(frame @ vps[0][0], frame @ vps[1][0]) < 0.05:
+                vps = vps[:1]  # one direction found twice: it says nothing about the second
             d.axis_sines = [fixed_point_sine(vp, a.homography, b.homography, frame) for vp, _ in vps]
             if d.normal_angle_deg is not None and d.normal_angle_deg > max_normal_angle_deg:
                 d.reason = f"normals {d.normal_angle_deg:.1f}° apart"
             elif strength < min_strength:
                 d.reason = f"homology nearly the identity (|μ−1| = {strength:.3f} < {min_strength}): degenerate"
             elif d.normal_angle_deg is None and d.axis_sines and max(d.axis_sines) > max_axis_sine:
-                d.reason = f"a vanishing point of their segments is not on the homology axis (sine {max(d.axis_sines):.3f})"
+                d.reason = (
+                    f"a vanishing point of their segments is not on the homology axis (sine {max(d.axis_sines):.3f})"
+                )
             elif d.normal_angle_deg is None and len(d.axis_sines) < 2:
-                d.reason = f"{len(d.axis_sines)} vanishing point(s) from segments on the planes; two directions are needed"
+                d.reason = (
+                    f"{len(d.axis_sines)} vanishing point(s) from segments on the planes; two directions are needed"
+                )
             else:
                 d.accepted = True
                 if d.normal_angle_deg is not None:

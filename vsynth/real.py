@@ -29,7 +29,14 @@ from .fundamental import epipoles_from_fundamental
 from .infinite import MAX_PENCIL_RESIDUAL, pencil_residual
 from .motion import matrix_power
 from .pipeline import ViewSynthesis
-from .planes import dominant_directions, labels_of, parallel_pairs, planes_from_images, planes_from_points3d, vanishing_points
+from .planes import (
+    dominant_directions,
+    labels_of,
+    parallel_pairs,
+    planes_from_images,
+    planes_from_points3d,
+    vanishing_points,
+)
 from .refine import refine_fundamental
 from .robust import fundamental_matrix_msac
 
@@ -76,7 +83,9 @@ def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
         if len({*p, *q}) < 4:
             continue
         try:
-            residual = pencil_residual([(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x_i[reference], x_j[reference], frame=T)
+            residual = pencil_residual(
+                [(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x_i[reference], x_j[reference], frame=T
+            )
         except DegenerateConfiguration:
             continue
         if best is None or residual < best[0]:
@@ -110,7 +119,9 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     if planes == "3d":
         depth = (homogeneous(X) @ P_a.T)[:, 2]
         normals = dominant_directions(data.metric_lines, rng) if len(data.lines3d) else None
-        found = planes_from_points3d(X, x_i, x_j, F, rng, threshold=0.015 * np.median(depth), normals=normals, min_points=10, pixel_threshold=3.0)
+        found = planes_from_points3d(
+            X, x_i, x_j, F, rng, threshold=0.015 * np.median(depth), normals=normals, min_points=10, pixel_threshold=3.0
+        )
     else:
         found = planes_from_images(x_i, x_j, F, rng)
     seg_i, seg_j, _ = data.line_matches(a, b)
@@ -124,7 +135,9 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     fit_args = dict(plane=labels, refine=refine, seed=seed)
     # the floor: A∞ from the camera matrices
     floor = ViewSynthesis.fit(x_i, x_j, method="ppm", P_i=P_a, P_j=P_b, refine=refine, seed=seed)
-    ev.floor = dict(zip(("rmse", "median", "p95"), _stats(np.linalg.norm(floor.transfer(t, dtype=np.float64)[0] - truth, axis=1))))
+    ev.floor = dict(
+        zip(("rmse", "median", "p95"), _stats(np.linalg.norm(floor.transfer(t, dtype=np.float64)[0] - truth, axis=1)))
+    )
     vs = floor if method == "ppm" else None
     if method == "pln":
         ev.pairs, residual = _choose_pairs(found, decisions, e_ji, x_i, x_j, reference if reference is not None else 0)
@@ -158,11 +171,13 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
         tk = float((C_k - C_a) @ (C_b - C_a) / ((C_b - C_a) @ (C_b - C_a)))  # where C_k lies along the path
         seen = data.corner_table[ids, ik] >= 0
         observed = data.corners(data.views[ik])[data.corner_table[ids[seen], ik]]
-        error = lambda x: _stats(np.linalg.norm(x - observed, axis=1))  # noqa: E731
+        error = lambda x, observed=observed: _stats(np.linalg.norm(x - observed, axis=1))  # noqa: E731
         ideal = error(ground_truth(P_a, P_b, X[seen], [tk])[0])  # the ideal camera on the path, Eq. 22
         with_cameras = error(floor.transfer(tk, dtype=np.float64)[0][seen])
         synthesised = error(vs.transfer(tk, dtype=np.float64)[0][seen]) if vs is not None and vs is not floor else None
-        ev.heldout.append(dict(view=data.views[ik], t=tk, n=int(seen.sum()), method=synthesised, ppm=with_cameras, ideal=ideal))
+        ev.heldout.append(
+            dict(view=data.views[ik], t=tk, n=int(seen.sum()), method=synthesised, ppm=with_cameras, ideal=ideal)
+        )
     return ev, figure
 
 
@@ -172,15 +187,21 @@ def format_evaluation(ev: Evaluation) -> str:
     if ev.planes:
         lines.append("  planes (label: points): " + ", ".join(f"{p}: {n}" for p, n in ev.planes))
     for d in ev.decisions:
-        lines.append(f"  pair {d.a}-{d.b}: {'ACCEPTED' if d.accepted else 'rejected'} — {d.reason} (|μ−1| = {d.strength:.3f})")
+        lines.append(
+            f"  pair {d.a}-{d.b}: {'ACCEPTED' if d.accepted else 'rejected'} — {d.reason} (|μ−1| = {d.strength:.3f})"
+        )
     if ev.pairs:
         lines.append(f"  used parallel pairs: {ev.pairs}")
     if ev.note:
         lines.append(f"  {ev.note}")
     if ev.rmse is not None:
-        lines.append(f"  A∞ from planes ({ev.method}): RMSE {ev.rmse:.3f} px, median {ev.median:.3f}, 95th percentile {ev.p95:.3f}")
+        lines.append(
+            f"  A∞ from planes ({ev.method}): RMSE {ev.rmse:.3f} px, median {ev.median:.3f}, 95th percentile {ev.p95:.3f}"
+        )
     f = ev.floor
-    lines.append(f"  A∞ from the cameras (floor): RMSE {f['rmse']:.3f} px, median {f['median']:.3f}, 95th percentile {f['p95']:.3f}")
+    lines.append(
+        f"  A∞ from the cameras (floor): RMSE {f['rmse']:.3f} px, median {f['median']:.3f}, 95th percentile {f['p95']:.3f}"
+    )
     for h in ev.heldout:
         parts = [f"  held-out frame {h['view']} (t = {h['t']:.3f}, {h['n']} observed corners):"]
         if h["method"] is not None:
@@ -191,7 +212,7 @@ def format_evaluation(ev: Evaluation) -> str:
     return "\n".join(lines)
 
 
-def plot_pair(path: str, ev: Evaluation, fig_data: dict) -> None:
+def plot_pair(path: str, ev: Evaluation, fig_data: dict, dpi: int = 110) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -201,7 +222,7 @@ def plot_pair(path: str, ev: Evaluation, fig_data: dict) -> None:
 
     data = fig_data["data"]
     img = data.image(fig_data["a"])
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5.4), dpi=110, layout="constrained")
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.4), dpi=dpi, layout="constrained")
     for ax in axes:
         if img is not None:
             ax.imshow(img, cmap="gray")
@@ -215,12 +236,32 @@ def plot_pair(path: str, ev: Evaluation, fig_data: dict) -> None:
     axes[0].scatter(*x_i[labels < 0].T, s=6, c="white", edgecolors="k", linewidths=0.3, label="off the planes")
     for lab in sorted(set(labels[labels >= 0].tolist())):
         used = any(lab in p for p in ev.pairs)
-        axes[0].scatter(*x_i[labels == lab].T, s=10 if used else 5, color=cmap(lab % 10), label=f"plane {lab}" + (" (used)" if used else ""))
+        axes[0].scatter(
+            *x_i[labels == lab].T,
+            s=10 if used else 5,
+            color=cmap(lab % 10),
+            label=f"plane {lab}" + (" (used)" if used else ""),
+        )
     axes[0].legend(fontsize=7, loc="lower right")
     axes[0].set_title(f"{ev.set_name} {ev.views[0]}: planes ({ev.planes_mode})", fontsize=10)
-    axes[1].scatter(*fig_data["truth"].T, s=14, marker="D", facecolors="none", edgecolors="k", linewidths=0.6, label="ground truth (Eq. 22)")
+    axes[1].scatter(
+        *fig_data["truth"].T,
+        s=14,
+        marker="D",
+        facecolors="none",
+        edgecolors="k",
+        linewidths=0.6,
+        label="ground truth (Eq. 22)",
+    )
     if "x_t" in fig_data:
-        axes[1].scatter(*fig_data["x_t"].T, s=12, marker="x", c="r", linewidths=0.8, label=f"synthesised ({ev.method}), RMSE {ev.rmse:.2f} px")
+        axes[1].scatter(
+            *fig_data["x_t"].T,
+            s=12,
+            marker="x",
+            c="r",
+            linewidths=0.8,
+            label=f"synthesised ({ev.method}), RMSE {ev.rmse:.2f} px",
+        )
     axes[1].legend(fontsize=7, loc="lower right")
     axes[1].set_title(f"t = {ev.t:g} between {ev.views[0]} and {ev.views[1]}", fontsize=10)
     with atomic_path(path) as tmp:
@@ -228,7 +269,9 @@ def plot_pair(path: str, ev: Evaluation, fig_data: dict) -> None:
     plt.close(fig)
 
 
-def run_real(path: str, a: str, b: str, *, t: float, planes: str, method: str, refine: bool, seed: int, heldout, out: str | None) -> str:
+def run_real(
+    path: str, a: str, b: str, *, t: float, planes: str, method: str, refine: bool, seed: int, heldout, out: str | None
+) -> str:
     ev, fig = evaluate_pair(path, a, b, t=t, planes=planes, method=method, refine=refine, seed=seed, heldout=heldout)
     text = format_evaluation(ev)
     if out:

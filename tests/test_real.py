@@ -1,0 +1,75 @@
+"""The VGG Oxford sets: loader, plane segmentation, the real-data evaluation.
+
+They read ../shared/data (third-party data, never in the repository) and skip without it."""
+
+import os
+
+import numpy as np
+import pytest
+
+from vsynth import InvalidInput
+from vsynth.conventions import homogeneous
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
+CORRIDOR = os.path.join(DATA, "oxford_corridor")
+needs_data = pytest.mark.skipif(not os.path.isdir(CORRIDOR), reason=f"VGG data not found at {os.path.abspath(DATA)}")
+
+
+@needs_data
+def test_loader_reads_every_set_and_the_cameras_reproject():
+    from vsynth.datasets import VGGSet
+
+    for name in sorted(os.listdir(DATA)):
+        if not name.startswith("oxford_"):
+            continue
+        s = VGGSet(os.path.join(DATA, name))
+        k = 0
+        seen = s.corner_table[:, k] >= 0
+        x = homogeneous(s.metric_points[seen]) @ s.metric_cameras[k].T
+        assert (x[:, 2] > 0).all(), name  # the mirrored frames are fixed: points in front
+        err = np.linalg.norm(x[:, :2] / x[:, 2:] - s.corners(s.views[k])[s.corner_table[seen, k]], axis=1)
+        assert err.mean() < 0.5, name  # SOURCE.md: 0.14-0.42 px mean per view
+        c = s.correspondences(s.views[0], s.views[1])
+        assert c.x_a.shape == c.x_b.shape and len(c.ids) > 100
+        la, lb, ids = s.line_matches(s.views[0], s.views[1])
+        assert la.shape == lb.shape == (len(ids), 2, 2)
+
+
+@needs_data
+def test_corridor_facts_from_source_md():
+    from vsynth.datasets import VGGSet
+
+    s = VGGSet(CORRIDOR)
+    assert s.mirrored and s.prefix == "bt." and len(s.views) == 11
+    assert len(s.correspondences("000", "004").ids) == 269
+    baseline = np.linalg.norm(s.centre("000") - s.centre("004"))
+    assert abs(baseline - 3.717) < 0.01
+    assert s.image("000").shape == (512, 512)
+    with pytest.raises(InvalidInput, match="views"):
+        s.index("042")
+
+
+@needs_data
+def test_corridor_pair_evaluation():
+    from vsynth.real import evaluate_pair
+
+    ev, _ = evaluate_pair(CORRIDOR, "000", "002", planes="3d", method="pln", heldout=["001"])
+    assert len(ev.pairs) == 2 and ev.rmse is not None
+    # measured 0.440 px (A∞ from the cameras: 0.440); the paper's Table 1 spans 0.02-0.64
+    assert ev.rmse < 0.6 and ev.floor["rmse"] < 0.6
+    assert ev.heldout and ev.heldout[0]["view"] == "001" and 0 < ev.heldout[0]["t"] < 1
+
+
+@needs_data
+def test_a_set_without_usable_parallel_pairs_says_so():
+    from vsynth.real import evaluate_pair
+
+    ev, _ = evaluate_pair(os.path.join(DATA, "oxford_merton2"), "001", "002", planes="3d", method="pln")
+    assert ev.rmse is None and "does not apply" in ev.note
+
+
+def test_missing_folder_is_a_clear_error(tmp_path):
+    from vsynth.datasets import VGGSet
+
+    with pytest.raises(InvalidInput, match="not a VGG multi-view set"):
+        VGGSet(str(tmp_path))
