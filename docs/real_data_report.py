@@ -47,7 +47,7 @@ def main(data: str) -> None:
                 for method in ("pln", "plnvp"):
                     heldout = (
                         ["001", "002", "003"]
-                        if (name, a, b, planes, method) == ("oxford_corridor", "000", "004", "3d", "pln")
+                        if (name, a, b, planes, method) == ("oxford_corridor", "000", "004", "3d", "plnvp")
                         else None
                     )
                     ev, fig = evaluate_pair(path, a, b, planes=planes, method=method, refine=True, heldout=heldout)
@@ -71,6 +71,25 @@ def main(data: str) -> None:
         lines.append(f"| {ev.set_name} | {ev.views[0]}-{ev.views[1]} | {ev.n_points} | {ev.t:g} | {ev.planes_mode} | {ev.method} | "
                      f"{value(ev.rmse)} | {value(ev.median)} | {value(ev.p95)} | {ev.floor['rmse']:.3f} | {ev.floor['median']:.3f} | "
                      f"{ev.pairs or '—'} |")  # fmt: skip
+    corridor = {(ev.views, ev.planes_mode, ev.method): ev for ev, _ in rows if ev.set_name == "oxford_corridor"}
+    target = corridor.get((("000", "004"), "auto", "pln"))
+    if target is not None:
+        got = "n/a — " + target.note if target.rmse is None else f"{target.rmse:.3f} px"
+        lines += ["", "## The corridor target (000-004, two automatically found parallel pairs, refined, t = 0.5)", "",
+                  f"- pln with planes from the images alone: {got}",
+                  f"- A∞ from the camera matrices, beside it: RMSE {target.floor['rmse']:.3f} px, median "
+                  f"{target.floor['median']:.3f}, 95th percentile {target.floor['p95']:.3f}"]  # fmt: skip
+        for key in ((("000", "004"), "3d", "pln"), (("000", "004"), "3d", "plnvp"), (("000", "004"), "auto", "plnvp")):
+            ev = corridor.get(key)
+            if ev is not None:
+                value = (
+                    "n/a"
+                    if ev.rmse is None
+                    else f"RMSE {ev.rmse:.3f} px, median {ev.median:.3f}, 95th percentile {ev.p95:.3f}"
+                )
+                lines.append(
+                    f"- {key[2]} with planes from {'the 3D points' if key[1] == '3d' else 'the images'}: {value}"
+                )
     held = [ev for ev, _ in rows if ev.heldout]
     if held:
         lines += ["", "## Held-out frames of the corridor walk (000 → 004)", "",

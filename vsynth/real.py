@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .conventions import dehomogenize, homogeneous, normalizing_similarity
+from .conventions import homogeneous, normalizing_similarity
 from .datasets import VGGSet
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .fundamental import epipoles_from_fundamental
@@ -280,4 +280,4 @@ def run_real(
     return text
 
 
-__all__ = ["evaluate_pair", "format_evaluation", "ground_truth", "run_real", "dehomogenize"]
+__all__ = ["evaluate_pair", "format_evaluation", "ground_truth", "plot_pair", "run_real"]
