@@ -46,10 +46,10 @@ def main(argv=None) -> None:
     vs, x_i, x_j = dense_field()
     n, steps = len(x_i), args.steps
     t = np.linspace(0.0, 1.0, steps)
-    wi = wp.array(x_i, dtype=wp.vec2f, device=device)
-    wj = wp.array(x_j, dtype=wp.vec2f, device=device)
+    wi = wp.array(np.ascontiguousarray(x_i.T), device=device)  # (2, N) columns: the kernels' layout
+    wj = wp.array(np.ascontiguousarray(x_j.T), device=device)
     mu = wp.empty(n, dtype=wp.float32, device=device)
-    out = wp.empty((1, n), dtype=wp.vec2f, device=device)
+    out = wp.empty((1, 2, n), dtype=wp.float32, device=device)  # (K, 2, N)
     threads = cpu_threads() if device.is_cpu else None
     launch_structure(vs.A_inf, vs.epipole, wi, wj, mu, threads=threads)
 
@@ -73,7 +73,7 @@ def main(argv=None) -> None:
         for k in range(steps):
             known.launch(wi, mu, out, first=k, count=1, threads=threads)
 
-    all_out = wp.empty((steps, n), dtype=wp.vec2f, device=device)
+    all_out = wp.empty((steps, 2, n), dtype=wp.float32, device=device)
     variants = {
         "set_times + launch per step": per_step_times,
         "launch per step (sweep uploaded once)": per_step_known,
