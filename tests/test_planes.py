@@ -40,7 +40,7 @@ def test_homology_of_parallel_faces_fixes_their_vanishing_points(paper):
     assert fixed_point_sine(x, H[0], H[1], T) > 1e-3  # the normal direction is not fixed
     assert fixed_point_sine(x, H[0], H[2], T) > 1e-3  # faces 0 and 2 meet along y only
     assert fixed_point_sine(y, H[0], H[2], T) < 1e-9
-    strength, _ = homology_strength(H[0], H[1])
+    strength = homology_strength(H[0], H[1])
     assert strength > 0.05
 
 

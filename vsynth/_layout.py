@@ -9,7 +9,6 @@ turn any of them into strided Warp views without copying.
 
 from __future__ import annotations
 
-import numpy as np
 import warp as wp
 
 from .errors import InvalidInput
@@ -83,7 +82,3 @@ def same_device(*arrays) -> wp.context.Device:
         if a.device != device:
             raise InvalidInput(f"arrays: on {device} and {a.device}; all must share one device")
     return device
-
-
-def numpy_dtype(scalar) -> np.dtype:
-    return np.dtype(np.float32 if scalar == wp.float32 else np.float64)

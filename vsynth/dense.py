@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from ._checks import check_matrix, check_points, check_times
-from ._layout import as_warp, point_columns
+from ._layout import point_columns
 from .errors import DegenerateConfiguration, InvalidInput
 from .render import TransferPlan, launch_correction, launch_structure
 
@@ -132,7 +132,7 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None):
         plan.set_times(t)
         if out is None:
             out = wp.empty((t.size, 2, u.shape[0]), dtype=u.dtype, device=device)
-        plan.launch(x_i, as_warp(mu, "mu") if not _is_host(mu) else mu, out)
+        plan.launch(x_i, mu, out)  # the plan reads mu in any layout it reads points in
         return _torch_out(x_i, out)
     if out is not None:
         raise InvalidInput("out: only for device-array inputs")

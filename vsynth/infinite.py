@@ -162,6 +162,24 @@ def infinite_homography_from_parallel_planes(
         if the pencils do not meet in one A∞ (relative residual above ``max_residual``:
         a "parallel" pair is not parallel), or the two pairs are parallel to each other.
     """
+    A, T, residual = _pencils_meeting(pairs, e_ji, x0_i, x0_j, frame)
+    if residual > max_residual:
+        raise DegenerateConfiguration(
+            f"pairs: the two pencils of plane homographies do not meet in one A∞ (relative residual "
+            f"{residual:.2e} > {max_residual:g} of the Sec. 5.2.2 system): a pair labelled parallel is not parallel"
+        )
+    return np.linalg.solve(T, _unit_determinant_checked(A, "two parallel pairs") @ T)
+
+
+def pencil_residual(pairs, e_ji, x0_i, x0_j, *, frame=None) -> float:
+    """The relative residual of the Sec. 5.2.2 system for two parallel pairs: how far their
+    pencils of plane homographies are from meeting in one A∞ (0 when they do)."""
+    return _pencils_meeting(pairs, e_ji, x0_i, x0_j, frame)[2]
+
+
+def _pencils_meeting(pairs, e_ji, x0_i, x0_j, frame):
+    """Least-squares meeting point of the two pencils (Eqs. 37, 40-42): κ A∞ in the frame,
+    the frame T, and the relative residual of the system."""
     if len(pairs) != 2 or any(len(pair) != 2 for pair in pairs):
         raise InvalidInput(f"pairs: expected two (A_pi, A_omega) pairs, got {len(pairs)}")
     (A_pi, A_omega), (A_pi2, A_omega2) = pairs
@@ -184,15 +202,7 @@ def infinite_homography_from_parallel_planes(
         )
     (u, u2), *_ = np.linalg.lstsq(system, rhs, rcond=None)
     residual = np.linalg.norm(system @ [u, u2] - rhs) / max(np.linalg.norm(rhs), 1e-300)
-    if max_residual is None:  # the caller wants the residual itself (pencil_residual)
-        return residual
-    if residual > max_residual:
-        raise DegenerateConfiguration(
-            f"pairs: the two pencils of plane homographies do not meet in one A∞ (relative residual "
-            f"{residual:.2e} > {max_residual:g} of the Sec. 5.2.2 system): a pair labelled parallel is not parallel"
-        )
-    A = A1 + u * G  # κ A∞ by Eq. 37 with the 1/α solved through Eq. 42
-    return np.linalg.solve(T, _unit_determinant_checked(A, "two parallel pairs") @ T)
+    return A1 + u * G, T, residual  # κ A∞ by Eq. 37 with the 1/α solved through Eq. 42
 
 
 def _plane_inputs(frame, e_ji, x0_i, x0_j, A_pi, A_omega):
@@ -250,9 +260,3 @@ def vanishing_point_sines(A_pi, A_omega, e_ji, x0_i, x0_j, vp_i) -> np.ndarray:
     return np.array(
         [_sine_to_line(p, line, np.asarray(x0_i, dtype=np.float64)) for p in check_homogeneous(vp_i, "vp_i")]
     )
-
-
-def pencil_residual(pairs, e_ji, x0_i, x0_j, *, frame=None) -> float:
-    """The relative residual of the Sec. 5.2.2 system for two parallel pairs: how far their
-    pencils of plane homographies are from meeting in one A∞ (0 when they do)."""
-    return infinite_homography_from_parallel_planes(pairs, e_ji, x0_i, x0_j, frame=frame, max_residual=None)

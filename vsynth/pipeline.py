@@ -260,7 +260,7 @@ class _Shared:
             self.q_i, self.q_j = self.p_i, self.p_j
         self.e_ij, self.e_ji = epipoles_from_fundamental(self.F)
         self.plane_inliers = {}
-        self._homographies, self._algebraic_cache, self._refined_cache = {}, {}, {}
+        self._homographies, self._infinite = {}, {}
 
     def homography(self, label: int) -> np.ndarray:
         if label not in self._homographies:
@@ -303,20 +303,11 @@ class _Shared:
         The algebraic solutions depend on the reference correspondence (Eq. 33); the refined
         one does not: it is computed once per method, started from the algebraic solution
         with the first reference asked for."""
-        if self.refine:
-            return self._refined(method, ref)
-        return self._algebraic(method, ref)
-
-    def _algebraic(self, method: str, ref: int):
-        if (method, ref) not in self._algebraic_cache:
-            self._algebraic_cache[method, ref] = self.algebraic(method, ref)
-        return self._algebraic_cache[method, ref]
-
-    def _refined(self, method: str, ref: int):
-        if method not in self._refined_cache:
-            A, used = self._algebraic(method, ref)
-            self._refined_cache[method] = (self.refined(method, A), used)
-        return self._refined_cache[method]
+        key = method if self.refine else (method, ref)
+        if key not in self._infinite:
+            A, used = self.algebraic(method, ref)
+            self._infinite[key] = (self.refined(method, A) if self.refine else A, used)
+        return self._infinite[key]
 
     def algebraic(self, method: str, ref: int):
         """A∞ by the paper's algebraic solution of the method; and the vanishing points used."""

@@ -164,24 +164,19 @@ def planes_from_images(
     return planes
 
 
-def homology_strength(A_pi: np.ndarray, A_omega: np.ndarray) -> tuple[float, np.ndarray]:
-    """|μ − 1| of the planar homology ``A(ω)⁻¹ A(π)`` and its axis (a line of image i).
+def homology_strength(A_pi: np.ndarray, A_omega: np.ndarray) -> float:
+    """|μ − 1| of the planar homology ``A(ω)⁻¹ A(π)``.
 
     The homology has a double eigenvalue (its axis: fixed points) and a single one (its
     vertex); μ is their ratio.
     """
     H = np.linalg.solve(A_omega, A_pi)
-    H = H / np.cbrt(np.linalg.det(H))
-    w, V = np.linalg.eig(H)
+    w = np.linalg.eigvals(H / np.cbrt(np.linalg.det(H)))
     # the single eigenvalue is the one farthest from the other two
     spread = [abs(w[k] - w[(k + 1) % 3]) + abs(w[k] - w[(k + 2) % 3]) for k in range(3)]
     single = int(np.argmax(spread))
-    double = [k for k in range(3) if k != single]
-    lam = w[double].mean()
-    mu = w[single] / lam
-    axis = np.cross(V[:, double[0]], V[:, double[1]])
-    axis = np.real(axis / (axis[np.argmax(np.abs(axis))]))
-    return float(abs(mu - 1)), axis
+    lam = np.delete(w, single).mean()
+    return float(abs(w[single] / lam - 1))
 
 
 def segments_on_plane(plane: Plane, seg_i: np.ndarray, seg_j: np.ndarray, tol: float = 1.5) -> np.ndarray:
@@ -260,7 +255,7 @@ def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, max_normal_an
     decisions = []
     for ia, a in enumerate(planes):
         for b in planes[ia + 1 :]:
-            strength, _ = homology_strength(a.homography, b.homography)
+            strength = homology_strength(a.homography, b.homography)
             d = PairDecision(a.label, b.label, False, strength)
             if a.normal is not None and b.normal is not None:
                 d.normal_angle_deg = float(np.degrees(np.arccos(min(1.0, abs(a.normal @ b.normal)))))
