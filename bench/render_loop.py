@@ -19,7 +19,7 @@ import time
 import numpy as np
 import warp as wp
 
-from bench.peers import cpu_threads
+from bench.peers import bytes_per_point, copy_same_bytes, cpu_threads
 from vsynth import ViewSynthesis
 from vsynth.render import TransferPlan, launch_structure
 from vsynth.synthetic import paper_scene
@@ -95,9 +95,17 @@ def main(argv=None) -> None:
         results["CUDA graph of the sweep's launches"] = statistics.median(
             sweep(lambda: wp.capture_launch(capture.graph)) for _ in range(args.sweeps)
         )
+    # the roofline: a copy of the bytes one step must move (read x_i, μ; write one view), per step
+    step_bytes = bytes_per_point("transfer", 1) * n
+    copy = copy_same_bytes(step_bytes, str(device), threads or 1)
+    copy()
+    roofline = statistics.median(sweep(lambda: [copy() for _ in range(steps)]) for _ in range(args.sweeps))
     print(f"render loop: {n:,} correspondences (1920×1080), {steps}-step t-sweep, device {device} ({device.name})")
+    print(f"  {'implementation':48s} {'steps/s':>10s}   {'Gpoints/s':>9s} {'GB/s':>7s} {'× copy':>6s}")
     for name, rate in results.items():
-        print(f"  {name:40s} {rate:10.1f} steps/s   {rate * n / 1e9:7.2f} Gpoints/s")
+        print(f"  {name:48s} {rate:10.1f}   {rate * n / 1e9:9.2f} {rate * step_bytes / 1e9:7.1f} {rate / roofline:6.2f}")
+    label = f"copy of one step's {step_bytes / 1e6:.0f} MB"
+    print(f"  {label:48s} {roofline:10.1f}   {'':9s} {roofline * step_bytes / 1e9:7.1f}   1.00")
 
 
 if __name__ == "__main__":
