@@ -54,7 +54,7 @@ def test_corridor_pair_evaluation():
     from vsynth.real import evaluate_pair
 
     ev, _ = evaluate_pair(CORRIDOR, "000", "002", planes="3d", method="pln", heldout=["001"])
-    assert len(ev.pairs) == 2 and ev.rmse is not None
+    assert len(ev.pairs) >= 2 and ev.rmse is not None
     # measured 0.440 px (A∞ from the cameras: 0.440); the paper's Table 1 spans 0.02-0.64
     assert ev.rmse < 0.6 and ev.floor["rmse"] < 0.6
     assert ev.heldout and ev.heldout[0]["view"] == "001" and 0 < ev.heldout[0]["t"] < 1

@@ -138,3 +138,59 @@ def test_refine_reports_inliers_and_any_reference_only_fixes_a_gauge(paper, rng)
     obj = paper.object_index
     x, y = (v.transfer([0.3, 0.8], dtype=np.float64)[:, obj] for v in (vs, other))
     assert np.abs(x - y).max() < 1e-3  # …the same views (measured 5e-8 px; one plane point fewer)
+
+
+def _with_mid_planes(scene):
+    """The scene plus two planes parallel to the faces: x = 0 (label 4, between planes 0
+    and 1) and z = 0 (label 5, between 2 and 3) — midpoints of matching grid points."""
+    import dataclasses
+
+    face = {k: scene.points[scene.plane == k] for k in range(4)}
+    mids = [(face[0] + face[1]) / 2, (face[2] + face[3]) / 2]
+    points = np.vstack([scene.points, *mids])
+    plane = np.concatenate([scene.plane, np.full(len(mids[0]), 4), np.full(len(mids[1]), 5)])
+    return dataclasses.replace(scene, points=points, plane=plane)
+
+
+def test_parallel_families_merge_pairs_that_share_a_plane():
+    from vsynth.refine import parallel_families
+
+    assert parallel_families([(0, 1), (2, 3)]) == [(0, 1), (2, 3)]
+    assert sorted(parallel_families([(0, 1), (2, 3), (1, 4)])) == [(0, 1, 4), (2, 3)]
+    assert parallel_families([(0, 1), (2, 3), (1, 2)]) == [(0, 1, 2, 3)]
+
+
+def test_refined_pln_fits_every_pair_and_family(paper, rng):
+    """More parallel pairs than two: exact without noise, and under noise the extra planes
+    (mid-planes of the box, each a third member of a family) make A∞ no worse."""
+    scene = _with_mid_planes(paper)
+    pairs = [(0, 1), (2, 3), (0, 4), (5, 3)]
+    obs = scene.observe(0.0)
+    args = {**obs.fit_arguments(), "parallel": pairs}
+    vs = ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True, **args)
+    A = infinite_homography_from_cameras(scene.P_i, scene.P_j)
+    assert np.abs(vs.A_inf - A).max() < 1e-8 * np.abs(A).max()
+    assert np.abs(vs.transfer(TIMES, dtype=np.float64) - scene.ground_truth(TIMES)).max() < TRANSFER_TOL[np.float64]
+    two, four = [], []
+    for trial in range(10):
+        obs = scene.observe(1.0, rng)
+        for out, p in ((two, pairs[:2]), (four, pairs)):
+            args = {**obs.fit_arguments(), "parallel": p}
+            vs = ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True, seed=trial, **args)
+            out.append(np.linalg.norm(vs.A_inf / np.cbrt(np.linalg.det(vs.A_inf)) - A))
+    assert np.mean(four) < np.mean(two)
+
+
+def test_vanishing_line_sine_tells_parallel_planes(paper):
+    from vsynth.conventions import normalizing_similarity
+    from vsynth.homography import homography_from_fundamental
+    from vsynth.planes import MAX_VANISHING_LINE_SINE, vanishing_line_sine
+
+    obs = paper.observe(0.0)
+    F = true_fundamental(paper)
+    _, e = epipoles_from_fundamental(F)
+    H = {k: homography_from_fundamental(F, e, obs.x_i[obs.plane == k], obs.x_j[obs.plane == k]) for k in range(4)}
+    A, T = infinite_homography_from_cameras(paper.P_i, paper.P_j), normalizing_similarity(obs.x_i, obs.x_j)
+    assert vanishing_line_sine(A, H[0], H[1], e, T) < 1e-6
+    assert vanishing_line_sine(A, H[2], H[3], e, T) < 1e-6
+    assert vanishing_line_sine(A, H[0], H[2], e, T) > 2 * MAX_VANISHING_LINE_SINE  # perpendicular faces: 0.40

@@ -108,7 +108,9 @@ class ViewSynthesis:
         ----------
         x_i, x_j : (N, 2) pixel correspondences.
         plane : (N,) int plane label per correspondence, -1 for none.
-        parallel : (P, 2) int pairs of labels of parallel planes (P >= 1).
+        parallel : (P, 2) int pairs of labels of parallel planes (P >= 1). ``pln`` solves
+            from the first two (Sec. 5.2.2); refine mode then fits A∞ to all P pairs jointly
+            (pairs sharing a plane form one family of mutually parallel planes).
         vp_i, vp_j : (V, 3) homogeneous vanishing points (pairs).
         vp_segments_i, vp_segments_j : V arrays (L, 2, 2) of image segments meeting in each
             vanishing point (optional; they give vp_i/vp_j when those are absent, and the
@@ -338,7 +340,7 @@ class _Shared:
         c = self.cues
         if method == "ppm":
             return A0
-        pairs = {"vp3": [], "plnvp": c.parallel[:1], "pln": c.parallel[:2]}[method]
+        pairs = {"vp3": [], "plnvp": c.parallel[:1], "pln": c.parallel}[method]
         pairs = [tuple(int(k) for k in p) for p in pairs]
         planes = {}
         for pair in pairs:
@@ -501,7 +503,7 @@ def _check_cues(n, T, plane, parallel, vp_i, vp_j, seg_i, seg_j, P_i, P_j) -> _C
 
 def _planes_used(method: str, cues: _Cues) -> set[int]:
     if method == "pln":
-        return set(cues.parallel[:2].ravel().tolist())
+        return set(cues.parallel.ravel().tolist())
     if method == "plnvp":
         return set(cues.parallel[0].tolist())
     return set()

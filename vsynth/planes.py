@@ -37,6 +37,9 @@ MIN_HOMOLOGY_STRENGTH = 0.01
 #: Largest sine by which a vanishing point of the planes' segments may miss being a fixed
 #: point of their homology (on its axis) for a parallel pair.
 MAX_AXIS_SINE = 0.02
+#: Largest sine between the vanishing lines of two planes under an A∞ for them to count as
+#: parallel in that geometry (measured on the corridor: 0.02-0.06 parallel, above 0.5 not).
+MAX_VANISHING_LINE_SINE = 0.1
 
 
 @dataclass
@@ -286,3 +289,21 @@ def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, max_normal_an
                     d.reason = f"parallel: the vanishing points of their segments are on the homology axis (sines ≤ {max(d.axis_sines):.3f})"
             decisions.append(d)
     return decisions
+
+
+def vanishing_line(A_inf: np.ndarray, A_pi: np.ndarray, e_ji: np.ndarray) -> np.ndarray:
+    """The vanishing line of plane π in image i given A∞: ``A(π) ≅ λ A∞ + e lᵀ`` with both
+    homographies compatible with one F, so ``l`` is where they agree (unit, homogeneous)."""
+    e = e_ji / np.linalg.norm(e_ji)
+    P = np.eye(3) - np.outer(e, e)  # removes the column space ē of e lᵀ
+    lam = np.sum((P @ A_pi) * (P @ A_inf)) / np.sum((P @ A_inf) ** 2)
+    line = e @ (A_pi - lam * A_inf)
+    return line / np.linalg.norm(line)
+
+
+def vanishing_line_sine(A_inf, A_pi, A_omega, e_ji, frame) -> float:
+    """Sine between the vanishing lines of π and ω under A∞ (conditioned frame): 0 when the
+    pair is parallel in the geometry A∞ describes."""
+    T, T_inv = frame, np.linalg.inv(frame)
+    lines = [vanishing_line(T @ A_inf @ T_inv, T @ H @ T_inv, T @ e_ji) for H in (A_pi, A_omega)]
+    return _sine(*lines)

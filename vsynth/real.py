@@ -26,15 +26,17 @@ from .conventions import homogeneous, normalizing_similarity
 from .datasets import VGGSet
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .fundamental import epipoles_from_fundamental
-from .infinite import MAX_PENCIL_RESIDUAL, pencil_residual
+from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_planes, pencil_residual
 from .motion import matrix_power
 from .pipeline import ViewSynthesis
 from .planes import (
+    MAX_VANISHING_LINE_SINE,
     dominant_directions,
     labels_of,
     parallel_pairs,
     planes_from_images,
     planes_from_points3d,
+    vanishing_line_sine,
     vanishing_points,
 )
 from .refine import refine_fundamental
@@ -56,6 +58,7 @@ class Evaluation:
     planes: list = field(default_factory=list)
     decisions: list = field(default_factory=list)
     pairs: list = field(default_factory=list)
+    pair_notes: list = field(default_factory=list)  # why pairs beyond the first two were used or not
     heldout: list = field(default_factory=list)  # per frame: view, t, n, and (rmse, median, p95) of each source
     note: str = ""
 
@@ -73,26 +76,42 @@ def _stats(d: np.ndarray) -> tuple[float, float, float]:
 
 
 def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
-    """The two accepted parallel pairs, on four planes, whose pencils meet best (smallest
-    Sec. 5.2.2 residual); ([], None) when no two pairs meet within MAX_PENCIL_RESIDUAL."""
+    """The parallel pairs for ``pln``: the two accepted pairs, on four planes, whose pencils
+    meet best (smallest Sec. 5.2.2 residual); then every other accepted pair whose planes
+    have one vanishing line under the A∞ of those two (the refined mode fits them all).
+
+    Returns (pairs, residual of the first two, notes on the other pairs); ([], best residual
+    or None, []) when no two pairs meet within MAX_PENCIL_RESIDUAL."""
     accepted = [(d.a, d.b) for d in decisions if d.accepted]
     H = {p.label: p.homography for p in planes}
     T = normalizing_similarity(x_i, x_j)
+    x0_i, x0_j = x_i[reference], x_j[reference]
     best = None
     for p, q in itertools.combinations(accepted, 2):
         if len({*p, *q}) < 4:
             continue
         try:
-            residual = pencil_residual(
-                [(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x_i[reference], x_j[reference], frame=T
-            )
-        except DegenerateConfiguration:
+            r = pencil_residual([(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x0_i, x0_j, frame=T)
+        except DegenerateConfiguration:  # parallel to each other, or a coincident pair
             continue
-        if best is None or residual < best[0]:
-            best = (residual, [p, q])
+        if best is None or r < best[0]:
+            best = (r, [p, q])
     if best is None or best[0] > MAX_PENCIL_RESIDUAL:
-        return [], None if best is None else best[0]
-    return best[1], best[0]
+        return [], None if best is None else best[0], []
+    chosen, notes = best[1], []
+    A_inf = infinite_homography_from_parallel_planes(
+        [(H[a], H[b]) for a, b in chosen], e_ji, x0_i, x0_j, frame=T, max_residual=np.inf
+    )
+    for p in accepted:
+        if p in chosen:
+            continue
+        sine = vanishing_line_sine(A_inf, H[p[0]], H[p[1]], e_ji, T)
+        if sine <= MAX_VANISHING_LINE_SINE:
+            chosen.append(p)
+        verdict = "added" if p in chosen else "left out"
+        notes.append(f"pair {p[0]}-{p[1]} {verdict}: its vanishing lines under that A∞ are {sine:.3f} apart (sine; "
+                     f"at most {MAX_VANISHING_LINE_SINE})")  # fmt: skip
+    return chosen, best[0], notes
 
 
 def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3d", method: str = "pln",
@@ -140,7 +159,9 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     )
     vs = floor if method == "ppm" else None
     if method == "pln":
-        ev.pairs, residual = _choose_pairs(found, decisions, e_ji, x_i, x_j, reference if reference is not None else 0)
+        ev.pairs, residual, ev.pair_notes = _choose_pairs(
+            found, decisions, e_ji, x_i, x_j, reference if reference is not None else 0
+        )
         if len(ev.pairs) < 2:
             detail = "" if residual is None else f" (best pencil residual {residual:.3f} > {MAX_PENCIL_RESIDUAL})"
             ev.note = f"no two parallel pairs of planes that meet in one A∞{detail}: the two-pair method does not apply to this pair"
@@ -192,6 +213,7 @@ def format_evaluation(ev: Evaluation) -> str:
         )
     if ev.pairs:
         lines.append(f"  used parallel pairs: {ev.pairs}")
+    lines += [f"  {note}" for note in ev.pair_notes]
     if ev.note:
         lines.append(f"  {ev.note}")
     if ev.rmse is not None:

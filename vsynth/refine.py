@@ -5,11 +5,13 @@
   ``F = U diag(1, s, 0) Vᵀ`` (Bartoli & Sturm), so rank 2 holds throughout.
 * :func:`refine_infinite_homography` — A∞ from *all* plane and vanishing-point constraints
   jointly. Every homography compatible with F is ``[e]× F + e vᵀ``; A∞ has ``v∞``, a plane
-  ``v_k = v∞ + c_k l_p`` where ``l_p`` (unit) is the vanishing line shared by the planes of
-  parallel pair p. Residuals, all in the units of the points: the transfer error of every
-  plane inlier in image j, and for each vanishing point the distances of its segments'
-  endpoints to the lines through their midpoints and the vanishing point — ``p_i`` in
-  image i (a parameter), ``A∞ p_i`` in image j.
+  ``v_k = v∞ + c_k l_f`` where ``l_f`` (unit) is the vanishing line shared by the planes of
+  family f (mutually parallel planes: a parallel pair, or pairs sharing a plane). Residuals,
+  all in the units of the points: the transfer error of every plane inlier in image j, and
+  for each vanishing point the distances of its segments' endpoints to the lines through
+  their midpoints and the vanishing point — ``p_i`` in image i (a parameter), ``A∞ p_i`` in
+  image j. Each group of residuals (a plane, a vanishing point's segments in one image) is
+  weighted by its own noise level, re-estimated from the fit.
 """
 
 from __future__ import annotations
@@ -98,7 +100,20 @@ class _Segments:
         return (lx * self.a[:, 0] + ly * self.a[:, 1] + lz) / np.hypot(lx, ly) * np.sqrt(2.0)
 
 
-def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=()) -> np.ndarray:
+def parallel_families(pairs) -> list[tuple[int, ...]]:
+    """Pairs of parallel planes merged into families of mutually parallel planes: pairs that
+    share a plane are one family (parallelism is transitive)."""
+    families: list[set] = []
+    for pair in pairs:
+        members = {int(k) for k in pair}
+        for f in [f for f in families if f & members]:
+            families.remove(f)
+            members |= f
+        families.append(members)
+    return [tuple(sorted(f)) for f in families]
+
+
+def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(), *, reweight: int = 2) -> np.ndarray:
     """A∞ from all plane and vanishing-point constraints jointly (see the module docstring).
 
     Parameters
@@ -106,8 +121,13 @@ def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(
     F : (3, 3) fundamental matrix; e_ji : (3,) its left epipole.
     A_inf0 : (3, 3) initial A∞ (e.g. an algebraic estimate).
     planes : label → (x_i, x_j) inlier correspondences of that plane (corrected onto F).
-    pairs : (a, b) labels of parallel planes, each label a key of ``planes``.
+    pairs : (a, b) labels of parallel planes, each label a key of ``planes``; pairs sharing a
+        plane form one family of mutually parallel planes with one vanishing line.
     vanishing : :class:`VanishingConstraint` per vanishing-point pair.
+    reweight : passes re-solved with each group of residuals (a plane; the segments of a
+        vanishing point in one image) divided by its own RMS at the previous solution: the
+        maximum-likelihood estimate when every group has its own noise level (real planes
+        are planar to different degrees). 0: one noise level for all.
 
     Returns
     -------
@@ -116,12 +136,12 @@ def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(
     e = np.asarray(e_ji, dtype=np.float64)
     A0 = skew(e) @ F
     v_inf0 = compatible_vector(A0, e, A_inf0)
-    pair_init = []
-    for a, b in pairs:
-        da = plane_vector(A0, e, *planes[a]) - v_inf0
-        db = plane_vector(A0, e, *planes[b]) - v_inf0
-        l0 = np.linalg.svd(np.vstack([da, db]))[2][0]
-        pair_init.append((l0, _tangent_basis(l0), da @ l0, db @ l0))
+    families = parallel_families(pairs)
+    family_init = []
+    for family in families:
+        offsets = np.array([plane_vector(A0, e, *planes[k]) - v_inf0 for k in family])
+        l0 = np.linalg.svd(offsets)[2][0]  # the shared vanishing line, v_k − v∞ ∥ l
+        family_init.append((l0, _tangent_basis(l0), offsets @ l0))
     vp_init, segments = [], []
     for c in vanishing:
         if c.segments_i is not None:
@@ -136,10 +156,10 @@ def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(
     def unpack(x):
         v_inf, k = x[:3], 3
         lines = []
-        for l0, B, _, _ in pair_init:
+        for l0, B, c0 in family_init:
             lp = l0 + B @ x[k : k + 2]
-            lines.append((lp / np.linalg.norm(lp), x[k + 2], x[k + 3]))
-            k += 4
+            lines.append((lp / np.linalg.norm(lp), x[k + 2 : k + 2 + len(c0)]))
+            k += 2 + len(c0)
         vps = []
         for p0, B in vp_init:
             if p0 is None:
@@ -150,12 +170,13 @@ def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(
                 k += 2
         return v_inf, lines, vps
 
-    def residuals(x):
+    def groups(x):
+        """Residuals, one array per group."""
         v_inf, lines, vps = unpack(x)
         A = A0 + np.outer(e, v_inf)
         out = []
-        for (a, b), (lp, ca, cb) in zip(pairs, lines):
-            for label, c in ((a, ca), (b, cb)):
+        for family, (lp, cs) in zip(families, lines):
+            for label, c in zip(family, cs):
                 p, xj = pts[label]
                 y = p @ (A + np.outer(e, c * lp)).T
                 out.append((y[:, :2] / y[:, 2:] - xj).ravel())
@@ -165,19 +186,24 @@ def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(
                 out.append(seg[1].residuals(A @ p))
             else:
                 u = A @ con.vp_i
-                s = np.cross(u / np.linalg.norm(u), con.vp_j / np.linalg.norm(con.vp_j))
-                out.append(con.weight * s)
-        return np.concatenate(out)
+                out.append(con.weight * np.cross(u / np.linalg.norm(u), con.vp_j / np.linalg.norm(con.vp_j)))
+        return out
 
-    x0 = [v_inf0]
-    for _, _, ca, cb in pair_init:
-        x0.append([0.0, 0.0, ca, cb])
-    x0 += [np.zeros(2) for p0, _ in vp_init if p0 is not None]
-    x0 = np.concatenate(x0)
-    if residuals(x0).size < x0.size:
+    x = np.concatenate([v_inf0] + [np.r_[0.0, 0.0, c0] for _, _, c0 in family_init]
+                       + [np.zeros(2) for p0, _ in vp_init if p0 is not None])  # fmt: skip
+    weights = np.ones(len(groups(x)))
+    if sum(g.size for g in groups(x)) < x.size:
         raise DegenerateConfiguration("refine: fewer constraints than unknowns for A∞")
-    result = least_squares(residuals, x0, method="lm", x_scale="jac")
-    A = A0 + np.outer(e, unpack(result.x)[0])
+    for rounds in range(reweight + 1):
+        result = least_squares(
+            lambda x, w=weights: np.concatenate([wk * g for wk, g in zip(w, groups(x))]), x, method="lm", x_scale="jac"
+        )
+        x = result.x
+        if rounds < reweight:
+            rms = np.array([np.sqrt(np.mean(g**2)) for g in groups(x)])
+            floor = 0.25 * np.median(rms)  # no group may be trusted above 4× the typical one
+            weights = 1.0 / np.maximum(rms, max(floor, 1e-12))
+    A = A0 + np.outer(e, unpack(x)[0])
     det = np.linalg.det(A)
     if not np.isfinite(det) or abs(det) <= 1e-12 * np.linalg.norm(A) ** 3:
         raise DegenerateConfiguration("refine: the refined infinite homography is singular")
