@@ -6,6 +6,7 @@ from vsynth.conventions import normalizing_similarity
 from vsynth.fundamental import epipoles_from_fundamental, fundamental_matrix_from_correspondences
 from vsynth.homography import homography_from_fundamental
 from vsynth.planes import (
+    VanishingPair,
     fixed_point_sine,
     homology_strength,
     parallel_pairs,
@@ -85,3 +86,26 @@ def test_vanishing_points_cluster_segments_by_direction(rng):
     assert len(found) == 2
     for g, v in zip(got, sorted(vps, key=tuple)):
         assert np.linalg.norm(g - v) < 1e-6 * np.linalg.norm(v)
+
+
+def test_images_with_vanishing_points_find_oriented_faces(paper, rng):
+    """With the box's vanishing points, hypotheses are planes of its orientations: each face
+    is found with the two vanishing points of its directions, and only faces of one
+    orientation are tested as parallel."""
+    obs, F, _ = cube_planes(paper)
+    vanishing = [
+        VanishingPair(p / np.linalg.norm(p), q / np.linalg.norm(q), np.arange(0)) for p, q in zip(obs.vp_i, obs.vp_j)
+    ]
+    found = planes_from_images(obs.x_i, obs.x_j, F, rng, vanishing=vanishing, threshold=0.5)
+    face = {p.label: int(np.bincount(obs.plane[p.members][obs.plane[p.members] >= 0]).argmax()) for p in found}
+    assert sorted(face.values())[:4] == [0, 1, 2, 3]
+    for p in found[:4]:
+        labels = obs.plane[p.members]
+        assert len(p.members) >= 100 and (labels == labels[0]).all()
+    orientation = {face[p.label]: p.orientation for p in found[:4]}
+    assert orientation[0] == orientation[1] != orientation[2] == orientation[3]
+    seg_i, seg_j = grid_segments(obs.x_i, obs.plane), grid_segments(obs.x_j, obs.plane)
+    decisions = parallel_pairs(found[:4], obs.x_i, seg_i, seg_j, rng)
+    accepted = {frozenset((face[d.a], face[d.b])) for d in decisions if d.accepted}
+    assert accepted == {frozenset((0, 1)), frozenset((2, 3))}, [(d.a, d.b, d.reason) for d in decisions]
+    assert all("orientations" in d.reason for d in decisions if face[d.a] // 2 != face[d.b] // 2)

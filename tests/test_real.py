@@ -50,14 +50,28 @@ def test_corridor_facts_from_source_md():
 
 
 @needs_data
-def test_corridor_pair_evaluation():
+def test_corridor_target_two_automatic_parallel_pairs():
+    """Issue 5's target: corridor 000-004, planes from the images alone, refined, t = 0.5."""
     from vsynth.real import evaluate_pair
 
-    ev, _ = evaluate_pair(CORRIDOR, "000", "002", planes="3d", method="pln", heldout=["001"])
-    assert len(ev.pairs) >= 2 and ev.rmse is not None
-    # measured 0.440 px (A∞ from the cameras: 0.440); the paper's Table 1 spans 0.02-0.64
-    assert ev.rmse < 0.6 and ev.floor["rmse"] < 0.6
-    assert ev.heldout and ev.heldout[0]["view"] == "001" and 0 < ev.heldout[0]["t"] < 1
+    ev, fig = evaluate_pair(CORRIDOR, "000", "004", planes="auto", method="pln", heldout=["002"])
+    assert len(ev.pairs) >= 2 and ev.rmse is not None, ev.note
+    orientation = {label: o for label, _, o in ev.planes}
+    assert orientation[ev.pairs[0][0]] != orientation[ev.pairs[1][0]]  # two families, not one
+    # measured 0.383 px, median 0.196, 95th percentile 0.829 (A∞ from the cameras: 0.394)
+    assert ev.rmse < 0.5 and ev.median < 0.3 and ev.p95 < 1.0
+    assert ev.floor["rmse"] < 0.5
+    assert ev.heldout and ev.heldout[0]["view"] == "002" and 0 < ev.heldout[0]["t"] < 1
+
+
+@needs_data
+def test_pairs_of_one_orientation_are_not_two_pairs():
+    """000-002: floor ∥ ceiling is degenerate there (|μ−1| < 0.01) and the walls are not
+    found, so every accepted pair is of one orientation: the tool says pln does not apply."""
+    from vsynth.real import evaluate_pair
+
+    ev, _ = evaluate_pair(CORRIDOR, "000", "002", planes="3d", method="pln")
+    assert ev.rmse is None and "does not apply" in ev.note
 
 
 @needs_data

@@ -194,3 +194,15 @@ def test_vanishing_line_sine_tells_parallel_planes(paper):
     assert vanishing_line_sine(A, H[0], H[1], e, T) < 1e-6
     assert vanishing_line_sine(A, H[2], H[3], e, T) < 1e-6
     assert vanishing_line_sine(A, H[0], H[2], e, T) > 2 * MAX_VANISHING_LINE_SINE  # perpendicular faces: 0.40
+
+
+def test_refine_rejects_a_pair_that_is_not_parallel(paper, rng):
+    """Faces 0 and 2 of the box meet at a right angle: given as parallel, they make one
+    family of all four faces, and a plane that cannot share its vanishing line is named."""
+    from vsynth.errors import NotParallel
+
+    obs = paper.observe(0.5, rng)
+    args = {**obs.fit_arguments(), "parallel": [(0, 1), (2, 3), (0, 2)]}
+    with pytest.raises(NotParallel, match="does not fit as parallel") as info:
+        ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True, **args)
+    assert info.value.label in (0, 1, 2, 3)

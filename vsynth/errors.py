@@ -6,8 +6,10 @@
  └── ``DegenerateConfiguration``: the input is well formed, but the geometry cannot
       determine the quantity asked for (collinear points, a vanishing point on the planes of
       its pair, two "parallel" pairs whose pencils do not meet, a point at the epipole…).
-      └── ``NoPrincipalLogarithm``: the motion matrix has an eigenvalue on the closed
-           negative real axis, so ``M**t`` is not defined.
+      ├── ``NoPrincipalLogarithm``: the motion matrix has an eigenvalue on the closed
+      │    negative real axis, so ``M**t`` is not defined.
+      └── ``NotParallel``: a plane labelled parallel to others does not fit them (refined
+           mode): its ``label`` says which.
 """
 
 
@@ -25,3 +27,11 @@ class DegenerateConfiguration(VSynthError):
 
 class NoPrincipalLogarithm(DegenerateConfiguration):
     """``M`` has an eigenvalue on the closed negative real axis: ``M**t`` does not exist."""
+
+
+class NotParallel(DegenerateConfiguration):
+    """A plane given as parallel to others fits far worse with them than alone."""
+
+    def __init__(self, message: str, label: int):
+        super().__init__(message)
+        self.label = label

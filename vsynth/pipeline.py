@@ -26,11 +26,12 @@ import numpy as np
 
 from . import dense
 from ._checks import _as_float_array, check_correspondences, check_homogeneous, check_index, check_matrix
-from .conventions import lift_similarity, normalizing_similarity
-from .errors import DegenerateConfiguration, InvalidInput, VSynthError
+from .conventions import homogeneous, lift_similarity, normalizing_similarity
+from .errors import DegenerateConfiguration, InvalidInput, NotParallel, VSynthError
 from .fundamental import epipoles_from_fundamental, fundamental_matrix_from_correspondences
 from .homography import homography_from_correspondences, homography_from_fundamental
 from .infinite import (
+    MAX_PENCIL_RESIDUAL,
     MIN_VANISHING_POINT_SINE,
     infinite_homography_from_cameras,
     infinite_homography_from_parallel_planes,
@@ -61,6 +62,10 @@ MOTIONS = ("closed", "correspondences")
 HOMOGRAPHIES = ("compatible", "dlt")
 #: Sampson-correction iterations in refine mode (2 already reach the optimum to rounding).
 CORRECTION_ITERATIONS = 3
+#: Refine mode: a plane whose RMS transfer error with its parallel partners (one A∞, one
+#: vanishing line) exceeds this multiple of its error alone is not parallel to them (a
+#: parallel plane's error grows by ~1 % with 100 points; corridor: 1.0-1.3 parallel, 1.7 not).
+MAX_PLANE_RMS_RATIO = 1.5
 #: Refine mode: the generous inlier threshold (pixels) of the first robust pass, from which
 #: the noise scale, and the final threshold 3σ̂, are estimated.
 INITIAL_THRESHOLD = 30.0
@@ -261,7 +266,7 @@ class _Shared:
             self.F = fundamental_matrix_from_correspondences(self.p_i, self.p_j)
             self.q_i, self.q_j = self.p_i, self.p_j
         self.e_ij, self.e_ji = epipoles_from_fundamental(self.F)
-        self.plane_inliers = {}
+        self.plane_inliers, self.plane_rms = {}, {}
         self._homographies, self._infinite = {}, {}
 
     def homography(self, label: int) -> np.ndarray:
@@ -279,6 +284,8 @@ class _Shared:
             mask = np.zeros(self.n, bool)
             mask[np.flatnonzero(on)[fit.inliers]] = True
             self.plane_inliers[label] = mask
+            y = homogeneous(self.q_i[mask]) @ fit.model.T
+            self.plane_rms[label] = float(np.sqrt(np.mean(np.sum((y[:, :2] / y[:, 2:] - self.q_j[mask]) ** 2, axis=1))))
             return fit.model
         if self.homography_kind == "compatible":
             return homography_from_fundamental(self.F, self.e_ji, self.p_i[on], self.p_j[on])
@@ -333,7 +340,9 @@ class _Shared:
             )
             return A, used
         pairs = [tuple(self.homography(k) for k in pair) for pair in c.parallel[:2]]
-        return infinite_homography_from_parallel_planes(pairs, self.e_ji, x0_i, x0_j), None
+        return infinite_homography_from_parallel_planes(
+            pairs, self.e_ji, x0_i, x0_j, max_residual=np.inf if self.refine else MAX_PENCIL_RESIDUAL
+        ), None
 
     def refined(self, method: str, A0: np.ndarray) -> np.ndarray:
         """A∞ from all of the method's constraints jointly, starting from A0."""
@@ -355,7 +364,19 @@ class _Shared:
                     vanishing.append(VanishingConstraint(segments_i=c.segments_i[v], segments_j=c.segments_j[v]))
                 else:
                     vanishing.append(VanishingConstraint(vp_i=c.vp_i[v], vp_j=c.vp_j[v]))
-        return refine_infinite_homography(self.F, self.e_ji, A0, planes, pairs, vanishing)
+        refined = refine_infinite_homography(self.F, self.e_ji, A0, planes, pairs, vanishing)
+        px = 1.0 / self.T[0, 0]  # pixels per normalised unit
+        for k, joint in refined.plane_rms.items():  # the test of parallelism in refine mode
+            alone = self.plane_rms[k]
+            if joint > MAX_PLANE_RMS_RATIO * alone + 1e-9:
+                partners = sorted({int(x) for p in pairs if k in p for x in p} - {k})
+                raise NotParallel(
+                    f"parallel: plane {k} does not fit as parallel to plane(s) {partners}: RMS transfer error "
+                    f"{joint * px:.2f} px under their common A∞ against {alone * px:.2f} px alone "
+                    f"(more than {MAX_PLANE_RMS_RATIO}×)",
+                    k,
+                )
+        return refined.A_inf
 
     def build(self, method, motion, reference) -> ViewSynthesis:
         if motion not in MOTIONS:

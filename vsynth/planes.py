@@ -21,14 +21,16 @@ one A∞ (the pencil test of :func:`vsynth.infinite.infinite_homography_from_par
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .conventions import homogeneous, normalizing_similarity
+from .conventions import homogeneous, normalizing_similarity, skew
 from .errors import DegenerateConfiguration
 from .fundamental import epipoles_from_fundamental
 from .homography import homography_from_fundamental
+from .reference import relative_affine_structure
 from .robust import homography_msac
 from .vanishing import vanishing_point_from_segments
 
@@ -51,6 +53,7 @@ class Plane:
     homography: np.ndarray  # (3, 3), x_j ≅ A x_i, compatible with F
     normal: np.ndarray | None = None  # unit 3D normal (3D segmentation only)
     offset: float | None = None  # n·X = offset
+    orientation: tuple | None = None  # indices of the vanishing points on its vanishing line (images)
 
 
 @dataclass
@@ -146,25 +149,116 @@ def planes_from_points3d(X, x_i, x_j, F, rng, *, threshold: float, normals=None,
     return planes
 
 
-def planes_from_images(
-    x_i, x_j, F, rng, *, threshold: float = 1.0, min_points: int = 12, max_planes: int = 8
-) -> list[Plane]:
-    """Sequential RANSAC of homographies compatible with F on the correspondences (pixels)."""
-    _, e_ji = epipoles_from_fundamental(F)
-    remaining = np.arange(len(x_i))
-    planes = []
-    while len(remaining) >= min_points and len(planes) < max_planes:
-        try:
-            fit = homography_msac(F, e_ji, x_i[remaining], x_j[remaining], rng, threshold=threshold)
-        except DegenerateConfiguration:
+@dataclass
+class VanishingPair:
+    """A vanishing point seen in both images: from a cluster of matched segments."""
+
+    vp_i: np.ndarray  # (3,) unit homogeneous, image i
+    vp_j: np.ndarray  # (3,) image j
+    segments: np.ndarray  # indices of the matched segments that meet in it
+
+
+def vanishing_point_pairs(seg_i, seg_j, rng, *, max_points: int = 3) -> list[VanishingPair]:
+    """Vanishing points of the matched segments (clustered by direction in image i), each
+    with its counterpart in image j from the same segments there."""
+    if len(seg_i) < 2:
+        return []
+    found = []
+    for vp, members in vanishing_points(seg_i, rng, max_points=max_points):
+        vp_j = vanishing_point_from_segments(seg_j[members])
+        found.append(VanishingPair(vp / np.linalg.norm(vp), vp_j / np.linalg.norm(vp_j), members))
+    return found
+
+
+def _orientation_rows(A0, e, e_ij, vanishing, frame, min_sine):
+    """Per vanishing pair, the linear constraint ``v·p = s`` that ``A0 + e vᵀ`` maps p_i to
+    p_j — or None where p_i is (nearly) the epipole, which every compatible homography fixes."""
+    rows = []
+    for vp in vanishing:
+        if _sine(frame @ vp.vp_i, frame @ e_ij) < min_sine:
+            rows.append(None)
+            continue
+        a, b = np.cross(vp.vp_j, e), np.cross(vp.vp_j, A0 @ vp.vp_i)  # [p_j]× (A0 p_i + e s) = 0
+        rows.append((vp.vp_i, -(a @ b) / (a @ a)))
+    return rows
+
+
+def planes_from_images(x_i, x_j, F, rng, *, vanishing=(), threshold: float = 1.0, min_points: int = 8,
+                       max_planes: int = 12, iterations: int = 1000, min_vanishing_sine: float = 0.05) -> list[Plane]:  # fmt: skip
+    """Sequential RANSAC of homographies compatible with F on the correspondences (pixels).
+
+    With two or more ``vanishing`` pairs (:func:`vanishing_point_pairs`), the hypotheses are
+    planes of the scene's main orientations: a plane whose vanishing line holds two of the
+    vanishing points maps both onto their counterparts (so does A∞), which fixes two of the
+    three parameters of its homography; one correspondence fixes the third (two where one
+    vanishing point is at the epipole). A plane's ``orientation`` records those two vanishing
+    points. This keeps hypotheses from slicing through several surfaces, the failure of free
+    3-point hypotheses under forward motion, where distant points fit nearly any homography.
+    Without, 3-point hypotheses. Planes of one orientation whose homology is nearly the
+    identity are one plane found twice and are merged.
+    """
+    _, e = epipoles_from_fundamental(F)
+    e_ij, _ = epipoles_from_fundamental(F)
+    A0 = skew(e) @ F
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mu0 = relative_affine_structure(A0, e, x_i, x_j)  # on a plane: vᵀ x_i = μ₀
+    p = homogeneous(x_i)
+    frame = normalizing_similarity(x_i)
+    rows = _orientation_rows(A0, e, e_ij, vanishing, frame, min_vanishing_sine)
+    classes = [((a, b), [r for r in (rows[a], rows[b]) if r is not None])
+               for a, b in itertools.combinations(range(len(rows)), 2)]  # fmt: skip
+    classes = [(c, r) for c, r in classes if r] or [(None, [])]
+
+    def solve(constraints, idx):
+        lhs = np.array([c[0] for c in constraints] + list(p[idx]))
+        rhs = np.array([c[1] for c in constraints] + list(mu0[idx]))
+        scale = np.linalg.norm(lhs, axis=1)
+        v, *_ = np.linalg.lstsq(lhs / scale[:, None], rhs / scale, rcond=None)
+        return A0 + np.outer(e, v)
+
+    def residuals(H, idx):
+        y = p[idx] @ H.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.linalg.norm(y[:, :2] / y[:, 2:] - x_j[idx], axis=1)
+        return np.where(np.isfinite(r), r, np.inf)
+
+    remaining, found = np.arange(len(x_i)), []
+    while len(remaining) >= max(min_points, 3) and len(found) < max_planes:
+        best = None
+        for _ in range(iterations):
+            orientation, constraints = classes[rng.integers(len(classes))]
+            H = solve(constraints, rng.choice(remaining, 3 - len(constraints), replace=False))
+            cost = np.minimum(residuals(H, remaining), threshold).sum()  # MSAC
+            if np.isfinite(cost) and (best is None or cost < best[0]):
+                best = (cost, H, orientation, constraints)
+        if best is None:
             break
-        members = remaining[fit.inliers]
+        _, H, orientation, constraints = best
+        members = remaining[residuals(H, remaining) < threshold]
+        for _ in range(3):  # refit on the inliers, keeping the orientation
+            if len(members) < 3:
+                break
+            H = solve(constraints, members)
+            members = remaining[residuals(H, remaining) < threshold]
         if len(members) < min_points:
             break
-        H = homography_from_fundamental(F, e_ji, x_i[members], x_j[members])
-        planes.append(Plane(len(planes), members, H))
+        found.append(Plane(len(found), members, homography_from_fundamental(F, e, x_i[members], x_j[members]),
+                           orientation=orientation))  # fmt: skip
         remaining = np.setdiff1d(remaining, members)
-    return planes
+    return _merge_repeated_planes(found, x_i, x_j, F, e)
+
+
+def _merge_repeated_planes(planes, x_i, x_j, F, e) -> list[Plane]:
+    """Planes of one orientation with a homology nearly the identity: one plane found twice."""
+    planes = list(planes)
+    for a, b in itertools.combinations(range(len(planes)), 2):
+        pa, pb = planes[a], planes[b]
+        if pa.orientation == pb.orientation and homology_strength(pa.homography, pb.homography) < MIN_HOMOLOGY_STRENGTH:
+            members = np.union1d(pa.members, pb.members)
+            merged = Plane(pa.label, members, homography_from_fundamental(F, e, x_i[members], x_j[members]),
+                           orientation=pa.orientation)  # fmt: skip
+            return _merge_repeated_planes(planes[:a] + [merged] + planes[a + 1 : b] + planes[b + 1 :], x_i, x_j, F, e)
+    return [Plane(k, q.members, q.homography, orientation=q.orientation) for k, q in enumerate(planes)]
 
 
 def homology_strength(A_pi: np.ndarray, A_omega: np.ndarray) -> float:
@@ -182,16 +276,25 @@ def homology_strength(A_pi: np.ndarray, A_omega: np.ndarray) -> float:
     return float(abs(w[single] / lam - 1))
 
 
-def segments_on_plane(plane: Plane, seg_i: np.ndarray, seg_j: np.ndarray, tol: float = 1.5) -> np.ndarray:
+def segments_on_plane(plane: Plane, seg_i: np.ndarray, seg_j: np.ndarray, tol: float = 1.5, *,
+                      epipole_j: np.ndarray | None = None, min_epipole_distance: float = 40.0) -> np.ndarray:  # fmt: skip
     """Matched segments lying on a plane: both endpoints of the segment in image i, moved by
-    the plane homography, fall within ``tol`` pixels of the matched segment's line in image j."""
+    the plane homography, fall within ``tol`` pixels of the matched segment's line in image j.
+
+    Parallax moves a point along its epipolar line, so the test says nothing for a segment
+    whose line runs through the epipole: with ``epipole_j`` given, segments whose line in
+    image j passes within ``min_epipole_distance`` pixels of it are left out."""
     ends = homogeneous(seg_i.reshape(-1, 2)) @ plane.homography.T
     ends = (ends[:, :2] / ends[:, 2:]).reshape(-1, 2, 2)
     lines = np.cross(homogeneous(seg_j[:, 0]), homogeneous(seg_j[:, 1]))
     lines /= np.linalg.norm(lines[:, :2], axis=1, keepdims=True)
     dist = np.abs(np.einsum("lk,lek->le", lines, homogeneous(ends.reshape(-1, 2)).reshape(-1, 2, 3)))
-    long_enough = np.linalg.norm(seg_i[:, 1] - seg_i[:, 0], axis=1) > 15
-    return np.flatnonzero((dist.max(axis=1) < tol) & long_enough)
+    usable = np.linalg.norm(seg_i[:, 1] - seg_i[:, 0], axis=1) > 15
+    if epipole_j is not None:
+        e = np.asarray(epipole_j, dtype=np.float64)
+        reach = np.abs(lines @ e) / max(abs(e[2]), 1e-12)  # distance from the epipole to each line
+        usable &= reach > min_epipole_distance
+    return np.flatnonzero((dist.max(axis=1) < tol) & usable)
 
 
 def vanishing_points(segments: np.ndarray, rng, *, max_points: int = 3, min_segments: int = 2, angle_deg: float = 1.5):
@@ -250,11 +353,16 @@ def fixed_point_sine(vp: np.ndarray, A_pi: np.ndarray, A_omega: np.ndarray, fram
     return _sine(frame @ (A_pi @ vp), frame @ (A_omega @ vp))
 
 
-def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, max_normal_angle_deg: float = 8.0,
+def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, vanishing=(), epipole_j=None, max_normal_angle_deg: float = 8.0,
                    min_strength: float = MIN_HOMOLOGY_STRENGTH, max_axis_sine: float = MAX_AXIS_SINE) -> list[PairDecision]:  # fmt: skip
-    """Decide, for every two planes, whether they are a usable parallel pair (and why)."""
+    """Decide, for every two planes, whether they are a usable parallel pair (and why).
+
+    ``vanishing``: the vanishing pairs of all matched segments (:func:`vanishing_point_pairs`);
+    then the vanishing points tested for a pair are those with two or more of their segments
+    on the planes (else the segments on the planes are clustered anew), and planes found with
+    different orientations are not parallel. ``epipole_j``: see :func:`segments_on_plane`."""
     frame = normalizing_similarity(x_i)
-    on_plane = {p.label: segments_on_plane(p, seg_i, seg_j) for p in planes}
+    on_plane = {p.label: segments_on_plane(p, seg_i, seg_j, epipole_j=epipole_j) for p in planes}
     decisions = []
     for ia, a in enumerate(planes):
         for b in planes[ia + 1 :]:
@@ -263,12 +371,18 @@ def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, max_normal_an
             if a.normal is not None and b.normal is not None:
                 d.normal_angle_deg = float(np.degrees(np.arccos(min(1.0, abs(a.normal @ b.normal)))))
             segs = np.union1d(on_plane[a.label], on_plane[b.label])
-            vps = vanishing_points(seg_i[segs], rng, max_points=2) if len(segs) >= 2 else []
-            if len(vps) == 2 and _sine(frame @ vps[0][0], frame @ vps[1][0]) < 0.05:
-                vps = vps[:1]  # one direction found twice: it says nothing about the second
-            d.axis_sines = [fixed_point_sine(vp, a.homography, b.homography, frame) for vp, _ in vps]
+            if vanishing:
+                vps = [vp.vp_i for vp in vanishing if np.isin(vp.segments, segs).sum() >= 2]
+            else:
+                vps = [vp for vp, _ in vanishing_points(seg_i[segs], rng, max_points=2)] if len(segs) >= 2 else []
+                if len(vps) == 2 and _sine(frame @ vps[0], frame @ vps[1]) < 0.05:
+                    vps = vps[:1]  # one direction found twice: it says nothing about the second
+            d.axis_sines = [fixed_point_sine(vp, a.homography, b.homography, frame) for vp in vps]
+            differ = a.orientation is not None and b.orientation is not None and a.orientation != b.orientation
             if d.normal_angle_deg is not None and d.normal_angle_deg > max_normal_angle_deg:
                 d.reason = f"normals {d.normal_angle_deg:.1f}° apart"
+            elif differ:
+                d.reason = f"different orientations (vanishing points {a.orientation} and {b.orientation})"
             elif strength < min_strength:
                 d.reason = f"homology nearly the identity (|μ−1| = {strength:.3f} < {min_strength}): degenerate"
             elif d.normal_angle_deg is None and d.axis_sines and max(d.axis_sines) > max_axis_sine:

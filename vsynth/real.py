@@ -24,7 +24,7 @@ import numpy as np
 
 from .conventions import homogeneous, normalizing_similarity
 from .datasets import VGGSet
-from .errors import DegenerateConfiguration, InvalidInput, VSynthError
+from .errors import DegenerateConfiguration, InvalidInput, NotParallel, VSynthError
 from .fundamental import epipoles_from_fundamental
 from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_planes, pencil_residual
 from .motion import matrix_power
@@ -37,10 +37,15 @@ from .planes import (
     planes_from_images,
     planes_from_points3d,
     vanishing_line_sine,
-    vanishing_points,
+    vanishing_point_pairs,
 )
 from .refine import refine_fundamental
 from .robust import fundamental_matrix_msac
+
+#: Inlier threshold of the image-only plane segmentation, in multiples of the inlier
+#: threshold of F (3σ̂ of the Sampson distances): a plane's transfer error adds its own
+#: departure from planarity to the noise.
+AUTO_THRESHOLD = 1.6
 
 
 @dataclass
@@ -75,6 +80,16 @@ def _stats(d: np.ndarray) -> tuple[float, float, float]:
     return float(np.sqrt(np.mean(d**2))), float(np.median(d)), float(np.percentile(d, 95))
 
 
+def _one_orientation(a, b, max_normal_angle_deg: float = 8.0) -> bool:
+    """Whether planes a and b (one of each pair) were found with the same orientation: then
+    the two pairs are parallel to each other and cannot fix A∞ together."""
+    if a.orientation is not None and b.orientation is not None:
+        return a.orientation == b.orientation
+    if a.normal is not None and b.normal is not None:
+        return np.degrees(np.arccos(min(1.0, abs(a.normal @ b.normal)))) < max_normal_angle_deg
+    return False
+
+
 def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
     """The parallel pairs for ``pln``: the two accepted pairs, on four planes, whose pencils
     meet best (smallest Sec. 5.2.2 residual); then every other accepted pair whose planes
@@ -84,11 +99,12 @@ def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
     or None, []) when no two pairs meet within MAX_PENCIL_RESIDUAL."""
     accepted = [(d.a, d.b) for d in decisions if d.accepted]
     H = {p.label: p.homography for p in planes}
+    H_planes = {p.label: p for p in planes}
     T = normalizing_similarity(x_i, x_j)
     x0_i, x0_j = x_i[reference], x_j[reference]
     best = None
     for p, q in itertools.combinations(accepted, 2):
-        if len({*p, *q}) < 4:
+        if len({*p, *q}) < 4 or _one_orientation(H_planes[p[0]], H_planes[q[0]]):
             continue
         try:
             r = pencil_residual([(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x0_i, x0_j, frame=T)
@@ -112,6 +128,25 @@ def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
         notes.append(f"pair {p[0]}-{p[1]} {verdict}: its vanishing lines under that A∞ are {sine:.3f} apart (sine; "
                      f"at most {MAX_VANISHING_LINE_SINE})")  # fmt: skip
     return chosen, best[0], notes
+
+
+def _fit_dropping_misfits(ev: Evaluation, x_i, x_j, reference, fit_args):
+    """``pln`` on ev.pairs; a plane that does not fit its partners (refined mode) takes the
+    pairs beyond the first two that hold it out, and the fit is repeated. None (with a note)
+    when the first two pairs themselves do not fit."""
+    while True:
+        try:
+            return ViewSynthesis.fit(x_i, x_j, method="pln", parallel=ev.pairs, reference=reference, **fit_args)
+        except NotParallel as exc:
+            extra = [p for p in ev.pairs[2:] if exc.label in p]
+            if not extra:
+                ev.note = f"pln: {exc}"
+                return None
+            ev.pairs = [p for p in ev.pairs if p not in extra]
+            ev.pair_notes += [f"pair {p[0]}-{p[1]} dropped: {exc}" for p in extra]
+        except VSynthError as exc:
+            ev.note = f"pln: {exc}"
+            return None
 
 
 def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3d", method: str = "pln",
@@ -141,12 +176,13 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
         found = planes_from_points3d(
             X, x_i, x_j, F, rng, threshold=0.015 * np.median(depth), normals=normals, min_points=10, pixel_threshold=3.0
         )
-    else:
-        found = planes_from_images(x_i, x_j, F, rng)
     seg_i, seg_j, _ = data.line_matches(a, b)
-    decisions = parallel_pairs(found, x_i, seg_i, seg_j, rng) if found else []
+    vanishing = vanishing_point_pairs(seg_i, seg_j, rng)
+    if planes == "auto":
+        found = planes_from_images(x_i, x_j, F, rng, vanishing=vanishing, threshold=AUTO_THRESHOLD * robust.threshold)
+    decisions = parallel_pairs(found, x_i, seg_i, seg_j, rng, vanishing=vanishing, epipole_j=e_ji) if found else []
     labels = labels_of(found, len(ids))
-    ev.planes = [(p.label, len(p.members)) for p in found]
+    ev.planes = [(p.label, len(p.members), p.orientation) for p in found]
     ev.decisions = decisions
     off = np.flatnonzero(labels == -1)
     reference = int(off[len(off) // 2]) if len(off) else None
@@ -166,16 +202,15 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
             detail = "" if residual is None else f" (best pencil residual {residual:.3f} > {MAX_PENCIL_RESIDUAL})"
             ev.note = f"no two parallel pairs of planes that meet in one A∞{detail}: the two-pair method does not apply to this pair"
         else:
-            vs = ViewSynthesis.fit(x_i, x_j, method="pln", parallel=ev.pairs, reference=reference, **fit_args)
+            vs = _fit_dropping_misfits(ev, x_i, x_j, reference, fit_args)
     elif method == "plnvp":
         accepted = sorted((d for d in decisions if d.accepted), key=lambda d: -d.strength)
-        vps = vanishing_points(seg_i, rng) if len(seg_i) >= 2 else []
-        if not accepted or not vps:
+        if not accepted or not vanishing:
             ev.note = "no parallel pair of planes" if not accepted else "no vanishing point from the matched segments"
         else:
             ev.pairs = [(accepted[0].a, accepted[0].b)]
-            segs_i = [seg_i[m] for _, m in vps]
-            segs_j = [seg_j[m] for _, m in vps]
+            segs_i = [seg_i[vp.segments] for vp in vanishing]
+            segs_j = [seg_j[vp.segments] for vp in vanishing]
             try:
                 vs = ViewSynthesis.fit(x_i, x_j, method="plnvp", parallel=ev.pairs, vp_segments_i=segs_i, vp_segments_j=segs_j,
                                        reference=reference, **fit_args)  # fmt: skip
@@ -206,7 +241,10 @@ def format_evaluation(ev: Evaluation) -> str:
     lines = [f"{ev.set_name} views {ev.views[0]}-{ev.views[1]}: {ev.n_points} common points, t = {ev.t:g}, "
              f"method {ev.method}, planes {ev.planes_mode}"]  # fmt: skip
     if ev.planes:
-        lines.append("  planes (label: points): " + ", ".join(f"{p}: {n}" for p, n in ev.planes))
+        lines.append(
+            "  planes (label: points[, the vanishing points on its vanishing line]): "
+            + ", ".join(f"{p}: {n}" + (f" (vp {o[0]},{o[1]})" if o else "") for p, n, o in ev.planes)
+        )
     for d in ev.decisions:
         lines.append(
             f"  pair {d.a}-{d.b}: {'ACCEPTED' if d.accepted else 'rejected'} — {d.reason} (|μ−1| = {d.strength:.3f})"

@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -100,6 +101,11 @@ class _Segments:
         return (lx * self.a[:, 0] + ly * self.a[:, 1] + lz) / np.hypot(lx, ly) * np.sqrt(2.0)
 
 
+class RefinedInfinite(NamedTuple):
+    A_inf: np.ndarray  # (3, 3), det 1
+    plane_rms: dict  # label → RMS transfer error of the plane's points (units of the points)
+
+
 def parallel_families(pairs) -> list[tuple[int, ...]]:
     """Pairs of parallel planes merged into families of mutually parallel planes: pairs that
     share a plane are one family (parallelism is transitive)."""
@@ -131,7 +137,9 @@ def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(
 
     Returns
     -------
-    (3, 3) A∞ with det 1, compatible with F.
+    :class:`RefinedInfinite`: A∞ (3, 3) with det 1, compatible with F, and the RMS transfer
+    error of each plane's points under the fitted model (its planes sharing A∞ and their
+    family's vanishing line).
     """
     e = np.asarray(e_ji, dtype=np.float64)
     A0 = skew(e) @ F
@@ -207,4 +215,6 @@ def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(
     det = np.linalg.det(A)
     if not np.isfinite(det) or abs(det) <= 1e-12 * np.linalg.norm(A) ** 3:
         raise DegenerateConfiguration("refine: the refined infinite homography is singular")
-    return unit_determinant(A)
+    labels = [k for family in families for k in family]
+    rms = {k: float(np.sqrt(np.mean(g**2) * 2)) for k, g in zip(labels, groups(x))}  # per point, both coordinates
+    return RefinedInfinite(unit_determinant(A), rms)
