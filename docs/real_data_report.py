@@ -12,10 +12,13 @@ import os
 import sys
 import time
 
+import numpy as np
 import warp as wp
 from threadpoolctl import threadpool_limits
 
-from vsynth.real import evaluate_pair, format_evaluation, plot_pair
+from vsynth import ViewSynthesis, VSynthError
+from vsynth.datasets import VGGSet
+from vsynth.real import evaluate_pair, format_evaluation, ground_truth, plot_pair
 
 PAIRS = {
     "oxford_corridor": [("000", "002"), ("000", "004"), ("000", "006"), ("002", "006")],
@@ -26,6 +29,62 @@ PAIRS = {
     "oxford_library": [("001", "002"), ("001", "003"), ("002", "003")],
     "oxford_wadham": [("001", "002"), ("001", "003"), ("002", "004")],
 }
+
+
+# The corridor's planes as SOURCE.md selects them (frame of the files): normal, offset range.
+# Used only to say which surfaces the automatic planes are, and for the hand-picked pairs.
+_A0, _A1, _A2 = np.array([0.006, -0.992, -0.128]), np.array([0.989, -0.012, -0.146]), np.array([0.021, -0.139, 0.990])
+SOURCE_PLANES = {"floor": (_A0, 6.75, 7.3), "ceiling": (_A0, -4.6, -4.0), "right wall": (_A1, -1.7, -1.1),
+                 "left wall": (_A1, 5.1, 6.1), "pillar face": (_A2, -16.4, -15.8), "far end": (_A2, -28.3, -27.3)}  # fmt: skip
+
+
+def source_labels(data: VGGSet, ids) -> np.ndarray:
+    names = np.array(["—"] + list(SOURCE_PLANES), dtype=object)
+    label = np.zeros(len(ids), int)
+    for k, (normal, lo, hi) in enumerate(SOURCE_PLANES.values(), start=1):
+        s = data.points3d[ids] @ normal
+        label[(s > lo) & (s < hi)] = k
+    return names[label]
+
+
+def corridor_target_details(path: str, target) -> list[str]:
+    """What the automatic planes are, the target over seeds, and SOURCE.md's pairs by hand."""
+    data = VGGSet(path)
+    corr = data.correspondences("000", "004")
+    surface = source_labels(data, corr.ids)
+    _, fig = evaluate_pair(path, "000", "004", planes="auto", method="pln", refine=True)
+    out = ["", "Planes the image-only segmentation found, and the SOURCE.md surfaces their points lie on:", "",
+           "| plane | points | vanishing points on its vanishing line | SOURCE.md surfaces (points) | used |",
+           "|---|---|---|---|---|"]  # fmt: skip
+    for label, n, orientation in target.planes:
+        names, counts = np.unique(surface[fig["labels"] == label], return_counts=True)
+        parts = ", ".join(f"{a} {c}" for a, c in sorted(zip(names, counts), key=lambda x: -x[1]))
+        used = "yes" if any(label in p for p in target.pairs) else ""
+        out.append(f"| {label} | {n} | {orientation} | {parts} | {used} |")
+    results = []
+    for seed in range(10):
+        ev, _ = evaluate_pair(path, "000", "004", planes="auto", method="pln", refine=True, seed=seed)
+        results.append(ev.rmse)
+    got = [r for r in results if r is not None]
+    out += ["", f"Over seeds 0-9 (the random sampling of F, planes and vanishing points): {len(got)} of 10 give a result, "
+            f"{sum(r < 0.5 for r in got)} under 0.5 px; RMSE " + ", ".join("n/a" if r is None else f"{r:.3f}" for r in results) + "."]  # fmt: skip
+    out += ["", "SOURCE.md's planes picked by hand (its offset ranges; the same refined pln):", "",
+            "| parallel pairs | RMSE | median | 95th pct | result |", "|---|---|---|---|---|"]  # fmt: skip
+    names = list(SOURCE_PLANES)
+    labels = np.array([names.index(x) if x in names else -1 for x in surface])
+    truth = ground_truth(data.metric_cameras[0], data.metric_cameras[4], data.metric_points[corr.ids], [0.5])[0]
+    for title, pairs in (("walls; pillar face ∥ far end (the issue's)", [("right wall", "left wall"), ("pillar face", "far end")]),
+                         ("floor ∥ ceiling; pillar face ∥ far end", [("floor", "ceiling"), ("pillar face", "far end")]),
+                         ("all three", [("floor", "ceiling"), ("pillar face", "far end"), ("right wall", "left wall")])):  # fmt: skip
+        parallel = [(names.index(a), names.index(b)) for a, b in pairs]
+        try:
+            vs = ViewSynthesis.fit(corr.x_a, corr.x_b, method="pln", plane=labels, parallel=parallel, refine=True)
+        except VSynthError as exc:
+            out.append(f"| {title} | | | | {exc} |")
+            continue
+        d = np.linalg.norm(vs.transfer(0.5, dtype=np.float64)[0] - truth, axis=1)
+        out.append(f"| {title} | {np.sqrt(np.mean(d**2)):.3f} | {np.median(d):.3f} | {np.percentile(d, 95):.3f} | |")
+    return out
 
 
 def main(data: str) -> None:
@@ -43,22 +102,23 @@ def main(data: str) -> None:
         if not os.path.isdir(path):
             continue
         for a, b in pairs:
+            figure = f"{name}_{a}-{b}.png"  # one figure per pair: its best-ranked result below
+            done = {}
             for planes in ("3d", "auto"):
                 for method in ("pln", "plnvp"):
                     heldout = (
                         ["001", "002", "003"]
-                        if (name, a, b, planes, method) == ("oxford_corridor", "000", "004", "3d", "plnvp")
+                        if (name, a, b, planes, method) == ("oxford_corridor", "000", "004", "auto", "pln")
                         else None
                     )
                     ev, fig = evaluate_pair(path, a, b, planes=planes, method=method, refine=True, heldout=heldout)
                     logs.append(format_evaluation(ev))
-                    figure = f"{name}_{a}-{b}.png"  # one figure per pair: its first result
-                    if not os.path.exists(os.path.join(figures, figure)) and (
-                        ev.rmse is not None or (planes, method) == ("auto", "plnvp")
-                    ):
-                        plot_pair(os.path.join(figures, figure), ev, fig, dpi=60)
+                    done[(planes, method)] = (ev, fig)
                     rows.append((ev, figure))
                     print(logs[-1].splitlines()[0], "→", "n/a" if ev.rmse is None else f"{ev.rmse:.3f} px", flush=True)
+            ranked = [done[k] for k in (("auto", "pln"), ("3d", "pln"), ("auto", "plnvp"), ("3d", "plnvp"))]
+            ev, fig = next(((e, f) for e, f in ranked if e.rmse is not None), ranked[2])
+            plot_pair(os.path.join(figures, figure), ev, fig, dpi=60)
     lines = ["# Real photographs: the VGG Oxford multi-view sets", "",
              f"Generated by `python docs/real_data_report.py` ({time.time() - started:.0f} s on this repository's CPU "
              "machine). Refined estimation; t = 0.5; ground truth by Eq. 22 from the given cameras (made metric) and "
@@ -79,6 +139,7 @@ def main(data: str) -> None:
                   f"- pln with planes from the images alone: {got}",
                   f"- A∞ from the camera matrices, beside it: RMSE {target.floor['rmse']:.3f} px, median "
                   f"{target.floor['median']:.3f}, 95th percentile {target.floor['p95']:.3f}"]  # fmt: skip
+        lines += corridor_target_details(os.path.join(data, "oxford_corridor"), target)
         for key in ((("000", "004"), "3d", "pln"), (("000", "004"), "3d", "plnvp"), (("000", "004"), "auto", "plnvp")):
             ev = corridor.get(key)
             if ev is not None:

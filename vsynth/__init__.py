@@ -17,6 +17,7 @@ from .dense import transfer_points as transfer_points  # noqa: E402
 from .errors import DegenerateConfiguration as DegenerateConfiguration  # noqa: E402
 from .errors import InvalidInput as InvalidInput  # noqa: E402
 from .errors import NoPrincipalLogarithm as NoPrincipalLogarithm  # noqa: E402
+from .errors import NotParallel as NotParallel  # noqa: E402
 from .errors import VSynthError as VSynthError  # noqa: E402
 from .pipeline import ViewSynthesis as ViewSynthesis  # noqa: E402
 

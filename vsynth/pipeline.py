@@ -62,9 +62,10 @@ MOTIONS = ("closed", "correspondences")
 HOMOGRAPHIES = ("compatible", "dlt")
 #: Sampson-correction iterations in refine mode (2 already reach the optimum to rounding).
 CORRECTION_ITERATIONS = 3
-#: Refine mode: a plane whose RMS transfer error with its parallel partners (one A∞, one
-#: vanishing line) exceeds this multiple of its error alone is not parallel to them (a
+#: Refine mode, pln: a plane whose RMS transfer error with its parallel partners (one A∞,
+#: one vanishing line) exceeds this multiple of its error alone is not parallel to them (a
 #: parallel plane's error grows by ~1 % with 100 points; corridor: 1.0-1.3 parallel, 1.7 not).
+#: Not applied to plnvp, where the vanishing points, not the planes, settle the rest of A∞.
 MAX_PLANE_RMS_RATIO = 1.5
 #: Refine mode: the generous inlier threshold (pixels) of the first robust pass, from which
 #: the noise scale, and the final threshold 3σ̂, are estimated.
@@ -366,7 +367,7 @@ class _Shared:
                     vanishing.append(VanishingConstraint(vp_i=c.vp_i[v], vp_j=c.vp_j[v]))
         refined = refine_infinite_homography(self.F, self.e_ji, A0, planes, pairs, vanishing)
         px = 1.0 / self.T[0, 0]  # pixels per normalised unit
-        for k, joint in refined.plane_rms.items():  # the test of parallelism in refine mode
+        for k, joint in (refined.plane_rms if method == "pln" else {}).items():  # parallelism, pln refined
             alone = self.plane_rms[k]
             if joint > MAX_PLANE_RMS_RATIO * alone + 1e-9:
                 partners = sorted({int(x) for p in pairs if k in p for x in p} - {k})
