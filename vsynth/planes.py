@@ -7,7 +7,8 @@ Two ways to label the correspondences with planes:
   (only the points a plane homography transfers are kept); their 3D normals decide which
   are parallel (the vanishing-point test below is reported beside);
 * :func:`planes_from_images` — from the correspondences alone: sequential RANSAC of
-  homographies compatible with F.
+  homographies compatible with F, whose hypotheses are planes of the scene's orientations
+  when the vanishing points of the matched segments (:func:`vanishing_point_pairs`) are given.
 
 Which planes are parallel (:func:`parallel_pairs`): for two planes π, ω the map
 ``H = A(ω)⁻¹ A(π)`` of image i onto itself is a planar homology whose vertex is the epipole
@@ -197,8 +198,7 @@ def planes_from_images(x_i, x_j, F, rng, *, vanishing=(), threshold: float = 1.0
     Without, 3-point hypotheses. Planes of one orientation whose homology is nearly the
     identity are one plane found twice and are merged.
     """
-    _, e = epipoles_from_fundamental(F)
-    e_ij, _ = epipoles_from_fundamental(F)
+    e_ij, e = epipoles_from_fundamental(F)
     A0 = skew(e) @ F
     with np.errstate(divide="ignore", invalid="ignore"):
         mu0 = relative_affine_structure(A0, e, x_i, x_j)  # on a plane: vᵀ x_i = μ₀
