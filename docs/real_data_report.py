@@ -17,8 +17,15 @@ import warp as wp
 from threadpoolctl import threadpool_limits
 
 from vsynth import ViewSynthesis, VSynthError
+from vsynth.conventions import homogeneous, normalizing_similarity
 from vsynth.datasets import VGGSet
+from vsynth.fundamental import epipoles_from_fundamental
+from vsynth.homography import homography_from_fundamental
+from vsynth.infinite import infinite_homography_from_cameras
+from vsynth.planes import vanishing_line_sine
 from vsynth.real import evaluate_pair, format_evaluation, ground_truth, plot_pair
+from vsynth.refine import refine_fundamental
+from vsynth.robust import fundamental_matrix_msac
 
 PAIRS = {
     "oxford_corridor": [("000", "002"), ("000", "004"), ("000", "006"), ("002", "006")],
@@ -84,6 +91,25 @@ def corridor_target_details(path: str, target) -> list[str]:
             continue
         d = np.linalg.norm(vs.transfer(0.5, dtype=np.float64)[0] - truth, axis=1)
         out.append(f"| {title} | {np.sqrt(np.mean(d**2)):.3f} | {np.median(d):.3f} | {np.percentile(d, 95):.3f} | |")
+    # why the walls are the weak pair: their homographies under the cameras' A∞
+    F = refine_fundamental(
+        fundamental_matrix_msac(corr.x_a, corr.x_b, np.random.default_rng(0)).model, corr.x_a, corr.x_b
+    )
+    _, e = epipoles_from_fundamental(F)
+    A = infinite_homography_from_cameras(data.metric_cameras[0], data.metric_cameras[4])
+    T = normalizing_similarity(corr.x_a, corr.x_b)
+    H = {k: homography_from_fundamental(F, e, corr.x_a[labels == k], corr.x_b[labels == k]) for k in range(len(names))}
+    wall = corr.x_a[labels == 2]
+    y = homogeneous(wall) @ H[2].T
+    wall_rms = np.sqrt(np.mean(np.sum((y[:, :2] / y[:, 2:] - corr.x_b[labels == 2]) ** 2, axis=1)))
+    sines = ", ".join(
+        f"{names[a]} ∥ {names[b]} {vanishing_line_sine(A, H[a], H[b], e, T):.3f}" for a, b in ((0, 1), (4, 5), (2, 3))
+    )
+    out += ["", f"(Plane labels in the messages: {', '.join(f'{k} = {n}' for k, n in enumerate(names))}.) Under the A∞ of "
+            f"the camera matrices the vanishing lines of each pair's two F-compatible homographies are apart by (sine): "
+            f"{sines}. The right wall's {len(wall)} corners lie in a {np.ptp(wall[:, 0]):.0f}-pixel-wide strip at a "
+            f"grazing angle and miss their own homography by {wall_rms:.2f} px RMS: the walls pair is the weak one, and the "
+            "automatic planes do without it.", ""]  # fmt: skip
     return out
 
 
