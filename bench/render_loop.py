@@ -103,7 +103,9 @@ def main(argv=None) -> None:
     print(f"render loop: {n:,} correspondences (1920×1080), {steps}-step t-sweep, device {device} ({device.name})")
     print(f"  {'implementation':48s} {'steps/s':>10s}   {'Gpoints/s':>9s} {'GB/s':>7s} {'× copy':>6s}")
     for name, rate in results.items():
-        print(f"  {name:48s} {rate:10.1f}   {rate * n / 1e9:9.2f} {rate * step_bytes / 1e9:7.1f} {rate / roofline:6.2f}")
+        print(
+            f"  {name:48s} {rate:10.1f}   {rate * n / 1e9:9.2f} {rate * step_bytes / 1e9:7.1f} {rate / roofline:6.2f}"
+        )
     label = f"copy of one step's {step_bytes / 1e6:.0f} MB"
     print(f"  {label:48s} {roofline:10.1f}   {'':9s} {roofline * step_bytes / 1e9:7.1f}   1.00")
 

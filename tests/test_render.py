@@ -164,3 +164,29 @@ def test_bad_input(fitted):
     if not CUDA:
         with pytest.raises(InvalidInput, match="device"):
             TransferPlan(fitted.M, device="cuda")
+
+
+def test_threaded_first_launch_in_a_fresh_process():
+    """The first launches of a process split over threads: Warp loads a module at its first
+    launch, and two threads doing it at once raced (KeyError in its kernel hashes)."""
+    import subprocess
+    import sys
+
+    script = """
+import numpy as np, warp as wp
+wp.config.quiet = True
+from vsynth.render import TransferPlan, launch_correction, launch_structure
+n = 100_000
+x = wp.array(np.random.default_rng(0).uniform(0, 500, (2, n)).astype(np.float32), device="cpu")
+y = wp.array(np.random.default_rng(1).uniform(0, 500, (2, n)).astype(np.float32), device="cpu")
+mu = wp.empty(n, dtype=wp.float32, device="cpu")
+launch_structure(np.eye(3), np.array([1.0, 2.0, 1.0]), x, y, mu, threads=4)
+launch_correction(np.array([[0, -1, 2], [1, 0, -3], [-2, 3, 0.0]]), x, y, wp.empty_like(x), wp.empty_like(y), threads=4)
+plan = TransferPlan(np.eye(4), capacity=2)
+plan.set_times([0.0, 1.0])
+plan.launch(x, mu, wp.empty((2, 2, n), dtype=wp.float32, device="cpu"), threads=4)
+print("ok")
+"""
+    for _ in range(3):  # a race: give it a few chances
+        run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0 and run.stdout.strip().endswith("ok"), run.stderr[-2000:]

@@ -51,11 +51,15 @@ def _split(n: int, device, threads) -> list[tuple[int, int]]:
     return [(0, n)]
 
 
-def _run(chunks, work) -> None:
-    """``work(start, stop)`` for each chunk: concurrently if there are several."""
+def _run(chunks, work, kernel, device) -> None:
+    """``work(start, stop)`` for each chunk: concurrently if there are several.
+
+    The kernel's module is loaded first: Warp loads a module lazily at its first launch, and
+    two threads doing that at once race (a KeyError in its kernel hashes)."""
     if len(chunks) == 1:
         work(*chunks[0])
         return
+    wp.load_module(kernel.module, device=device)  # a few µs once loaded
     for f in [_pool(len(chunks)).submit(work, a, b) for a, b in chunks]:
         f.result()
 
@@ -80,7 +84,7 @@ def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | N
             kernels.relative_affine_structure, dim=b - a, inputs=inputs, outputs=[mu[a:b]], device=device, stream=stream
         )
 
-    _run(_split(n, device, threads), work)
+    _run(_split(n, device, threads), work, kernels.relative_affine_structure, device)
 
 
 def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None, threads: int | None = None) -> None:
@@ -103,7 +107,7 @@ def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None
         outputs = [cu_i[a:b], cv_i[a:b], cu_j[a:b], cv_j[a:b]]
         wp.launch(kernels.sampson_correction, dim=b - a, inputs=inputs, outputs=outputs, device=device, stream=stream)
 
-    _run(_split(n, device, threads), work)
+    _run(_split(n, device, threads), work, kernels.sampson_correction, device)
 
 
 class TransferPlan:
@@ -213,7 +217,7 @@ class TransferPlan:
                         device=device,
                     )
 
-            _run(_split(n, device, threads), work)
+            _run(_split(n, device, threads), work, kernels.transfer_view, device)
             return
         inputs = [u_i, v_i, mu, self.matrices[first : first + count]]
         wp.launch(
