@@ -51,15 +51,16 @@ def _split(n: int, device, threads) -> list[tuple[int, int]]:
     return [(0, n)]
 
 
-def _run(chunks, work, kernel, device) -> None:
+def _run(chunks, work) -> None:
     """``work(start, stop)`` for each chunk: concurrently if there are several.
 
-    The kernel's module is loaded first: Warp loads a module lazily at its first launch, and
-    two threads doing that at once race (a KeyError in its kernel hashes)."""
+    One point is first done on this thread: Warp builds a kernel's overload for the argument
+    types and loads its module lazily at the first such launch, and two threads doing that at
+    once race (a KeyError in its kernel hashes). The point is done again, identically, below."""
     if len(chunks) == 1:
         work(*chunks[0])
         return
-    wp.load_module(kernel.module, device=device)  # a few µs once loaded
+    work(chunks[0][0], chunks[0][0] + 1)
     for f in [_pool(len(chunks)).submit(work, a, b) for a, b in chunks]:
         f.result()
 
@@ -84,7 +85,7 @@ def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | N
             kernels.relative_affine_structure, dim=b - a, inputs=inputs, outputs=[mu[a:b]], device=device, stream=stream
         )
 
-    _run(_split(n, device, threads), work, kernels.relative_affine_structure, device)
+    _run(_split(n, device, threads), work)
 
 
 def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None, threads: int | None = None) -> None:
@@ -107,7 +108,7 @@ def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None
         outputs = [cu_i[a:b], cv_i[a:b], cu_j[a:b], cv_j[a:b]]
         wp.launch(kernels.sampson_correction, dim=b - a, inputs=inputs, outputs=outputs, device=device, stream=stream)
 
-    _run(_split(n, device, threads), work, kernels.sampson_correction, device)
+    _run(_split(n, device, threads), work)
 
 
 class TransferPlan:
@@ -217,7 +218,7 @@ class TransferPlan:
                         device=device,
                     )
 
-            _run(_split(n, device, threads), work, kernels.transfer_view, device)
+            _run(_split(n, device, threads), work)
             return
         inputs = [u_i, v_i, mu, self.matrices[first : first + count]]
         wp.launch(
