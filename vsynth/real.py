@@ -99,12 +99,12 @@ def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
     or None, []) when no two pairs meet within MAX_PENCIL_RESIDUAL."""
     accepted = [(d.a, d.b) for d in decisions if d.accepted]
     H = {p.label: p.homography for p in planes}
-    H_planes = {p.label: p for p in planes}
+    by_label = {p.label: p for p in planes}
     T = normalizing_similarity(x_i, x_j)
     x0_i, x0_j = x_i[reference], x_j[reference]
     best = None
     for p, q in itertools.combinations(accepted, 2):
-        if len({*p, *q}) < 4 or _one_orientation(H_planes[p[0]], H_planes[q[0]]):
+        if len({*p, *q}) < 4 or _one_orientation(by_label[p[0]], by_label[q[0]]):
             continue
         try:
             r = pencil_residual([(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x0_i, x0_j, frame=T)
