@@ -11,4 +11,4 @@ timeout "${TESTS_S:-240}" python3 -m pytest -q -p no:cacheprovider -rs \
   tests/test_dense.py tests/test_render.py tests/test_correction.py 2>&1 | tee "$OUT/tests-cuda.log"
 timeout "${RENDER_S:-90}" python3 -m bench.render_loop --device cuda --sweeps 7 2>&1 | tee "$OUT/render-loop-cuda.log"
 timeout "${BENCH_S:-330}" python3 -m bench --device cuda --sizes ${SIZES:-1e5 1e6 4e6 16e6 64e6} \
-  --out "$OUT/results-cuda.json" 2>&1 | tee "$OUT/bench-cuda.log"
+  --ks ${KS:-1 9 32} --out "$OUT/results-cuda.json" 2>&1 | tee "$OUT/bench-cuda.log"
