@@ -51,17 +51,31 @@ def test_corridor_facts_from_source_md():
 
 @needs_data
 def test_corridor_target_two_automatic_parallel_pairs():
-    """Issue 5's target: corridor 000-004, planes from the images alone, refined, t = 0.5."""
+    """Issue 5's target: corridor 000-004, planes from the images alone, refined, t = 0.5.
+
+    Measured, seeds 0-2: 0.383 px each, median 0.196, 95th percentile 0.829 (A∞ from the
+    cameras: 0.394); over seeds 0-9, 6 results, all under 0.5 px (docs/real-data.md)."""
     from vsynth.real import evaluate_pair
 
-    ev, fig = evaluate_pair(CORRIDOR, "000", "004", planes="auto", method="pln", heldout=["002"])
-    assert len(ev.pairs) >= 2 and ev.rmse is not None, ev.note
-    orientation = {label: o for label, _, o in ev.planes}
-    assert orientation[ev.pairs[0][0]] != orientation[ev.pairs[1][0]]  # two families, not one
-    # measured 0.383 px, median 0.196, 95th percentile 0.829 (A∞ from the cameras: 0.394)
-    assert ev.rmse < 0.5 and ev.median < 0.3 and ev.p95 < 1.0
-    assert ev.floor["rmse"] < 0.5
-    assert ev.heldout and ev.heldout[0]["view"] == "002" and 0 < ev.heldout[0]["t"] < 1
+    results = [evaluate_pair(CORRIDOR, "000", "004", planes="auto", method="pln", seed=s)[0] for s in range(3)]
+    got = [ev for ev in results if ev.rmse is not None]
+    assert len(got) >= 2, [ev.note for ev in results]
+    for ev in got:
+        orientation = {label: o for label, _, o in ev.planes}
+        assert orientation[ev.pairs[0][0]] != orientation[ev.pairs[1][0]]  # two families, not one
+        assert ev.rmse < 0.5 and ev.median < 0.3 and ev.p95 < 1.0
+        assert ev.floor["rmse"] < 0.5
+
+
+@needs_data
+def test_heldout_frames_against_their_floor():
+    from vsynth.real import evaluate_pair
+
+    ev, _ = evaluate_pair(CORRIDOR, "000", "004", planes="3d", method="ppm", heldout=["001", "002"])
+    assert [h["view"] for h in ev.heldout] == ["001", "002"]
+    assert 0 < ev.heldout[0]["t"] < ev.heldout[1]["t"] < 1  # where the camera centres lie along the path
+    for h in ev.heldout:  # A∞ from the cameras sits at the floor of the ideal camera on the path
+        assert abs(h["ppm"][0] - h["ideal"][0]) < 0.05 * h["ideal"][0]
 
 
 @needs_data
