@@ -23,7 +23,7 @@ from vsynth.fundamental import epipoles_from_fundamental
 from vsynth.homography import homography_from_fundamental
 from vsynth.infinite import infinite_homography_from_cameras
 from vsynth.planes import vanishing_line_sine
-from vsynth.real import evaluate_pair, format_evaluation, ground_truth, plot_pair
+from vsynth.real import SEGMENTATION_ATTEMPTS, evaluate_pair, format_evaluation, ground_truth, plot_pair
 from vsynth.refine import refine_fundamental
 from vsynth.robust import fundamental_matrix_msac
 
@@ -73,7 +73,7 @@ def corridor_target_details(path: str, target) -> list[str]:
         ev, _ = evaluate_pair(path, "000", "004", planes="auto", method="pln", refine=True, seed=seed)
         results.append(ev.rmse)
     got = [r for r in results if r is not None]
-    out += ["", f"Over seeds 0-9 (the random sampling of F, planes and vanishing points): {len(got)} of 10 give a result, "
+    out += ["", f"Over seeds 0-9 (the random sampling of F, planes and vanishing points; up to {SEGMENTATION_ATTEMPTS} segmentations each): {len(got)} of 10 give a result, "
             f"{sum(r < 0.5 for r in got)} under 0.5 px; RMSE " + ", ".join("n/a" if r is None else f"{r:.3f}" for r in results) + "."]  # fmt: skip
     out += ["", "SOURCE.md's planes picked by hand (its offset ranges; the same refined pln):", "",
             "| parallel pairs | RMSE | median | 95th pct | result |", "|---|---|---|---|---|"]  # fmt: skip

@@ -48,6 +48,12 @@ from .robust import fundamental_matrix_msac
 AUTO_THRESHOLD = 1.6
 
 
+#: pln: the random segmentation (planes, vanishing points) is sampled afresh, up to this many
+#: times in all, until it gives two parallel pairs that meet (a RANSAC restart: the choice
+#: uses only the images' own criteria, never the ground truth).
+SEGMENTATION_ATTEMPTS = 3
+
+
 @dataclass
 class Evaluation:
     set_name: str
@@ -66,6 +72,7 @@ class Evaluation:
     pair_notes: list = field(default_factory=list)  # why pairs beyond the first two were used or not
     heldout: list = field(default_factory=list)  # per frame: view, t, n, and (rmse, median, p95) of each source
     note: str = ""
+    attempts: int = 1  # segmentations sampled (pln: until two pairs meet, at most SEGMENTATION_ATTEMPTS)
 
 
 def ground_truth(P_a, P_b, X, t) -> np.ndarray:
@@ -170,22 +177,30 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     robust = fundamental_matrix_msac(x_i, x_j, rng)
     F = refine_fundamental(robust.model, x_i[robust.inliers], x_j[robust.inliers])
     _, e_ji = epipoles_from_fundamental(F)
-    if planes == "3d":
-        depth = (homogeneous(X) @ P_a.T)[:, 2]
-        normals = dominant_directions(data.metric_lines, rng) if len(data.lines3d) else None
-        found = planes_from_points3d(
-            X, x_i, x_j, F, rng, threshold=0.015 * np.median(depth), normals=normals, min_points=10, pixel_threshold=3.0
-        )
     seg_i, seg_j, _ = data.line_matches(a, b)
-    vanishing = vanishing_point_pairs(seg_i, seg_j, rng)
-    if planes == "auto":
-        found = planes_from_images(x_i, x_j, F, rng, vanishing=vanishing, threshold=AUTO_THRESHOLD * robust.threshold)
-    decisions = parallel_pairs(found, x_i, seg_i, seg_j, rng, vanishing=vanishing, epipole_j=e_ji) if found else []
-    labels = labels_of(found, len(ids))
+    for attempt in range(1, (SEGMENTATION_ATTEMPTS if method == "pln" else 1) + 1):  # noqa: B007 (read after)
+        if planes == "3d":
+            depth = (homogeneous(X) @ P_a.T)[:, 2]
+            normals = dominant_directions(data.metric_lines, rng) if len(data.lines3d) else None
+            found = planes_from_points3d(X, x_i, x_j, F, rng, threshold=0.015 * np.median(depth), normals=normals,
+                                         min_points=10, pixel_threshold=3.0)  # fmt: skip
+        vanishing = vanishing_point_pairs(seg_i, seg_j, rng)
+        if planes == "auto":
+            threshold = AUTO_THRESHOLD * robust.threshold
+            found = planes_from_images(x_i, x_j, F, rng, vanishing=vanishing, threshold=threshold)
+        decisions = parallel_pairs(found, x_i, seg_i, seg_j, rng, vanishing=vanishing, epipole_j=e_ji) if found else []
+        labels = labels_of(found, len(ids))
+        off = np.flatnonzero(labels == -1)
+        reference = int(off[len(off) // 2]) if len(off) else None
+        if method == "pln":
+            ev.pairs, residual, ev.pair_notes = _choose_pairs(
+                found, decisions, e_ji, x_i, x_j, reference if reference is not None else 0
+            )
+            if len(ev.pairs) >= 2:
+                break
+    ev.attempts = attempt
     ev.planes = [(p.label, len(p.members), p.orientation) for p in found]
     ev.decisions = decisions
-    off = np.flatnonzero(labels == -1)
-    reference = int(off[len(off) // 2]) if len(off) else None
     truth = ground_truth(P_a, P_b, X, [t])[0]
     fit_args = dict(plane=labels, refine=refine, seed=seed)
     # the floor: A∞ from the camera matrices
@@ -195,12 +210,10 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     )
     vs = floor if method == "ppm" else None
     if method == "pln":
-        ev.pairs, residual, ev.pair_notes = _choose_pairs(
-            found, decisions, e_ji, x_i, x_j, reference if reference is not None else 0
-        )
         if len(ev.pairs) < 2:
             detail = "" if residual is None else f" (best pencil residual {residual:.3f} > {MAX_PENCIL_RESIDUAL})"
-            ev.note = f"no two parallel pairs of planes that meet in one A∞{detail}: the two-pair method does not apply to this pair"
+            ev.note = (f"no two parallel pairs of planes that meet in one A∞{detail}, in {ev.attempts} segmentations: "
+                       "the two-pair method does not apply to this pair")  # fmt: skip
         else:
             vs = _fit_dropping_misfits(ev, x_i, x_j, reference, fit_args)
     elif method == "plnvp":
@@ -250,7 +263,8 @@ def format_evaluation(ev: Evaluation) -> str:
             f"  pair {d.a}-{d.b}: {'ACCEPTED' if d.accepted else 'rejected'} — {d.reason} (|μ−1| = {d.strength:.3f})"
         )
     if ev.pairs:
-        lines.append(f"  used parallel pairs: {ev.pairs}")
+        again = f" (segmentation {ev.attempts} of at most {SEGMENTATION_ATTEMPTS})" if ev.attempts > 1 else ""
+        lines.append(f"  used parallel pairs: {ev.pairs}{again}")
     lines += [f"  {note}" for note in ev.pair_notes]
     if ev.note:
         lines.append(f"  {ev.note}")
