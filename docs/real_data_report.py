@@ -17,7 +17,7 @@ import warp as wp
 from threadpoolctl import threadpool_limits
 
 from vsynth import ViewSynthesis, VSynthError
-from vsynth.conventions import homogeneous, normalizing_similarity
+from vsynth.conventions import apply_homography, normalizing_similarity
 from vsynth.datasets import VGGSet
 from vsynth.fundamental import epipoles_from_fundamental
 from vsynth.homography import homography_from_fundamental
@@ -100,8 +100,7 @@ def corridor_target_details(path: str, target) -> list[str]:
     T = normalizing_similarity(corr.x_a, corr.x_b)
     H = {k: homography_from_fundamental(F, e, corr.x_a[labels == k], corr.x_b[labels == k]) for k in range(len(names))}
     wall = corr.x_a[labels == 2]
-    y = homogeneous(wall) @ H[2].T
-    wall_rms = np.sqrt(np.mean(np.sum((y[:, :2] / y[:, 2:] - corr.x_b[labels == 2]) ** 2, axis=1)))
+    wall_rms = np.sqrt(np.mean(np.sum((apply_homography(H[2], wall) - corr.x_b[labels == 2]) ** 2, axis=1)))
     sines = ", ".join(
         f"{names[a]} ∥ {names[b]} {vanishing_line_sine(A, H[a], H[b], e, T):.3f}" for a, b in ((0, 1), (4, 5), (2, 3))
     )

@@ -26,7 +26,7 @@ import numpy as np
 
 from . import dense
 from ._checks import _as_float_array, check_correspondences, check_homogeneous, check_index, check_matrix
-from .conventions import homogeneous, lift_similarity, normalizing_similarity
+from .conventions import apply_homography, lift_similarity, normalizing_similarity
 from .errors import DegenerateConfiguration, InvalidInput, NotParallel, VSynthError
 from .fundamental import epipoles_from_fundamental, fundamental_matrix_from_correspondences
 from .homography import homography_from_correspondences, homography_from_fundamental
@@ -285,8 +285,8 @@ class _Shared:
             mask = np.zeros(self.n, bool)
             mask[np.flatnonzero(on)[fit.inliers]] = True
             self.plane_inliers[label] = mask
-            y = homogeneous(self.q_i[mask]) @ fit.model.T
-            self.plane_rms[label] = float(np.sqrt(np.mean(np.sum((y[:, :2] / y[:, 2:] - self.q_j[mask]) ** 2, axis=1))))
+            error = apply_homography(fit.model, self.q_i[mask]) - self.q_j[mask]
+            self.plane_rms[label] = float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
             return fit.model
         if self.homography_kind == "compatible":
             return homography_from_fundamental(self.F, self.e_ji, self.p_i[on], self.p_j[on])

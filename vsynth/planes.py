@@ -40,6 +40,8 @@ MIN_HOMOLOGY_STRENGTH = 0.01
 #: Largest sine by which a vanishing point of the planes' segments may miss being a fixed
 #: point of their homology (on its axis) for a parallel pair.
 MAX_AXIS_SINE = 0.02
+#: Largest angle (degrees) between the 3D normals of two planes for them to count as parallel.
+MAX_NORMAL_ANGLE_DEG = 8.0
 #: Largest sine between the vanishing lines of two planes under an A∞ for them to count as
 #: parallel in that geometry (measured on the corridor: 0.02-0.06 parallel, above 0.5 not).
 MAX_VANISHING_LINE_SINE = 0.1
@@ -75,6 +77,11 @@ def labels_of(planes: list[Plane], n: int) -> np.ndarray:
     for p in planes:
         labels[p.members] = p.label
     return labels
+
+
+def normal_angle_deg(a: Plane, b: Plane) -> float:
+    """Angle between the (sign-free) 3D normals of two planes, in degrees."""
+    return float(np.degrees(np.arccos(min(1.0, abs(a.normal @ b.normal)))))
 
 
 def _fit_plane(X: np.ndarray) -> tuple[np.ndarray, float]:
@@ -353,7 +360,7 @@ def fixed_point_sine(vp: np.ndarray, A_pi: np.ndarray, A_omega: np.ndarray, fram
     return _sine(frame @ (A_pi @ vp), frame @ (A_omega @ vp))
 
 
-def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, vanishing=(), epipole_j=None, max_normal_angle_deg: float = 8.0,
+def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, vanishing=(), epipole_j=None, max_normal_angle_deg: float = MAX_NORMAL_ANGLE_DEG,
                    min_strength: float = MIN_HOMOLOGY_STRENGTH, max_axis_sine: float = MAX_AXIS_SINE) -> list[PairDecision]:  # fmt: skip
     """Decide, for every two planes, whether they are a usable parallel pair (and why).
 
@@ -369,7 +376,7 @@ def parallel_pairs(planes: list[Plane], x_i, seg_i, seg_j, rng, *, vanishing=(),
             strength = homology_strength(a.homography, b.homography)
             d = PairDecision(a.label, b.label, False, strength)
             if a.normal is not None and b.normal is not None:
-                d.normal_angle_deg = float(np.degrees(np.arccos(min(1.0, abs(a.normal @ b.normal)))))
+                d.normal_angle_deg = normal_angle_deg(a, b)
             segs = np.union1d(on_plane[a.label], on_plane[b.label])
             if vanishing:
                 vps = [vp.vp_i for vp in vanishing if np.isin(vp.segments, segs).sum() >= 2]

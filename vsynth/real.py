@@ -30,9 +30,11 @@ from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_pla
 from .motion import matrix_power
 from .pipeline import ViewSynthesis
 from .planes import (
+    MAX_NORMAL_ANGLE_DEG,
     MAX_VANISHING_LINE_SINE,
     dominant_directions,
     labels_of,
+    normal_angle_deg,
     parallel_pairs,
     planes_from_images,
     planes_from_points3d,
@@ -87,13 +89,13 @@ def _stats(d: np.ndarray) -> tuple[float, float, float]:
     return float(np.sqrt(np.mean(d**2))), float(np.median(d)), float(np.percentile(d, 95))
 
 
-def _one_orientation(a, b, max_normal_angle_deg: float = 8.0) -> bool:
+def _one_orientation(a, b) -> bool:
     """Whether planes a and b (one of each pair) were found with the same orientation: then
     the two pairs are parallel to each other and cannot fix A∞ together."""
     if a.orientation is not None and b.orientation is not None:
         return a.orientation == b.orientation
     if a.normal is not None and b.normal is not None:
-        return np.degrees(np.arccos(min(1.0, abs(a.normal @ b.normal)))) < max_normal_angle_deg
+        return normal_angle_deg(a, b) < MAX_NORMAL_ANGLE_DEG
     return False
 
 
@@ -178,11 +180,11 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     F = refine_fundamental(robust.model, x_i[robust.inliers], x_j[robust.inliers])
     _, e_ji = epipoles_from_fundamental(F)
     seg_i, seg_j, _ = data.line_matches(a, b)
+    slab = 0.015 * np.median((homogeneous(X) @ P_a.T)[:, 2])  # 3D plane threshold: 1.5 % of the depth
     for attempt in range(1, (SEGMENTATION_ATTEMPTS if method == "pln" else 1) + 1):  # noqa: B007 (read after)
         if planes == "3d":
-            depth = (homogeneous(X) @ P_a.T)[:, 2]
             normals = dominant_directions(data.metric_lines, rng) if len(data.lines3d) else None
-            found = planes_from_points3d(X, x_i, x_j, F, rng, threshold=0.015 * np.median(depth), normals=normals,
+            found = planes_from_points3d(X, x_i, x_j, F, rng, threshold=slab, normals=normals,
                                          min_points=10, pixel_threshold=3.0)  # fmt: skip
         vanishing = vanishing_point_pairs(seg_i, seg_j, rng)
         if planes == "auto":

@@ -119,7 +119,9 @@ def parallel_families(pairs) -> list[tuple[int, ...]]:
     return [tuple(sorted(f)) for f in families]
 
 
-def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(), *, reweight: int = 2) -> np.ndarray:
+def refine_infinite_homography(
+    F, e_ji, A_inf0, planes: dict, pairs, vanishing=(), *, reweight: int = 2
+) -> RefinedInfinite:
     """A∞ from all plane and vanishing-point constraints jointly (see the module docstring).
 
     Parameters
@@ -199,8 +201,9 @@ def refine_infinite_homography(F, e_ji, A_inf0, planes: dict, pairs, vanishing=(
 
     x = np.concatenate([v_inf0] + [np.r_[0.0, 0.0, c0] for _, _, c0 in family_init]
                        + [np.zeros(2) for p0, _ in vp_init if p0 is not None])  # fmt: skip
-    weights = np.ones(len(groups(x)))
-    if sum(g.size for g in groups(x)) < x.size:
+    initial = groups(x)
+    weights = np.ones(len(initial))
+    if sum(g.size for g in initial) < x.size:
         raise DegenerateConfiguration("refine: fewer constraints than unknowns for A∞")
     for rounds in range(reweight + 1):
         result = least_squares(
