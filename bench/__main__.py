@@ -106,28 +106,27 @@ class Clock:
         return statistics.median(a.elapsed_time(b) / 1e3 for a, b in pairs)
 
 
+# op → its implementations: Warp, NumPy, PyTorch, OpenCV (None: no such peer), CuPy, raw CUDA
+_PEERS = {
+    "mu": (peers.warp_mu, peers.numpy_mu, peers.torch_mu, None, peers.cupy_mu, peers.cupy_raw_mu),
+    "transfer": (peers.warp_transfer, peers.numpy_transfer, peers.torch_transfer, peers.opencv_transfer,
+                 peers.cupy_transfer, peers.cupy_raw_transfer),
+}  # fmt: skip
+
+
 def implementations(op: str, device: str, threads: int):
     """(name, factory(problem) → run or None) for one operation and device."""
+    warp, numpy_, torch_, opencv, cupy_, raw = _PEERS[op]
     cpu = device == "cpu"
-    if op == "mu":
-        impls = [("vsynth-warp", lambda p: peers.warp_mu(p, device))]
-        if cpu and threads > 1:
-            impls.append((f"vsynth-warp-{threads}threads", lambda p: peers.warp_mu(p, device, threads)))
-        impls += [("numpy-float32", lambda p: peers.numpy_mu(p, np.float32) if cpu else None),
-                  ("numpy-float64", lambda p: peers.numpy_mu(p, np.float64) if cpu else None),
-                  ("torch", lambda p: peers.torch_mu(p, device)),
-                  ("cupy", lambda p: peers.cupy_mu(p, device)),
-                  ("cupy-rawkernel-f32", lambda p: peers.cupy_raw_mu(p, device))]  # fmt: skip
-        return impls
-    impls = [("vsynth-warp", lambda p: peers.warp_transfer(p, device))]
+    impls = [("vsynth-warp", lambda p: warp(p, device))]
     if cpu and threads > 1:
-        impls.append((f"vsynth-warp-{threads}threads", lambda p: peers.warp_transfer(p, device, threads)))
-    impls += [("numpy-float32", lambda p: peers.numpy_transfer(p, np.float32) if cpu else None),
-              ("numpy-float64", lambda p: peers.numpy_transfer(p, np.float64) if cpu else None),
-              ("torch", lambda p: peers.torch_transfer(p, device)),
-              ("opencv", lambda p: peers.opencv_transfer(p, device)),
-              ("cupy", lambda p: peers.cupy_transfer(p, device)),
-              ("cupy-rawkernel-f32", lambda p: peers.cupy_raw_transfer(p, device))]  # fmt: skip
+        impls.append((f"vsynth-warp-{threads}threads", lambda p: warp(p, device, threads)))
+    impls += [("numpy-float32", lambda p: numpy_(p, np.float32) if cpu else None),
+              ("numpy-float64", lambda p: numpy_(p, np.float64) if cpu else None),
+              ("torch", lambda p: torch_(p, device))]  # fmt: skip
+    if opencv is not None:
+        impls.append(("opencv", lambda p: opencv(p, device)))
+    impls += [("cupy", lambda p: cupy_(p, device)), ("cupy-rawkernel-f32", lambda p: raw(p, device))]
     return impls
 
 

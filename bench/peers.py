@@ -49,24 +49,31 @@ def warp_transfer(p, device, threads=None):
 # ------------------------------------------------------------------- NumPy
 
 
+def _mu_terms(xi, xj, A, e):
+    """Eq. 11 as a user writes it in array code (NumPy, PyTorch and CuPy alike): the
+    numerator and denominator of μ."""
+    u, v = xj[:, 0], xj[:, 1]
+    y = xi @ A[:, :2].T + A[:, 2]  # (N,3) = A x_i
+    ax, ay = e[2] * u - e[0], e[2] * v - e[1]
+    bx, by = y[:, 0] - y[:, 2] * u, y[:, 1] - y[:, 2] * v
+    return ax * bx + ay * by, ax * ax + ay * ay
+
+
+def _stacked(p, dtype):
+    """The transfer as one matrix product: X (N,4) = [x_i; 1; μ] and Mt (4, 3K), host arrays."""
+    X = np.column_stack([p.x_i, np.ones(len(p.x_i)), p.mu]).astype(dtype)
+    return X, p.mats.reshape(-1, 4).T.astype(dtype)
+
+
 def numpy_mu(p, dtype):
     A, e = p.A.astype(dtype), p.e.astype(dtype)
     xi, xj = p.x_i.astype(dtype), p.x_j.astype(dtype)
     out = np.empty(len(xi), dtype)
-
-    def run():
-        u, v = xj[:, 0], xj[:, 1]
-        y = xi @ A[:, :2].T + A[:, 2]  # (N,3) = A x_i
-        ax, ay = e[2] * u - e[0], e[2] * v - e[1]
-        bx, by = y[:, 0] - y[:, 2] * u, y[:, 1] - y[:, 2] * v
-        np.divide(ax * bx + ay * by, ax * ax + ay * ay, out=out)
-
-    return run
+    return lambda: np.divide(*_mu_terms(xi, xj, A, e), out=out)
 
 
 def numpy_transfer(p, dtype):
-    X = np.column_stack([p.x_i, np.ones(len(p.x_i)), p.mu]).astype(dtype)  # (N,4) = [x_i; μ]
-    Mt = p.mats.reshape(-1, 4).T.astype(dtype)  # (4, 3K)
+    X, Mt = _stacked(p, dtype)
     out = np.empty((len(p.t), len(X), 2), dtype)
 
     def run():
@@ -96,11 +103,8 @@ def torch_mu(p, device):
     xi, xj = (torch.tensor(a, device=dev) for a in (p.x_i, p.x_j))
 
     def run():
-        u, v = xj[:, 0], xj[:, 1]
-        y = xi @ A[:, :2].T + A[:, 2]
-        ax, ay = e[2] * u - e[0], e[2] * v - e[1]
-        bx, by = y[:, 0] - y[:, 2] * u, y[:, 1] - y[:, 2] * v
-        return (ax * bx + ay * by) / (ax * ax + ay * ay)
+        num, den = _mu_terms(xi, xj, A, e)
+        return num / den
 
     return run
 
@@ -110,8 +114,7 @@ def torch_transfer(p, device):
     if torch is None:
         return None
     dev = "cuda" if device.startswith("cuda") else "cpu"
-    X = torch.tensor(np.column_stack([p.x_i, np.ones(len(p.x_i)), p.mu]), dtype=torch.float32, device=dev)
-    Mt = torch.tensor(p.mats.reshape(-1, 4).T, dtype=torch.float32, device=dev)
+    X, Mt = (torch.tensor(a, device=dev) for a in _stacked(p, np.float32))
 
     def run():
         Y = (X @ Mt).reshape(len(X), -1, 3)
@@ -135,15 +138,12 @@ def cupy_mu(p, device):
     cp = _cupy()
     if cp is None or not device.startswith("cuda"):
         return None
-    A, e = p.A.astype(np.float32), p.e.astype(np.float32)
+    A, e = cp.asarray(p.A.astype(np.float32)), p.e.astype(np.float32)  # A on the device once, not per run
     xi, xj = cp.asarray(p.x_i), cp.asarray(p.x_j)
 
     def run():
-        u, v = xj[:, 0], xj[:, 1]
-        y = xi @ cp.asarray(A[:, :2].T) + cp.asarray(A[:, 2])
-        ax, ay = e[2] * u - e[0], e[2] * v - e[1]
-        bx, by = y[:, 0] - y[:, 2] * u, y[:, 1] - y[:, 2] * v
-        return (ax * bx + ay * by) / (ax * ax + ay * ay)
+        num, den = _mu_terms(xi, xj, A, e)
+        return num / den
 
     return run
 
@@ -206,8 +206,7 @@ def cupy_transfer(p, device):
     cp = _cupy()
     if cp is None or not device.startswith("cuda"):
         return None
-    X = cp.asarray(np.column_stack([p.x_i, np.ones(len(p.x_i)), p.mu]).astype(np.float32))
-    Mt = cp.asarray(p.mats.reshape(-1, 4).T.astype(np.float32))
+    X, Mt = (cp.asarray(a) for a in _stacked(p, np.float32))
 
     def run():
         Y = (X @ Mt).reshape(len(X), -1, 3)
