@@ -1,7 +1,7 @@
 """Warp kernels of vsynth (installed as ``vsynth.kernels``): per-point work only.
 
 Points are structures of arrays: one 1-D array per coordinate. Every kernel has a float64
-NumPy twin of the same name in :mod:`vsynth.reference`, and a thin host wrapper in
+NumPy twin of the same name in :mod:`vsynth.twins`, and a thin host wrapper in
 :mod:`vsynth.dense` (or :mod:`vsynth.render`) that validates, allocates and launches.
 """
 

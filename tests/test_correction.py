@@ -5,7 +5,7 @@ from conftest import DEVICES
 from test_fundamental import true_fundamental
 
 import vsynth
-from vsynth import InvalidInput, reference
+from vsynth import InvalidInput, twins
 from vsynth.conventions import homogeneous
 from vsynth.experiments import triangulation_floor
 
@@ -21,8 +21,8 @@ def test_kernel_matches_twin(rng, device, dtype):
     x_i = rng.uniform((0, 0), (1600, 1200), (4000, 2))
     x_j = x_i + rng.normal(0, 30, x_i.shape)
     y_i, y_j = vsynth.sampson_correction(F, x_i, x_j, 3, device=device, dtype=dtype)
-    t_i, t_j = reference.sampson_correction(
-        np.asarray(x_i, dtype).astype(float), np.asarray(x_j, dtype).astype(float), F, 3
+    t_i, t_j = twins.sampson_correction(
+        F, np.asarray(x_i, dtype).astype(float), np.asarray(x_j, dtype).astype(float), 3
     )
     rtol = 2.0**-23 if dtype == np.float32 else 1e-12  # one ulp of float32; a few of float64
     np.testing.assert_allclose(y_i, t_i, rtol=rtol, atol=1e-9 if dtype == np.float64 else 0)
@@ -36,7 +36,7 @@ def test_correction_reaches_the_epipolar_geometry_and_the_floor(paper, rng):
     squared = []
     for _ in range(50):
         obs = paper.observe(1.0, rng)
-        y_i, y_j = reference.sampson_correction(obs.x_i, obs.x_j, F, 3)
+        y_i, y_j = twins.sampson_correction(F, obs.x_i, obs.x_j, 3)
         assert np.abs(epipolar_residual(F, y_i, y_j)).max() < 1e-12  # exactly on it after 3 iterations
         # the corrected points move only by the noise (never away from the measurements)
         assert np.abs(y_j - obs.x_j).max() < 6.0

@@ -6,7 +6,7 @@ import warp as wp
 from conftest import CUDA, DEVICES
 
 import vsynth
-from vsynth import DegenerateConfiguration, InvalidInput, reference
+from vsynth import DegenerateConfiguration, InvalidInput, twins
 from vsynth.motion import transfer_matrices
 
 
@@ -41,7 +41,7 @@ def test_structure_kernel_matches_twin(rng, device, dtype):
     x_i, x_j, A, e, _ = random_problem(rng, 5000)
     mu = vsynth.relative_affine_structure(A, e, x_i, x_j, device=device, dtype=dtype)
     assert mu.dtype == dtype and mu.shape == (5000,)
-    twin = reference.relative_affine_structure(A, e, as_stored(x_i, dtype), as_stored(x_j, dtype))
+    twin = twins.relative_affine_structure(A, e, as_stored(x_i, dtype), as_stored(x_j, dtype))
     assert_matches(mu, twin, dtype)
 
 
@@ -53,7 +53,7 @@ def test_transfer_kernel_matches_twin(rng, device, dtype):
     t = np.array([0.0, 0.3, 1.0, 1.7])
     x_t = vsynth.transfer_points(M, x_i, mu, t, device=device, dtype=dtype)
     assert x_t.dtype == dtype and x_t.shape == (4, 3000, 2)
-    twin = reference.transfer_points(transfer_matrices(M, t), as_stored(x_i, dtype), as_stored(mu, dtype))
+    twin = twins.transfer_points(transfer_matrices(M, t), as_stored(x_i, dtype), as_stored(mu, dtype))
     assert_matches(x_t, twin, dtype)
     assert np.array_equal(x_t[0], np.asarray(x_i, dtype))  # t = 0 is the identity, exactly
 

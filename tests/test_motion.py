@@ -17,7 +17,7 @@ from vsynth.motion import (
     scale_epipole,
     scene_calibration_matrix,
 )
-from vsynth.reference import relative_affine_structure
+from vsynth.twins import relative_affine_structure
 from vsynth.synthetic import camera_matrix, look_at
 
 

@@ -6,7 +6,7 @@ import warp as wp
 from conftest import CUDA, DEVICES
 
 import vsynth
-from vsynth import InvalidInput, reference
+from vsynth import InvalidInput, twins
 from vsynth._layout import point_columns
 from vsynth.motion import transfer_matrices
 from vsynth.render import TransferPlan, launch_structure
@@ -44,7 +44,7 @@ def test_plan_matches_twin_and_reuses_its_buffers(rng, fitted, device):
     for t in ([0.0, 0.5, 1.0], [0.25, 1.5]):
         plan.set_times(t)
         plan.launch(wi, wmu, out)
-        expected = reference.transfer_points(transfer_matrices(fitted.M, t), x_i, mu)
+        expected = twins.transfer_points(transfer_matrices(fitted.M, t), x_i, mu)
         assert_close(out.numpy()[: len(t)], expected)
     assert plan.matrices.ptr == matrices  # no reallocation between steps
 
@@ -81,7 +81,7 @@ def test_a_captured_sweep_replays(rng, fitted, device):
     out.zero_()
     wp.capture_launch(capture.graph)
     wp.synchronize_device(device)
-    assert_close(out.numpy(), reference.transfer_points(transfer_matrices(fitted.M, t), x_i, mu))
+    assert_close(out.numpy(), twins.transfer_points(transfer_matrices(fitted.M, t), x_i, mu))
 
 
 @pytest.mark.parametrize("device", DEVICES)
@@ -97,7 +97,7 @@ def test_interactive_times_without_synchronising(rng, fitted, device):
         plan.set_times(tk)
         plan.launch(wi, wmu, out)
     wp.synchronize_device(device)
-    expected = reference.transfer_points(transfer_matrices(fitted.M, steps), x_i, mu)
+    expected = twins.transfer_points(transfer_matrices(fitted.M, steps), x_i, mu)
     for k, out in enumerate(outs):
         assert_close(out.numpy()[0], expected[k])
 
@@ -110,7 +110,7 @@ def test_numpy_and_dlpack_views_are_zero_copy(rng, fitted):
     plan = TransferPlan(fitted.M, device="cpu")
     plan.set_times(0.5)
     plan.launch(x_i, mu.astype(np.float32), out)  # NumPy arrays in and out, through DLPack
-    assert_close(out, reference.transfer_points(transfer_matrices(fitted.M, 0.5), x_i, mu))
+    assert_close(out, twins.transfer_points(transfer_matrices(fitted.M, 0.5), x_i, mu))
 
 
 @pytest.mark.parametrize("device", DEVICES)
@@ -131,7 +131,7 @@ def test_torch_tensors_in_and_out(rng, fitted, device):
     if dev == "cuda":
         torch.cuda.synchronize()
     np.testing.assert_allclose(tmu.cpu().numpy(), mu, rtol=1e-5)
-    assert_close(out.cpu().numpy(), reference.transfer_points(transfer_matrices(fitted.M, [0.5, 1.0]), x_i, mu))
+    assert_close(out.cpu().numpy(), twins.transfer_points(transfer_matrices(fitted.M, [0.5, 1.0]), x_i, mu))
     # and back: a Warp result seen by PyTorch without a copy
     w = wp.from_torch(out.reshape(-1, 2), dtype=wp.vec2f)
     assert wp.to_torch(w).data_ptr() == out.data_ptr()

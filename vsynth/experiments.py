@@ -40,7 +40,7 @@ from .conventions import homogeneous
 from .errors import InvalidInput, VSynthError
 from .motion import transfer_matrices
 from .pipeline import ViewSynthesis
-from .reference import transfer_points
+from .twins import transfer_points
 from .synthetic import Observation, Scene, paper_scene, with_outliers
 
 

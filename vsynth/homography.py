@@ -7,7 +7,7 @@ import numpy as np
 from ._checks import check_correspondences, check_matrix
 from .conventions import homogeneous, normalizing_similarity, skew
 from .errors import DegenerateConfiguration
-from .reference import relative_affine_structure
+from .twins import relative_affine_structure
 
 _RANK_TOL = 1e-10
 

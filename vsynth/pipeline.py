@@ -49,7 +49,7 @@ from .motion import (
     scale_epipole,
     scene_calibration_matrix,
 )
-from .reference import relative_affine_structure
+from .twins import relative_affine_structure
 from .refine import VanishingConstraint, refine_fundamental, refine_infinite_homography
 from .robust import fundamental_matrix_msac, homography_msac
 from .vanishing import vanishing_point_from_segments

@@ -31,7 +31,7 @@ from .conventions import homogeneous, normalizing_similarity, skew
 from .errors import DegenerateConfiguration
 from .fundamental import epipoles_from_fundamental
 from .homography import homography_from_fundamental
-from .reference import relative_affine_structure
+from .twins import relative_affine_structure
 from .robust import homography_msac
 from .vanishing import vanishing_point_from_segments
 

@@ -25,7 +25,7 @@ from scipy.spatial.transform import Rotation
 
 from .conventions import homogeneous, normalizing_similarity, skew, unit_determinant
 from .errors import DegenerateConfiguration
-from .reference import relative_affine_structure
+from .twins import relative_affine_structure
 from .robust import sampson_distances
 from .vanishing import vanishing_point_from_segments
 

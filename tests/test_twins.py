@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vsynth.conventions import homogeneous, skew
-from vsynth.reference import relative_affine_structure
+from vsynth.twins import relative_affine_structure
 
 
 def eq11_three_rows(A, e, x_i, x_j):

@@ -38,13 +38,13 @@ def transfer_points(mats, x_i, mu) -> np.ndarray:
     return y[..., :2] / y[..., 2:]
 
 
-def sampson_correction(x_i, x_j, F, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+def sampson_correction(F, x_i, x_j, iterations: int) -> tuple[np.ndarray, np.ndarray]:
     """Iterated Sampson correction of correspondences onto ``x_jᵀ F x_i = 0`` → (ŷ_i, ŷ_j).
 
     Each iteration: ``ẑ ← z − Jᵀ (c(ẑ) + J (z − ẑ)) / (J Jᵀ)`` with ``c = x_jᵀ F x_i`` and
     ``J = ∂c/∂(u_i, v_i, u_j, v_j)`` at ẑ; the first is Sampson's correction.
 
-    x_i, x_j : (N, 2), F : (3, 3).
+    F : (3, 3), x_i, x_j : (N, 2), in the wrapper's order.
     """
     F = np.asarray(F, dtype=np.float64)
     z_i, z_j = np.asarray(x_i, dtype=np.float64), np.asarray(x_j, dtype=np.float64)
