@@ -17,8 +17,8 @@ from vsynth.motion import (
     scale_epipole,
     scene_calibration_matrix,
 )
-from vsynth.twins import relative_affine_structure
 from vsynth.synthetic import camera_matrix, look_at
+from vsynth.twins import relative_affine_structure
 
 
 def depths(P, X):

@@ -40,8 +40,8 @@ from .conventions import homogeneous
 from .errors import InvalidInput, VSynthError
 from .motion import transfer_matrices
 from .pipeline import ViewSynthesis
-from .twins import transfer_points
 from .synthetic import Observation, Scene, paper_scene, with_outliers
+from .twins import transfer_points
 
 
 @dataclass(frozen=True)

@@ -49,9 +49,9 @@ from .motion import (
     scale_epipole,
     scene_calibration_matrix,
 )
-from .twins import relative_affine_structure
 from .refine import VanishingConstraint, refine_fundamental, refine_infinite_homography
 from .robust import fundamental_matrix_msac, homography_msac
+from .twins import relative_affine_structure
 from .vanishing import vanishing_point_from_segments
 
 #: Sources of A∞, strongest first: the order in which ``method=None`` picks one.

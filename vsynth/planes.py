@@ -31,8 +31,8 @@ from .conventions import homogeneous, normalizing_similarity, skew
 from .errors import DegenerateConfiguration
 from .fundamental import epipoles_from_fundamental
 from .homography import homography_from_fundamental
-from .twins import relative_affine_structure
 from .robust import homography_msac
+from .twins import relative_affine_structure
 from .vanishing import vanishing_point_from_segments
 
 #: Smallest |μ − 1| of the homology of two planes for a usable parallel pair.

@@ -25,8 +25,8 @@ from scipy.spatial.transform import Rotation
 
 from .conventions import homogeneous, normalizing_similarity, skew, unit_determinant
 from .errors import DegenerateConfiguration
-from .twins import relative_affine_structure
 from .robust import sampson_distances
+from .twins import relative_affine_structure
 from .vanishing import vanishing_point_from_segments
 
 
