@@ -1,11 +1,17 @@
 """Warp kernels of vsynth (installed as ``vsynth.kernels``): per-point work only.
 
-Points are structures of arrays: one 1-D array per coordinate. Every kernel has a float64
-NumPy twin of the same name in :mod:`vsynth.twins`, and a thin host wrapper in
-:mod:`vsynth.dense` (or :mod:`vsynth.render`) that validates, allocates and launches.
+Each kernel comes in two layouts of one ``@wp.func``: columns (one 1-D array per
+coordinate) and rows (the flat view of contiguous ``(N, 2)`` points, suffix ``_rows``).
+Every kernel has a float64 NumPy twin of the same name in :mod:`vsynth.twins`, and a thin
+host wrapper in :mod:`vsynth.dense` (NumPy and device arrays, one layout) or
+:mod:`vsynth.render` (render loops, either layout) that validates, allocates and launches.
 """
 
 from .correction import sampson_correction as sampson_correction
+from .correction import sampson_correction_rows as sampson_correction_rows
 from .structure import relative_affine_structure as relative_affine_structure
+from .structure import relative_affine_structure_rows as relative_affine_structure_rows
 from .transfer import transfer_points as transfer_points
+from .transfer import transfer_points_rows as transfer_points_rows
 from .transfer import transfer_view as transfer_view
+from .transfer import transfer_view_rows as transfer_view_rows

@@ -5,7 +5,9 @@ iteration linearises c at the current estimate ẑ and moves to the point of tha
 constraint nearest to the *measurement*: ``ẑ ← z − Jᵀ (c(ẑ) + J (z − ẑ)) / (J Jᵀ)``,
 ``J = ∂c/∂(u_i, v_i, u_j, v_j)`` at ẑ. One iteration is Sampson's first-order correction;
 two or three converge to Hartley-Sturm's optimal triangulation for all but pathological
-points. Float64 arithmetic whatever the storage dtype; structure of arrays.
+points. Float64 arithmetic whatever the storage dtype (:func:`correct`). Layouts as in
+``structure.py``: columns (:func:`sampson_correction`) or flat rows of contiguous ``(N, 2)``
+points (:func:`sampson_correction_rows`).
 
 Bytes per point: reads x_i and x_j (4 scalars), writes the two corrected points (4 scalars) —
 32 B in float32, 64 B in float64.
@@ -16,6 +18,27 @@ from typing import Any
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
+
+
+@wp.func
+def correct(ui: wp.float64, vi: wp.float64, uj: wp.float64, vj: wp.float64, F: wp.mat33d, iterations: int):
+    """The corrected ``(u_i, v_i, u_j, v_j)`` of one correspondence, float64."""
+    ci = ui
+    di = vi
+    cj = uj
+    dj = vj
+    one = wp.float64(1.0)
+    for _ in range(iterations):
+        Fp = F * wp.vec3d(ci, di, one)  # ∂c/∂x_j = (F p)₁₂
+        q = wp.vec3d(cj, dj, one)
+        Ftq = wp.transpose(F) * q  # ∂c/∂x_i = (Fᵀ q)₁₂
+        lin = wp.dot(q, Fp) + Ftq[0] * (ui - ci) + Ftq[1] * (vi - di) + Fp[0] * (uj - cj) + Fp[1] * (vj - dj)
+        k = lin / (Ftq[0] * Ftq[0] + Ftq[1] * Ftq[1] + Fp[0] * Fp[0] + Fp[1] * Fp[1])
+        ci = ui - k * Ftq[0]
+        di = vi - k * Ftq[1]
+        cj = uj - k * Fp[0]
+        dj = vj - k * Fp[1]
+    return wp.vec4d(ci, di, cj, dj)
 
 
 @wp.kernel
@@ -32,26 +55,28 @@ def sampson_correction(
     cv_j: wp.array(dtype=Any),
 ):
     n = wp.tid()
-    ui = wp.float64(u_i[n])
-    vi = wp.float64(v_i[n])
-    uj = wp.float64(u_j[n])
-    vj = wp.float64(v_j[n])
-    ci = ui
-    di = vi
-    cj = uj
-    dj = vj
-    one = wp.float64(1.0)
-    for _ in range(iterations):
-        Fp = F * wp.vec3d(ci, di, one)  # ∂c/∂x_j = (F p)₁₂
-        q = wp.vec3d(cj, dj, one)
-        Ftq = wp.transpose(F) * q  # ∂c/∂x_i = (Fᵀ q)₁₂
-        lin = wp.dot(q, Fp) + Ftq[0] * (ui - ci) + Ftq[1] * (vi - di) + Fp[0] * (uj - cj) + Fp[1] * (vj - dj)
-        k = lin / (Ftq[0] * Ftq[0] + Ftq[1] * Ftq[1] + Fp[0] * Fp[0] + Fp[1] * Fp[1])
-        ci = ui - k * Ftq[0]
-        di = vi - k * Ftq[1]
-        cj = uj - k * Fp[0]
-        dj = vj - k * Fp[1]
-    cu_i[n] = cu_i.dtype(ci)
-    cv_i[n] = cv_i.dtype(di)
-    cu_j[n] = cu_j.dtype(cj)
-    cv_j[n] = cv_j.dtype(dj)
+    c = correct(wp.float64(u_i[n]), wp.float64(v_i[n]), wp.float64(u_j[n]), wp.float64(v_j[n]), F, iterations)
+    cu_i[n] = cu_i.dtype(c[0])
+    cv_i[n] = cv_i.dtype(c[1])
+    cu_j[n] = cu_j.dtype(c[2])
+    cv_j[n] = cv_j.dtype(c[3])
+
+
+@wp.kernel
+def sampson_correction_rows(
+    x_i: wp.array(dtype=Any),  # (2N,) measured in view i: (N, 2) points, flat
+    x_j: wp.array(dtype=Any),  # (2N,) measured in view j
+    F: wp.mat33d,
+    iterations: int,
+    y_i: wp.array(dtype=Any),  # (2N,) corrected, out
+    y_j: wp.array(dtype=Any),
+):
+    n = wp.tid()
+    c = correct(
+        wp.float64(x_i[2 * n]), wp.float64(x_i[2 * n + 1]), wp.float64(x_j[2 * n]), wp.float64(x_j[2 * n + 1]), F,
+        iterations,
+    )  # fmt: skip
+    y_i[2 * n] = y_i.dtype(c[0])
+    y_i[2 * n + 1] = y_i.dtype(c[1])
+    y_j[2 * n] = y_j.dtype(c[2])
+    y_j[2 * n + 1] = y_j.dtype(c[3])

@@ -7,7 +7,7 @@ from conftest import CUDA, DEVICES
 
 import vsynth
 from vsynth import InvalidInput, twins
-from vsynth._layout import point_columns
+from vsynth._layout import points
 from vsynth.motion import transfer_matrices
 from vsynth.render import TransferPlan, launch_structure
 
@@ -104,8 +104,9 @@ def test_interactive_times_without_synchronising(rng, fitted, device):
 
 def test_numpy_and_dlpack_views_are_zero_copy(rng, fitted):
     x_i, x_j, mu = dense(rng, 1000, fitted)
-    u, v = point_columns(x_i, "x_i")  # (N, 2) rows seen as two strided columns
-    assert u.ptr == x_i.ctypes.data and v.ptr == x_i.ctypes.data + 4 and u.strides == (8,)
+    p = points(x_i, "x_i")  # (N, 2) rows: their flat view, and two strided columns
+    assert p.rows.ptr == x_i.ctypes.data and p.rows.shape == (2000,)
+    assert p.u.ptr == x_i.ctypes.data and p.v.ptr == x_i.ctypes.data + 4 and p.u.strides == (8,)
     out = np.zeros((1, 1000, 2), np.float32)
     plan = TransferPlan(fitted.M, device="cpu")
     plan.set_times(0.5)
@@ -145,6 +146,30 @@ class _nothing:
         return False
 
 
+@pytest.mark.parametrize("device", DEVICES)
+def test_every_layout_gives_the_same_bits(rng, fitted, device):
+    """Rows, columns and mixed layouts run different kernels (or strides) on one arithmetic."""
+    x_i, x_j, mu = dense(rng, 4099, fitted)
+    plan = TransferPlan(fitted.M, capacity=3, device=device)
+    plan.set_times([0.0, 0.4, 1.3])
+    rows_in, cols_in = wp.array(x_i, device=device), wp.array(np.ascontiguousarray(x_i.T), device=device)
+    rows_j, cols_j = wp.array(x_j, device=device), wp.array(np.ascontiguousarray(x_j.T), device=device)
+    results = []
+    for x, xj, out in [
+        (rows_in, rows_j, wp.zeros((3, 4099, 2), dtype=wp.float32, device=device)),
+        (cols_in, cols_j, wp.zeros((3, 2, 4099), dtype=wp.float32, device=device)),
+        (rows_in, cols_j, wp.zeros((3, 2, 4099), dtype=wp.float32, device=device)),
+        (cols_in, rows_j, wp.zeros((3, 4099, 2), dtype=wp.float32, device=device)),
+    ]:
+        m = wp.zeros(4099, dtype=wp.float32, device=device)
+        launch_structure(fitted.A_inf, fitted.epipole, x, xj, m)
+        plan.launch(x, m, out)
+        views = out.numpy()
+        results.append((m.numpy(), views if views.shape[1] == 4099 else views.transpose(0, 2, 1)))
+    for m, views in results[1:]:
+        assert np.array_equal(m, results[0][0]) and np.array_equal(views, results[0][1])
+
+
 def test_bad_input(fitted):
     plan = TransferPlan(fitted.M, capacity=2, device="cpu")
     x = wp.zeros(10, dtype=wp.vec2f)
@@ -159,6 +184,8 @@ def test_bad_input(fitted):
         plan.launch(np.zeros((10, 3), np.float32), wp.zeros(10, dtype=wp.float32), wp.zeros((2, 10), dtype=wp.vec2f))
     with pytest.raises(InvalidInput, match="x_j: expected 10 points"):
         launch_structure(fitted.A_inf, fitted.epipole, x, wp.zeros(9, dtype=wp.vec2f), wp.zeros(10, dtype=wp.float32))
+    with pytest.raises(InvalidInput, match="threads"):
+        plan.launch(x, wp.zeros(10, dtype=wp.float32), wp.zeros((2, 10), dtype=wp.vec2f), threads=0)
     with pytest.raises(vsynth.NoPrincipalLogarithm):
         TransferPlan(np.diag([-1.0, -1.0, 1.0, 1.0]))
     if not CUDA:

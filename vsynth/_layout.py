@@ -1,13 +1,24 @@
-"""Array layouts at the Warp edge: user arrays in, 1-D coordinate columns out (zero-copy).
+"""Array layouts at the Warp edge: user arrays in, zero-copy views for the kernels out.
 
-The kernels take structures of arrays — one 1-D array per coordinate (see
-``kernels/structure.py`` for why). Users hold points as ``(N, 2)`` rows (NumPy, PyTorch), as
-Warp ``vec2`` arrays, or already as ``(2, N)`` columns; views of K virtual views as
-``(K, 2, N)`` (the layout the kernels write contiguously) or ``(K, N, 2)``. These helpers
-turn any of them into strided Warp views without copying.
+The kernels read points in one of two layouts (see ``kernels/structure.py``):
+
+* **rows** — the flat ``(2N,)`` view of C-contiguous ``(N, 2)`` points (or N ``vec2``): the
+  layout users hold, read in place;
+* **columns** — one 1-D array per coordinate, of any strides: ``(2, N)`` columns (the
+  structure of arrays render loops may keep) or a strided view of anything else.
+
+On the CPU both vectorise when their arrays have unit strides (contiguous rows, or
+contiguous ``(2, N)`` columns); anything strided runs, scalar and slower. Views of K virtual
+views likewise: rows are the flat ``(K, 2N)`` view of contiguous ``(K, N, 2)``; columns are
+``(K, N)`` views of ``(K, 2, N)`` or of a strided ``(K, N, 2)``.
+
+:func:`points` and :func:`views` wrap any Warp array, PyTorch tensor or DLPack exporter
+(NumPy on the CPU included) without copying and say which layouts they can offer.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import warp as wp
 
@@ -39,41 +50,89 @@ def _scalar_view(a: wp.array) -> wp.array:
     )
 
 
-def point_columns(value, name: str) -> tuple[wp.array, wp.array]:
-    """(u, v) 1-D views of N points given as N vec2, (N, 2) or (2, N) scalars."""
+def _flat(a: wp.array, shape: tuple[int, ...]) -> wp.array:
+    """The C-contiguous array ``a`` seen with another shape of the same size (no copy)."""
+    return wp.array(ptr=a.ptr, dtype=a.dtype, shape=shape, device=a.device, copy=False)
+
+
+@dataclass(frozen=True)
+class Points:
+    """N points on one device: column views always, the flat rows when contiguous."""
+
+    u: wp.array  # (N,)
+    v: wp.array  # (N,)
+    rows: wp.array | None  # (2N,) when the points are C-contiguous (N, 2) rows
+
+    @property
+    def n(self) -> int:
+        return self.u.shape[0]
+
+    @property
+    def dtype(self):
+        return self.u.dtype
+
+    @property
+    def device(self):
+        return self.u.device
+
+    @property
+    def unit_columns(self) -> bool:
+        return self.u.strides[0] == wp.types.type_size_in_bytes(self.u.dtype) == self.v.strides[0]
+
+
+def points(value, name: str, *, columns: bool = True) -> Points:
+    """N points given as N vec2 or (N, 2) scalars — or, with ``columns``, (2, N) scalars.
+
+    A (2, 2) array is read as two rows (N = 2)."""
     a = as_warp(value, name)
     if a.dtype in VECTORS and a.ndim == 1:
         a = _scalar_view(a)
-    if a.dtype not in SCALARS or a.ndim != 2 or 2 not in a.shape:
+    expected = "(N, 2) or (2, N)" if columns else "(N, 2)"
+    if a.dtype not in SCALARS or a.ndim != 2 or a.shape[1] != 2 and not (columns and a.shape[0] == 2):
         raise InvalidInput(
-            f"{name}: expected N points as (N, 2) or (2, N) float32/float64, or N vec2; got shape {a.shape} {a.dtype}"
+            f"{name}: expected N points as {expected} float32/float64, or N vec2; got shape {a.shape} {a.dtype}"
         )
     if a.shape[1] == 2:
-        return a[:, 0], a[:, 1]
-    return a[0], a[1]
+        rows = _flat(a, (2 * a.shape[0],)) if a.is_contiguous else None
+        return Points(a[:, 0], a[:, 1], rows)
+    return Points(a[0], a[1], None)
 
 
-def scalar_column(value, name: str, n: int, dtype) -> wp.array:
+def scalar_column(value, name: str, n: int) -> wp.array:
+    """(N,) float32 or float64 (the kernels read and write either, whatever the points' type)."""
     a = as_warp(value, name)
-    if a.ndim != 1 or a.shape[0] != n or a.dtype != dtype:
-        raise InvalidInput(f"{name}: expected ({n},) {dtype.__name__}, got {a.shape} {a.dtype}")
+    if a.ndim != 1 or a.shape[0] != n or a.dtype not in SCALARS:
+        raise InvalidInput(f"{name}: expected ({n},) float32/float64, got {a.shape} {a.dtype.__name__}")
     return a
 
 
-def view_columns(value, name: str, k: int, n: int, dtype) -> tuple[wp.array, wp.array]:
-    """(u_t, v_t) (K', N) views, K' >= k, of views given as (K', 2, N) or (K', N, 2) scalars
-    or (K', N) vec2."""
+@dataclass(frozen=True)
+class Views:
+    """K' >= K views of N points: (K', N) column views always, flat rows when contiguous."""
+
+    u: wp.array  # (K', N)
+    v: wp.array  # (K', N)
+    rows: wp.array | None  # (K', 2N) when the views are C-contiguous (K', N, 2)
+
+    @property
+    def unit_columns(self) -> bool:
+        return self.u.strides[1] == wp.types.type_size_in_bytes(self.u.dtype) == self.v.strides[1]
+
+
+def views(value, name: str, k: int, n: int, *, columns: bool = True) -> Views:
+    """Views given as float32/float64 (K', N, 2) scalars or (K', N) vec2 — or, with
+    ``columns``, (K', 2, N) scalars — with K' >= k."""
     a = as_warp(value, name)
     if a.dtype in VECTORS and a.ndim == 2:
         a = _scalar_view(a)
-    if a.ndim == 3 and a.dtype == dtype and a.shape[0] >= k:
-        if a.shape[1:] == (2, n):
-            return a[:, 0, :], a[:, 1, :]
+    if a.ndim == 3 and a.dtype in SCALARS and a.shape[0] >= k:
         if a.shape[1:] == (n, 2):
-            return a[:, :, 0], a[:, :, 1]
-    raise InvalidInput(
-        f"{name}: expected (>= {k}, 2, {n}) or (>= {k}, {n}, 2) {dtype.__name__} views, got {a.shape} {a.dtype}"
-    )
+            rows = _flat(a, (a.shape[0], 2 * n)) if a.is_contiguous else None
+            return Views(a[:, :, 0], a[:, :, 1], rows)
+        if columns and a.shape[1:] == (2, n):
+            return Views(a[:, 0, :], a[:, 1, :], None)
+    expected = f"(>= {k}, {n}, 2)" + (f" or (>= {k}, 2, {n})" if columns else "")
+    raise InvalidInput(f"{name}: expected {expected} float32/float64 views, got {a.shape} {a.dtype.__name__}")
 
 
 def same_device(*arrays) -> wp.context.Device:

@@ -11,16 +11,20 @@ None of them allocates device memory or synchronises the host; they run on the d
 their inputs and on its current stream (or the given one), so they can be captured in a
 CUDA graph (``wp.ScopedCapture``) and replayed. On the CPU, where Warp runs a launch on one
 thread and releases the GIL meanwhile, ``threads`` splits the points into contiguous chunks
-launched concurrently; there the transfer runs one vectorised launch per view (see
-``kernels/transfer.py``), on a GPU one launch writes all K views.
+launched concurrently (default: every core from :data:`THREADS_MIN_N` points up, where the
+split pays; measured in bench/RESULTS.md); there the transfer runs one vectorised launch per
+view (see ``kernels/transfer.py``), on a GPU one launch writes all K views.
 
 Inputs: Warp arrays, PyTorch tensors (``wp.from_torch``) or any DLPack exporter, NumPy on the
-CPU included — zero-copy. Points as N vec2, (N, 2) or (2, N); views as (K, 2, N) (the
-contiguous, fastest layout), (K, N, 2) or (K, N) vec2. See :mod:`vsynth._layout`.
+CPU included — zero-copy, in either layout of :mod:`vsynth._layout`: points as N vec2,
+``(N, 2)`` rows or ``(2, N)`` columns; views as ``(K, N, 2)`` rows (or ``(K, N)`` vec2) or
+``(K, 2, N)`` columns. The row kernels run when every array is contiguous rows, the column
+kernels otherwise (unit-stride columns vectorise on the CPU; mixed layouts run strided).
 """
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -30,11 +34,23 @@ import warp as wp
 from vsynth import kernels
 
 from ._checks import check_matrix, check_times
-from ._layout import as_warp, point_columns, same_device, scalar_column, view_columns
+from ._layout import points, same_device, scalar_column, views
 from .errors import InvalidInput
 from .motion import principal_logarithm
 
+#: Fewest points for which a CPU launch is split over the cores by default (below it the
+#: pool's hand-off costs more than the second core gains: bench/RESULTS.md, API table).
+THREADS_MIN_N = 1 << 19
+
 _POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def cpu_threads() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _pool(threads: int) -> ThreadPoolExecutor:
@@ -45,7 +61,11 @@ def _pool(threads: int) -> ThreadPoolExecutor:
 
 def _split(n: int, device, threads) -> list[tuple[int, int]]:
     """Contiguous chunks of the points: one per thread on the CPU, else one."""
-    if device.is_cpu and threads and threads > 1 and n >= 2 * threads:
+    if not device.is_cpu:
+        return [(0, n)]
+    if threads is None:
+        threads = cpu_threads() if n >= THREADS_MIN_N else 1
+    if threads > 1 and n >= 2 * threads:
         edges = np.linspace(0, n, threads + 1).astype(int)
         return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
     return [(0, n)]
@@ -65,50 +85,64 @@ def _run(chunks, work) -> None:
         f.result()
 
 
+def _check_threads(threads) -> None:
+    if threads is not None and (not isinstance(threads, (int, np.integer)) or isinstance(threads, bool) or threads < 1):
+        raise InvalidInput(f"threads: expected a positive integer or None, got {threads!r}")
+
+
+def _like(first, other, name: str) -> None:
+    if other.n != first.n:
+        raise InvalidInput(f"{name}: expected {first.n} points like x_i, got {other.n}")
+
+
 def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | None = None) -> None:
     """Enqueue the μ kernel (Eq. 11) writing into the preallocated ``mu`` (N,)."""
     A = wp.mat33d(*check_matrix(A_inf, "A_inf", (3, 3)).ravel())
     e = wp.vec3d(*check_matrix(e_ji, "e_ji", (3,)))
-    u_i, v_i = point_columns(x_i, "x_i")
-    u_j, v_j = point_columns(x_j, "x_j")
-    n = u_i.shape[0]
-    if u_j.shape[0] != n or u_j.dtype != u_i.dtype:
-        raise InvalidInput(
-            f"x_j: expected {n} points of {u_i.dtype.__name__} like x_i, got {u_j.shape[0]} of {u_j.dtype.__name__}"
-        )
-    mu = scalar_column(mu, "mu", n, u_i.dtype)
-    device = same_device(u_i, u_j, mu)
+    _check_threads(threads)
+    p_i, p_j = points(x_i, "x_i"), points(x_j, "x_j")
+    _like(p_i, p_j, "x_j")
+    mu = scalar_column(mu, "mu", p_i.n)
+    device = same_device(p_i, p_j, mu)
+    rows = p_i.rows is not None and p_j.rows is not None
 
     def work(a, b):
-        inputs = [u_i[a:b], v_i[a:b], u_j[a:b], v_j[a:b], A, e]
-        wp.launch(
-            kernels.relative_affine_structure, dim=b - a, inputs=inputs, outputs=[mu[a:b]], device=device, stream=stream
-        )
+        if rows:
+            kernel, inputs = kernels.relative_affine_structure_rows, [p_i.rows[2 * a : 2 * b], p_j.rows[2 * a : 2 * b]]
+        else:
+            kernel, inputs = kernels.relative_affine_structure, [p_i.u[a:b], p_i.v[a:b], p_j.u[a:b], p_j.v[a:b]]
+        wp.launch(kernel, dim=b - a, inputs=[*inputs, A, e], outputs=[mu[a:b]], device=device, stream=stream)
 
-    _run(_split(n, device, threads), work)
+    _run(_split(p_i.n, device, threads), work)
+
+
+def check_iterations(iterations) -> int:
+    if not isinstance(iterations, (int, np.integer)) or isinstance(iterations, bool) or not 1 <= iterations <= 100:
+        raise InvalidInput(f"iterations: expected an integer from 1 to 100, got {iterations!r}")
+    return int(iterations)
 
 
 def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None, threads: int | None = None) -> None:
     """Enqueue the Sampson correction of (x_i, x_j) onto F into the preallocated (y_i, y_j)."""
     F64 = wp.mat33d(*check_matrix(F, "F", (3, 3)).ravel())
-    if not isinstance(iterations, (int, np.integer)) or iterations < 1:
-        raise InvalidInput(f"iterations: expected a positive integer, got {iterations!r}")
-    cols = [point_columns(a, name) for a, name in ((x_i, "x_i"), (x_j, "x_j"), (y_i, "y_i"), (y_j, "y_j"))]
-    n, dtype = cols[0][0].shape[0], cols[0][0].dtype
-    for (u, _), name in zip(cols[1:], ("x_j", "y_i", "y_j")):
-        if u.shape[0] != n or u.dtype != dtype:
-            raise InvalidInput(
-                f"{name}: expected {n} points of {dtype.__name__} like x_i, got {u.shape[0]} of {u.dtype.__name__}"
-            )
-    device = same_device(*(c[0] for c in cols))
-    (u_i, v_i), (u_j, v_j), (cu_i, cv_i), (cu_j, cv_j) = cols
+    iterations = check_iterations(iterations)
+    _check_threads(threads)
+    arrays = [points(a, name) for a, name in ((x_i, "x_i"), (x_j, "x_j"), (y_i, "y_i"), (y_j, "y_j"))]
+    for p, name in zip(arrays[1:], ("x_j", "y_i", "y_j")):
+        _like(arrays[0], p, name)
+    device = same_device(*arrays)
+    rows = all(p.rows is not None for p in arrays)
 
     def work(a, b):
-        inputs = [u_i[a:b], v_i[a:b], u_j[a:b], v_j[a:b], F64, int(iterations)]
-        outputs = [cu_i[a:b], cv_i[a:b], cu_j[a:b], cv_j[a:b]]
-        wp.launch(kernels.sampson_correction, dim=b - a, inputs=inputs, outputs=outputs, device=device, stream=stream)
+        if rows:
+            kernel = kernels.sampson_correction_rows
+            x, y = [p.rows[2 * a : 2 * b] for p in arrays[:2]], [p.rows[2 * a : 2 * b] for p in arrays[2:]]
+        else:
+            kernel = kernels.sampson_correction
+            x, y = [c[a:b] for p in arrays[:2] for c in (p.u, p.v)], [c[a:b] for p in arrays[2:] for c in (p.u, p.v)]
+        wp.launch(kernel, dim=b - a, inputs=[*x, F64, iterations], outputs=y, device=device, stream=stream)
 
-    _run(_split(n, device, threads), work)
+    _run(_split(arrays[0].n, device, threads), work)
 
 
 class TransferPlan:
@@ -197,38 +231,33 @@ class TransferPlan:
             raise InvalidInput(
                 f"first, count: views {first}…{first + count - 1} are not among the {self.count} written"
             )
-        u_i, v_i = point_columns(x_i, "x_i")
-        n, dtype = u_i.shape[0], u_i.dtype
-        mu = scalar_column(mu, "mu", n, dtype)
-        u_t, v_t = view_columns(x_t, "x_t", count, n, dtype)
-        device = same_device(u_i, mu, u_t)
+        _check_threads(threads)
+        p = points(x_i, "x_i")
+        mu = scalar_column(mu, "mu", p.n)
+        out = views(x_t, "x_t", count, p.n)
+        device = same_device(p, mu, out.u)
         if device != self.device:
             raise InvalidInput(f"x_i: on {device}, but the plan's matrices are on {self.device}")
+        rows = p.rows is not None and out.rows is not None
         if device.is_cpu:
-            rows = self._views[0][first : first + count]  # the CPU kernels read host matrices
+            matrices = [kernels.transfer.mat34d(*m.ravel()) for m in self._views[0][first : first + count]]
 
-            def work(a, b):
-                for k, m in enumerate(rows):
-                    inputs = [u_i[a:b], v_i[a:b], mu[a:b], kernels.transfer.mat34d(*m.ravel())]
-                    wp.launch(
-                        kernels.transfer_view,
-                        dim=b - a,
-                        inputs=inputs,
-                        outputs=[u_t[k, a:b], v_t[k, a:b]],
-                        device=device,
-                    )
+            def work(a, b):  # one vectorised launch per view (the CPU kernels read host matrices)
+                for k, m in enumerate(matrices):
+                    if rows:
+                        kernel, inputs, outputs = kernels.transfer_view_rows, [p.rows[2 * a : 2 * b]], [out.rows[k, 2 * a : 2 * b]]
+                    else:
+                        kernel, inputs, outputs = kernels.transfer_view, [p.u[a:b], p.v[a:b]], [out.u[k, a:b], out.v[k, a:b]]
+                    wp.launch(kernel, dim=b - a, inputs=[*inputs, mu[a:b], m], outputs=outputs, device=device)
 
-            _run(_split(n, device, threads), work)
+            _run(_split(p.n, device, threads), work)
             return
-        inputs = [u_i, v_i, mu, self.matrices[first : first + count]]
-        wp.launch(
-            kernels.transfer_points,
-            dim=n,
-            inputs=inputs,
-            outputs=[u_t[:count], v_t[:count]],
-            device=device,
-            stream=stream,
-        )
+        mats = self.matrices[first : first + count]
+        if rows:
+            kernel, inputs, outputs = kernels.transfer_points_rows, [p.rows, mu, mats], [out.rows[:count]]
+        else:
+            kernel, inputs, outputs = kernels.transfer_points, [p.u, p.v, mu, mats], [out.u[:count], out.v[:count]]
+        wp.launch(kernel, dim=p.n, inputs=inputs, outputs=outputs, device=device, stream=stream)
 
 
-__all__ = ["TransferPlan", "as_warp", "launch_correction", "launch_structure"]
+__all__ = ["THREADS_MIN_N", "TransferPlan", "cpu_threads", "launch_correction", "launch_structure"]
