@@ -36,6 +36,7 @@ class Problem:
     M: np.ndarray  # (4,4)
     t: np.ndarray  # (K,)
     mats: np.ndarray  # (K,3,4)
+    F: np.ndarray  # (3,3)
 
 
 def make_problem(n: int, k: int, rng) -> Problem:
@@ -54,7 +55,8 @@ def make_problem(n: int, k: int, rng) -> Problem:
     t = np.linspace(0.0, 1.0, k) if k > 1 else np.array([0.5])
     mats = transfer_matrices(vs.M, t)
     f32 = np.float32
-    return Problem(x_i.astype(f32), x_j.astype(f32), mu.astype(f32), vs.A_inf, vs.epipole, vs.M, t, mats)
+    x_j = x_j + rng.normal(0, 0.5, x_j.shape)  # off the epipolar lines, for the correction
+    return Problem(x_i.astype(f32), x_j.astype(f32), mu.astype(f32), vs.A_inf, vs.epipole, vs.M, t, mats, vs.F)
 
 
 class Clock:
@@ -111,6 +113,8 @@ _PEERS = {
     "mu": (peers.warp_mu, peers.numpy_mu, peers.torch_mu, None, peers.cupy_mu, peers.cupy_raw_mu),
     "transfer": (peers.warp_transfer, peers.numpy_transfer, peers.torch_transfer, peers.opencv_transfer,
                  peers.cupy_transfer, peers.cupy_raw_transfer),
+    "correction": (peers.warp_correction, peers.numpy_correction, peers.torch_correction, None,
+                   peers.cupy_correction, None),
 }  # fmt: skip
 
 
@@ -118,7 +122,7 @@ def implementations(op: str, device: str, threads: int):
     """(name, factory(problem) → run or None) for one operation and device."""
     warp, numpy_, torch_, opencv, cupy_, raw = _PEERS[op]
     cpu = device == "cpu"
-    impls = [("vsynth-warp", lambda p: warp(p, device))]
+    impls = [("vsynth-warp", lambda p: warp(p, device)), ("vsynth-warp-columns", lambda p: warp(p, device, columns=True))]
     if cpu and threads > 1:
         impls.append((f"vsynth-warp-{threads}threads", lambda p: warp(p, device, threads)))
     impls += [("numpy-float32", lambda p: numpy_(p, np.float32) if cpu else None),
@@ -126,15 +130,18 @@ def implementations(op: str, device: str, threads: int):
               ("torch", lambda p: torch_(p, device))]  # fmt: skip
     if opencv is not None:
         impls.append(("opencv", lambda p: opencv(p, device)))
-    impls += [("cupy", lambda p: cupy_(p, device)), ("cupy-rawkernel-f32", lambda p: raw(p, device))]
+    impls += [("cupy", lambda p: cupy_(p, device))]
+    if raw is not None:
+        impls.append(("cupy-rawkernel-f32", lambda p: raw(p, device)))
     return impls
 
 
 def memory_needed(op: str, name: str, n: int, k: int) -> float:
     """Rough peak bytes of an implementation (inputs, outputs, temporaries)."""
     scale = 8 if "float64" in name else 4
-    if op == "mu":
-        return n * scale * (5 + (12 if name.startswith(("numpy", "torch", "cupy")) and "raw" not in name else 0))
+    if op in ("mu", "correction"):
+        temporaries = 12 if op == "mu" else 30
+        return n * scale * (8 + (temporaries if name.startswith(("numpy", "torch", "cupy")) and "raw" not in name else 0))
     out = n * k * 2 * scale
     temporaries = (
         n * k * 3 * scale * 2 if name.startswith(("numpy", "torch", "cupy", "opencv")) and "raw" not in name else 0
@@ -192,7 +199,7 @@ def run(args) -> dict:
     budget = args.memory_gb * 1e9
     rows = []
     for n in args.sizes:
-        for op, k in [("mu", 0)] + [("transfer", k) for k in args.ks]:
+        for op, k in [("mu", 0)] + [("transfer", k) for k in args.ks] + [("correction", 0)]:
             problem = make_problem(n, max(k, 1), rng)
             nbytes = peers.bytes_per_point(op, k) * n
             copies = [("copy", lambda nbytes=nbytes: peers.copy_same_bytes(nbytes, device))]
@@ -240,7 +247,7 @@ def format_rows(rows) -> str:
     if not rows:
         return ""
     r0 = rows[0]
-    what = "μ" if r0["op"] == "mu" else f"transfer K={r0['K']}"
+    what = {"mu": "μ", "correction": "Sampson correction"}.get(r0["op"], f"transfer K={r0['K']}")
     lines = [f"{what}, N = {r0['N']:,} ({r0['bytes_per_point']} B/point)",
              f"  {'implementation':26s} {'median':>10s} {'Mpoints/s':>11s} {'GB/s':>8s} {'× copy':>7s} {'× numpy32':>9s}"]  # fmt: skip
     for r in rows:
@@ -252,6 +259,11 @@ def format_rows(rows) -> str:
 
 
 def main(argv=None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--api" in argv:  # the public functions, NumPy in and out: bench/api.py
+        from bench import api
+
+        return api.main([a for a in argv if a != "--api"])
     parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cuda" if wp.is_cuda_available() else "cpu")
     parser.add_argument(
@@ -263,6 +275,7 @@ def main(argv=None) -> None:
         "--memory-gb", type=float, default=None, help="skip implementations needing more (default: 12 CPU, 60 GPU)"
     )
     parser.add_argument("--out", default=None, help="JSON file to write (default: bench/results-<device>.json)")
+    parser.add_argument("--api", action="store_true", help="time the public functions instead (python -m bench.api)")
     args = parser.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING
     gpu = args.device.startswith("cuda")

@@ -5,45 +5,52 @@ CUDA kernel), OpenCV — plus a plain copy of the same bytes (the roofline).
 Each factory takes the problem (host NumPy arrays) and returns ``run()`` with all inputs
 and outputs already on the device, or None where the peer is not installed or does not
 apply. Bytes each point must move (float32): μ reads x_i, x_j (16 B) and writes μ (4 B);
-transfer reads x_i, μ (12 B) and writes K points (8K B).
+transfer reads x_i, μ (12 B) and writes K points (8K B); the Sampson correction reads x_i,
+x_j (16 B) and writes both corrected (16 B).
 """
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import warp as wp
 
-from vsynth.render import TransferPlan, launch_structure
+from vsynth.render import TransferPlan, cpu_threads, launch_correction, launch_structure  # noqa: F401 (re-export)
 
 
 def bytes_per_point(op: str, k: int) -> int:
-    return 20 if op == "mu" else 12 + 8 * k
+    return {"mu": 20, "correction": 32}.get(op, 12 + 8 * k)
 
 
 # ------------------------------------------------------------------- vsynth (Warp)
 
 
-def _columns(x, device):
-    """(N, 2) points → (2, N) device columns: the structure of arrays the kernels read."""
-    return wp.array(np.ascontiguousarray(x.T), device=device)
+def _points(x, device, columns: bool):
+    """(N, 2) points on the device as rows (the layout users hold) or (2, N) columns."""
+    return wp.array(np.ascontiguousarray(x.T) if columns else x, device=device)
 
 
-def warp_mu(p, device, threads=None):
-    xi, xj = _columns(p.x_i, device), _columns(p.x_j, device)
+def warp_mu(p, device, threads=1, columns=False):
+    xi, xj = _points(p.x_i, device, columns), _points(p.x_j, device, columns)
     mu = wp.empty(len(p.x_i), dtype=wp.float32, device=device)
     return lambda: launch_structure(p.A, p.e, xi, xj, mu, threads=threads)
 
 
-def warp_transfer(p, device, threads=None):
+def warp_transfer(p, device, threads=1, columns=False):
     plan = TransferPlan(p.M, capacity=len(p.t), device=device)
     plan.set_times(p.t)
-    xi = _columns(p.x_i, device)
+    xi = _points(p.x_i, device, columns)
     mu = wp.array(p.mu, dtype=wp.float32, device=device)
-    out = wp.empty((len(p.t), 2, len(p.x_i)), dtype=wp.float32, device=device)  # views as columns
+    shape = (len(p.t), 2, len(p.x_i)) if columns else (len(p.t), len(p.x_i), 2)
+    out = wp.empty(shape, dtype=wp.float32, device=device)
     return lambda: plan.launch(xi, mu, out, threads=threads)
+
+
+def warp_correction(p, device, threads=1, columns=False):
+    xi, xj = _points(p.x_i, device, columns), _points(p.x_j, device, columns)
+    y_i, y_j = wp.empty_like(xi), wp.empty_like(xj)
+    return lambda: launch_correction(p.F, xi, xj, y_i, y_j, 3, threads=threads)
 
 
 # ------------------------------------------------------------------- NumPy
@@ -81,6 +88,28 @@ def numpy_transfer(p, dtype):
         np.divide(Y[..., :2], Y[..., 2:], out=out.transpose(1, 0, 2))
 
     return run
+
+
+def _sampson(xi, xj, F, iterations: int, out_i, out_j):
+    """Iterated Sampson correction as a user writes it in array code (NumPy and PyTorch
+    alike): 3 iterations of the linearised constraint, the arithmetic of the arrays' dtype."""
+    f = [[float(F[r, c]) for c in range(3)] for r in range(3)]
+    ui, vi, uj, vj = xi[:, 0], xi[:, 1], xj[:, 0], xj[:, 1]
+    ci, di, cj, dj = ui, vi, uj, vj
+    for _ in range(iterations):
+        p0, p1, p2 = (f[r][0] * ci + f[r][1] * di + f[r][2] for r in range(3))  # F (c_i, d_i, 1)
+        q0, q1 = (f[0][c] * cj + f[1][c] * dj + f[2][c] for c in range(2))  # Fᵀ (c_j, d_j, 1)
+        lin = cj * p0 + dj * p1 + p2 + q0 * (ui - ci) + q1 * (vi - di) + p0 * (uj - cj) + p1 * (vj - dj)
+        k = lin / (q0 * q0 + q1 * q1 + p0 * p0 + p1 * p1)
+        ci, di, cj, dj = ui - k * q0, vi - k * q1, uj - k * p0, vj - k * p1
+    out_i[:, 0], out_i[:, 1], out_j[:, 0], out_j[:, 1] = ci, di, cj, dj
+    return out_i, out_j
+
+
+def numpy_correction(p, dtype):
+    xi, xj = p.x_i.astype(dtype), p.x_j.astype(dtype)
+    out_i, out_j = np.empty_like(xi), np.empty_like(xj)
+    return lambda: _sampson(xi, xj, p.F, 3, out_i, out_j)
 
 
 # ------------------------------------------------------------------- PyTorch
@@ -121,6 +150,16 @@ def torch_transfer(p, device):
         return (Y[..., :2] / Y[..., 2:]).permute(1, 0, 2).contiguous()  # (K,N,2) like the others
 
     return run
+
+
+def torch_correction(p, device):
+    torch = _torch()
+    if torch is None:
+        return None
+    dev = "cuda" if device.startswith("cuda") else "cpu"
+    xi, xj = (torch.tensor(a, device=dev) for a in (p.x_i, p.x_j))
+    out_i, out_j = torch.empty_like(xi), torch.empty_like(xj)
+    return lambda: _sampson(xi, xj, p.F, 3, out_i, out_j)
 
 
 # ------------------------------------------------------------------- CuPy
@@ -266,5 +305,10 @@ def torch_copy_same_bytes(nbytes: int, device: str):
     return lambda: dst.copy_(src)
 
 
-def cpu_threads() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+def cupy_correction(p, device):
+    cp = _cupy()
+    if cp is None or not device.startswith("cuda"):
+        return None
+    xi, xj = cp.asarray(p.x_i), cp.asarray(p.x_j)
+    out_i, out_j = cp.empty_like(xi), cp.empty_like(xj)
+    return lambda: _sampson(xi, xj, p.F, 3, out_i, out_j)

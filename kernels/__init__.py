@@ -2,13 +2,14 @@
 
 Each kernel comes in two layouts of one ``@wp.func``: columns (one 1-D array per
 coordinate) and rows (the flat view of contiguous ``(N, 2)`` points, suffix ``_rows``).
-Every kernel has a float64 NumPy twin of the same name in :mod:`vsynth.twins`, and a thin
+Every kernel has a float64 NumPy twin of the same name in :mod:`vsynth.twins` (the
+correction kernels come from :func:`sampson_correction_kernels`, one pair per iteration
+count), and a thin
 host wrapper in :mod:`vsynth.dense` (NumPy and device arrays, one layout) or
 :mod:`vsynth.render` (render loops, either layout) that validates, allocates and launches.
 """
 
-from .correction import sampson_correction as sampson_correction
-from .correction import sampson_correction_rows as sampson_correction_rows
+from .correction import sampson_correction_kernels as sampson_correction_kernels
 from .structure import relative_affine_structure as relative_affine_structure
 from .structure import relative_affine_structure_rows as relative_affine_structure_rows
 from .transfer import transfer_points as transfer_points

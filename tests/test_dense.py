@@ -123,7 +123,9 @@ def test_the_kernel_reads_and_writes_the_callers_buffers(rng, monkeypatch):
     ]
     y_i, y_j = vsynth.sampson_correction(F, x_i, x_j, device="cpu", threads=1)
     assert seen[-1][1] == [x_i.ctypes.data, x_j.ctypes.data, y_i.ctypes.data, y_j.ctypes.data]
-    assert {key for key, _ in seen} == {"relative_affine_structure_rows", "transfer_view_rows", "sampson_correction_rows"}
+    assert {key.rsplit("__", 1)[-1] for key, _ in seen} == {
+        "relative_affine_structure_rows", "transfer_view_rows", "sampson_correction_rows"
+    }  # the row kernels (the correction's made per iteration count)
 
 
 def test_memory_beyond_inputs_and_outputs_is_constant(rng):

@@ -270,7 +270,7 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     ----------
     F : (3, 3) fundamental matrix, ``x_jᵀ F x_i = 0``.
     x_i, x_j : (N, 2) points, both NumPy or both device arrays.
-    iterations : 1 to 100; 1 is Sampson's first-order correction; 2-3 reach the optimal
+    iterations : 1 to 10; 1 is Sampson's first-order correction; 2-3 reach the optimal
         (Hartley-Sturm) correction to within rounding for all but pathological points.
     device, dtype, threads : as in :func:`relative_affine_structure`.
     out : a pair of preallocated (N, 2) device arrays (device inputs only).

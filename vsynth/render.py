@@ -117,8 +117,9 @@ def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | N
 
 
 def check_iterations(iterations) -> int:
-    if not isinstance(iterations, (int, np.integer)) or isinstance(iterations, bool) or not 1 <= iterations <= 100:
-        raise InvalidInput(f"iterations: expected an integer from 1 to 100, got {iterations!r}")
+    """1-10 iterations (each count compiles its own unrolled kernels; 3 reach the optimum)."""
+    if not isinstance(iterations, (int, np.integer)) or isinstance(iterations, bool) or not 1 <= iterations <= 10:
+        raise InvalidInput(f"iterations: expected an integer from 1 to 10, got {iterations!r}")
     return int(iterations)
 
 
@@ -133,14 +134,16 @@ def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None
     device = same_device(*arrays)
     rows = all(p.rows is not None for p in arrays)
 
+    columns_kernel, rows_kernel = kernels.sampson_correction_kernels(iterations)
+
     def work(a, b):
         if rows:
-            kernel = kernels.sampson_correction_rows
+            kernel = rows_kernel
             x, y = [p.rows[2 * a : 2 * b] for p in arrays[:2]], [p.rows[2 * a : 2 * b] for p in arrays[2:]]
         else:
-            kernel = kernels.sampson_correction
+            kernel = columns_kernel
             x, y = [c[a:b] for p in arrays[:2] for c in (p.u, p.v)], [c[a:b] for p in arrays[2:] for c in (p.u, p.v)]
-        wp.launch(kernel, dim=b - a, inputs=[*x, F64, iterations], outputs=y, device=device, stream=stream)
+        wp.launch(kernel, dim=b - a, inputs=[*x, F64], outputs=y, device=device, stream=stream)
 
     _run(_split(arrays[0].n, device, threads), work)
 
