@@ -17,9 +17,23 @@ def test_bench_writes_json(tmp_path):
     main(["--device", "cpu", "--sizes", "2000", "--ks", "1", "3", "--budget", "0.01", "--out", str(out)])
     result = json.loads(out.read_text())
     rows = result["rows"]
-    assert {r["op"] for r in rows} == {"mu", "transfer"} and {r["K"] for r in rows} == {0, 1, 3}
+    assert {r["op"] for r in rows} == {"mu", "transfer", "correction"} and {r["K"] for r in rows} == {0, 1, 3}
     impls = {r["impl"] for r in rows}
-    assert {"vsynth-warp", "numpy-float32", "numpy-float64", "copy"} <= impls
+    assert {"vsynth-warp", "vsynth-warp-columns", "numpy-float32", "numpy-float64", "copy"} <= impls
     for r in rows:
-        assert r["seconds"] > 0 and r["GBps"] > 0 and r["bytes_per_point"] in (20, 20, 36)
+        assert r["seconds"] > 0 and r["GBps"] > 0 and r["bytes_per_point"] in (20, 36, 32)
     assert result["device"] == "cpu" and "warp" in result["versions"]
+
+
+def test_api_bench_writes_json(tmp_path):
+    sys.path.insert(0, ROOT)
+    try:
+        from bench.__main__ import main
+    finally:
+        sys.path.remove(ROOT)
+    out = tmp_path / "a.json"
+    main(["--api", "--sizes", "3000", "--ks", "1", "3", "--budget", "0.01", "--out", str(out)])
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["op"], r["K"]) for r in rows] == [("mu", 0), ("transfer", 1), ("transfer", 3), ("correction", 0)]
+    for r in rows:
+        assert {"vsynth", "kernel", "numpy-float32"} <= set(r["seconds"]) and r["extra_bytes"] < 1 << 20
