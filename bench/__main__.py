@@ -122,7 +122,10 @@ def implementations(op: str, device: str, threads: int):
     """(name, factory(problem) → run or None) for one operation and device."""
     warp, numpy_, torch_, opencv, cupy_, raw = _PEERS[op]
     cpu = device == "cpu"
-    impls = [("vsynth-warp", lambda p: warp(p, device)), ("vsynth-warp-columns", lambda p: warp(p, device, columns=True))]
+    impls = [
+        ("vsynth-warp", lambda p: warp(p, device)),
+        ("vsynth-warp-columns", lambda p: warp(p, device, columns=True)),
+    ]
     if cpu and threads > 1:
         impls.append((f"vsynth-warp-{threads}threads", lambda p: warp(p, device, threads)))
     impls += [("numpy-float32", lambda p: numpy_(p, np.float32) if cpu else None),
@@ -141,7 +144,9 @@ def memory_needed(op: str, name: str, n: int, k: int) -> float:
     scale = 8 if "float64" in name else 4
     if op in ("mu", "correction"):
         temporaries = 12 if op == "mu" else 30
-        return n * scale * (8 + (temporaries if name.startswith(("numpy", "torch", "cupy")) and "raw" not in name else 0))
+        return (
+            n * scale * (8 + (temporaries if name.startswith(("numpy", "torch", "cupy")) and "raw" not in name else 0))
+        )
     out = n * k * 2 * scale
     temporaries = (
         n * k * 3 * scale * 2 if name.startswith(("numpy", "torch", "cupy", "opencv")) and "raw" not in name else 0

@@ -233,7 +233,9 @@ def crossovers(rng, budget_s: float) -> list:
                 paths = {"twins": _with_small_n(n + 1, call), "kernel": _with_small_n(0, call)}
                 medians = round_robin(paths, budget_s / 4)
                 out.append(dict(kind="small_n", op=op, N=n, K=9 if op == "transfer" else 0, seconds=medians))
-                print(f"  small N={n:6d} {op:10s} twins {medians['twins'] * 1e6:8.1f} µs  kernel {medians['kernel'] * 1e6:8.1f} µs")
+                print(
+                    f"  small N={n:6d} {op:10s} twins {medians['twins'] * 1e6:8.1f} µs  kernel {medians['kernel'] * 1e6:8.1f} µs"
+                )
     finally:
         dense.SMALL_N = saved
     for n in (65_536, 131_072, 262_144, 524_288, 1_048_576, 2_097_152):

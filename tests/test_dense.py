@@ -124,8 +124,28 @@ def test_the_kernel_reads_and_writes_the_callers_buffers(rng, monkeypatch):
     y_i, y_j = vsynth.sampson_correction(F, x_i, x_j, device="cpu", threads=1)
     assert seen[-1][1] == [x_i.ctypes.data, x_j.ctypes.data, y_i.ctypes.data, y_j.ctypes.data]
     assert {key.rsplit("__", 1)[-1] for key, _ in seen} == {
-        "relative_affine_structure_rows", "transfer_view_rows", "sampson_correction_rows"
+        "relative_affine_structure_rows",
+        "transfer_view_rows",
+        "sampson_correction_rows",
     }  # the row kernels (the correction's made per iteration count)
+
+
+@pytest.mark.parametrize("n", SIZES)
+def test_numpy_out_is_written_in_place(rng, n):
+    x_i, x_j, A, e, M, F = random_problem(rng, n)
+    mu = np.empty(n, np.float64)
+    assert vsynth.relative_affine_structure(A, e, x_i, x_j, out=mu) is mu  # its dtype is the storage's
+    assert np.array_equal(mu, vsynth.relative_affine_structure(A, e, x_i, x_j, dtype=np.float64))
+    views = np.empty((2, n, 2), np.float32)
+    assert vsynth.transfer_points(M, x_i, mu, [0.1, 0.6], out=views) is views
+    assert np.array_equal(views, vsynth.transfer_points(M, x_i, mu, [0.1, 0.6]))
+    pair = (np.empty((n, 2), np.float32), np.empty((n, 2), np.float32))
+    got = vsynth.sampson_correction(F, x_i, x_j, out=pair)
+    assert got[0] is pair[0] and got[1] is pair[1]
+    with pytest.raises(InvalidInput, match=r"out: expected a NumPy float32/float64 array of shape \(1, \d+, 2\)"):
+        vsynth.transfer_points(M, x_i, mu, 0.5, out=views)
+    with pytest.raises(InvalidInput, match="out: expected a writeable C-contiguous array"):
+        vsynth.transfer_points(M, x_i, mu, [0.0, 1.0], out=np.empty((2, 2, n), np.float32).transpose(0, 2, 1))
 
 
 def test_memory_beyond_inputs_and_outputs_is_constant(rng):
@@ -171,7 +191,10 @@ def test_a_non_finite_input_anywhere_is_named(rng, n, bad):
                         lambda a=args: vsynth.sampson_correction(F, a["x_i"], a["x_j"]),
                     ]
                     if name == "x_i":
-                        calls += [lambda a=args, t=t: vsynth.transfer_points(M, a["x_i"], a["mu"], t) for t in (0.5, [0, 1, 2])]
+                        calls += [
+                            lambda a=args, t=t: vsynth.transfer_points(M, a["x_i"], a["mu"], t)
+                            for t in (0.5, [0, 1, 2])
+                        ]
                 for call in calls:
                     index = rf"\({where}, {column}\)" if name != "mu" else rf"\({where},\)"
                     with pytest.raises(InvalidInput, match=rf"{name}: contains NaN or inf \(first at index {index}"):
@@ -191,7 +214,9 @@ def test_device_arrays_in_device_arrays_out_one_layout(rng):
     fresh = vsynth.transfer_points(M, wi, mu, 0.5)
     assert isinstance(fresh, wp.array) and fresh.shape == (1, 1000, 2)  # views (K, N, 2), as for NumPy
     y_i, y_j = vsynth.sampson_correction(F, wi, wj)
-    assert y_i.shape == (1000, 2) and np.array_equal(y_i.numpy(), vsynth.sampson_correction(F, wi.numpy(), wj.numpy())[0])
+    assert y_i.shape == (1000, 2) and np.array_equal(
+        y_i.numpy(), vsynth.sampson_correction(F, wi.numpy(), wj.numpy())[0]
+    )
     columns = wp.array(np.ascontiguousarray(x_i.T, dtype=np.float32))  # (2, N): the render loops' layout
     with pytest.raises(InvalidInput, match=r"x_i: expected N points as \(N, 2\)"):
         vsynth.relative_affine_structure(A, e, columns, wj)

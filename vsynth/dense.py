@@ -105,16 +105,28 @@ def _wrap(a: np.ndarray, device) -> wp.array:
     return wp.array(a, dtype=_SCALAR[a.dtype], device=device)
 
 
-def _target(shape: tuple, storage: np.dtype, device) -> tuple[np.ndarray, wp.array]:
-    """The NumPy result and the Warp array the kernel writes: the same buffer on the CPU."""
-    host = np.empty(shape, storage)
+def _target(shape: tuple, storage: np.dtype, device, out, name: str = "out") -> tuple[np.ndarray, wp.array]:
+    """The NumPy result — ``out`` if given (then of its dtype), else a new array of
+    ``storage`` — and the Warp array the kernel writes: the same buffer on the CPU."""
+    if out is None:
+        host = np.empty(shape, storage)
+    elif not isinstance(out, np.ndarray) or out.shape != shape or out.dtype not in _SCALAR:
+        got = f"{out.shape} {out.dtype}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise InvalidInput(f"{name}: expected a NumPy float32/float64 array of shape {shape}, got {got}")
+    elif not (out.flags.c_contiguous and out.flags.writeable):
+        raise InvalidInput(f"{name}: expected a writeable C-contiguous array")
+    else:
+        host = out
     if device.is_cpu:
         return host, _wrap(host, device)
-    return host, wp.empty(shape, dtype=_SCALAR[storage], device=device)
+    return host, wp.empty(shape, dtype=_SCALAR[host.dtype], device=device)
 
 
 def _download(host: np.ndarray, target: wp.array) -> np.ndarray:
-    return host if target.device.is_cpu else target.numpy()
+    """The result in ``host``: already there on the CPU, else copied from the device."""
+    if not target.device.is_cpu:
+        wp.copy(_wrap(host, wp.get_device("cpu")), target)  # synchronous device-to-host copy
+    return host
 
 
 def _finite(a: np.ndarray) -> bool:
@@ -147,34 +159,34 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
         Warp's default device.
     dtype : storage precision of the NumPy result, float32 (default) or float64; the kernel
         computes in float64 from the inputs as given either way.
-    out : preallocated (N,) array to write into (device inputs only).
+    out : preallocated (N,) array to write into: NumPy (of float32 or float64; it sets the
+        storage precision) for NumPy inputs, a device array for device inputs.
     threads : CPU launches: the number of cores to split over (default: all, from
         :data:`vsynth.render.THREADS_MIN_N` points).
 
     Returns
     -------
-    (N,) NumPy array of ``dtype`` for NumPy inputs, else ``out`` (or a new array) on the device.
+    (N,): ``out``, or a new NumPy array of ``dtype`` for NumPy inputs, a new array on the
+    inputs' device otherwise.
     """
     A = check_matrix(A_inf, "A_inf", (3, 3))
     e = check_matrix(e_ji, "e_ji", (3,))
-    if not _same_kind({"x_i": x_i, "x_j": x_j}):
+    if not _same_kind({"x_i": x_i, "x_j": x_j, **({} if out is None else {"out": out})}):
         p = points(x_i, "x_i", columns=False)
         points(x_j, "x_j", columns=False)
         _device(device, p)
         result = wp.empty(p.n, dtype=p.dtype, device=p.device) if out is None else out
         launch_structure(A, e, x_i, x_j, result, threads=threads)
         return out if out is not None else _torch_out(x_i, result)
-    if out is not None:
-        raise InvalidInput("out: only for device-array inputs")
     xi, xj = _host(x_i, "x_i", (-1, 2)), _host(x_j, "x_j", (-1, 2))
     if len(xj) != len(xi):
         raise InvalidInput(f"x_j: expected {len(xi)} points to match x_i, got {len(xj)}")
     device, storage = _device(device), _storage(dtype)
+    mu, target = _target((len(xi),), storage, device, out)
     if device.is_cpu and len(xi) < SMALL_N:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
-            mu = twins.relative_affine_structure(A, e, xi, xj).astype(storage)
+            mu[:] = twins.relative_affine_structure(A, e, xi, xj)
     else:
-        mu, target = _target((len(xi),), storage, device)
         launch_structure(A, e, _wrap(xi, device), _wrap(xj, device), target, threads=threads)
         mu = _download(mu, target)
     if not _finite(mu):
@@ -222,16 +234,17 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
         device arrays of one precision.
     t : scalar or (K,) values of t.
     device, dtype, threads : as in :func:`relative_affine_structure`.
-    out : preallocated (K, N, 2) views (device inputs only).
+    out : preallocated (K, N, 2) views: NumPy for NumPy inputs (its dtype sets the storage
+        precision), a device array for device inputs.
 
     Returns
     -------
-    (K, N, 2): a NumPy array of ``dtype`` for NumPy inputs, else ``out`` (or a new array) on
-    the device.
+    (K, N, 2): ``out``, or a new NumPy array of ``dtype`` for NumPy inputs, a new array on the
+    inputs' device otherwise.
     """
     check_matrix(M, "M", (4, 4))
     t = check_times(t)
-    if not _same_kind({"x_i": x_i, "mu": mu}):
+    if not _same_kind({"x_i": x_i, "mu": mu, **({} if out is None else {"out": out})}):
         p = points(x_i, "x_i", columns=False)
         device = _device(device, p)
         plan = TransferPlan(M, t.size, device)
@@ -240,20 +253,18 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
         views(result, "out", t.size, p.n, columns=False)  # the public layout only
         plan.launch(x_i, mu, result, threads=threads)
         return out if out is not None else _torch_out(x_i, result)
-    if out is not None:
-        raise InvalidInput("out: only for device-array inputs")
     xi, m = _host(x_i, "x_i", (-1, 2)), _host(mu, "mu", (-1,))
     if len(m) != len(xi):
         raise InvalidInput(f"mu: expected ({len(xi)},) to match x_i, got {m.shape}")
     device, storage = _device(device), _storage(dtype)
     mats = transfer_matrices(M, t)  # (K, 3, 4), raises NoPrincipalLogarithm
+    x_t, target = _target((t.size, len(xi), 2), storage, device, out)
     if device.is_cpu and len(xi) < SMALL_N:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
-            x_t = twins.transfer_points(mats, xi, m).astype(storage)
+            x_t[:] = twins.transfer_points(mats, xi, m)
     else:
         plan = TransferPlan(M, t.size, device)
         plan.set_times(t)
-        x_t, target = _target((t.size, len(xi), 2), storage, device)
         plan.launch(_wrap(xi, device), _wrap(m, device), target, threads=threads)
         x_t = _download(x_t, target)
     if not _transfer_finite(mats, xi, m, x_t):
@@ -273,7 +284,8 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     iterations : 1 to 10; 1 is Sampson's first-order correction; 2-3 reach the optimal
         (Hartley-Sturm) correction to within rounding for all but pathological points.
     device, dtype, threads : as in :func:`relative_affine_structure`.
-    out : a pair of preallocated (N, 2) device arrays (device inputs only).
+    out : a pair of preallocated (N, 2) arrays: NumPy for NumPy inputs, device arrays for
+        device inputs.
 
     Returns
     -------
@@ -281,7 +293,8 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     """
     F = check_matrix(F, "F", (3, 3))
     iterations = check_iterations(iterations)
-    if not _same_kind({"x_i": x_i, "x_j": x_j}):
+    pair = {} if out is None else {"out[0]": out[0], "out[1]": out[1]}
+    if not _same_kind({"x_i": x_i, "x_j": x_j, **pair}):
         p = points(x_i, "x_i", columns=False)
         points(x_j, "x_j", columns=False)
         _device(device, p)
@@ -291,21 +304,23 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
         result = tuple(wp.empty((p.n, 2), dtype=p.dtype, device=p.device) for _ in range(2)) if out is None else out
         launch_correction(F, x_i, x_j, *result, iterations=iterations, threads=threads)
         return tuple(out) if out is not None else tuple(_torch_out(x_i, o) for o in result)
-    if out is not None:
-        raise InvalidInput("out: only for device-array inputs")
     xi, xj = _host(x_i, "x_i", (-1, 2)), _host(x_j, "x_j", (-1, 2))
     if len(xj) != len(xi):
         raise InvalidInput(f"x_j: expected {len(xi)} points to match x_i, got {len(xj)}")
     device, storage = _device(device), _storage(dtype)
+    (y_i, t_i), (y_j, t_j) = (
+        _target(xi.shape, storage, device, o, f"out[{k}]") for k, o in enumerate(out or (None, None))
+    )
     if device.is_cpu and len(xi) < SMALL_N:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
-            y_i, y_j = (y.astype(storage) for y in twins.sampson_correction(F, xi, xj, iterations))
+            y_i[:], y_j[:] = twins.sampson_correction(F, xi, xj, iterations)
     else:
-        (y_i, t_i), (y_j, t_j) = _target(xi.shape, storage, device), _target(xi.shape, storage, device)
         launch_correction(F, _wrap(xi, device), _wrap(xj, device), t_i, t_j, iterations=iterations, threads=threads)
         y_i, y_j = _download(y_i, t_i), _download(y_j, t_j)
     if not (_finite(y_i) and _finite(y_j)):
         check_points(xi, "x_i"), check_points(xj, "x_j")  # names the first non-finite input
         bad = _first_non_finite(y_i if not _finite(y_i) else y_j)
-        raise DegenerateConfiguration(f"x_i[{bad[0]}]: the correspondence sits at both epipoles, it cannot be corrected")
+        raise DegenerateConfiguration(
+            f"x_i[{bad[0]}]: the correspondence sits at both epipoles, it cannot be corrected"
+        )
     return y_i, y_j
