@@ -125,7 +125,8 @@ def _target(shape: tuple, storage: np.dtype, device, out, name: str = "out") -> 
 def _download(host: np.ndarray, target: wp.array) -> np.ndarray:
     """The result in ``host``: already there on the CPU, else copied from the device."""
     if not target.device.is_cpu:
-        wp.copy(_wrap(host, wp.get_device("cpu")), target)  # synchronous device-to-host copy
+        wp.copy(_wrap(host, wp.get_device("cpu")), target)
+        wp.synchronize_stream(wp.get_stream(target.device))  # the copy into pageable memory is done
     return host
 
 
