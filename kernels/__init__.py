@@ -15,4 +15,6 @@ from .structure import relative_affine_structure_rows as relative_affine_structu
 from .transfer import transfer_points as transfer_points
 from .transfer import transfer_points_rows as transfer_points_rows
 from .transfer import transfer_view as transfer_view
+from .transfer import transfer_view_pair as transfer_view_pair
+from .transfer import transfer_view_pair_rows as transfer_view_pair_rows
 from .transfer import transfer_view_rows as transfer_view_rows

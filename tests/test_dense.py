@@ -117,14 +117,16 @@ def test_the_kernel_reads_and_writes_the_callers_buffers(rng, monkeypatch):
     monkeypatch.setattr(wp, "launch", recording)
     out = vsynth.relative_affine_structure(A, e, x_i, x_j, device="cpu", threads=1)
     assert seen[-1][1] == [x_i.ctypes.data, x_j.ctypes.data, out.ctypes.data]
-    x_t = vsynth.transfer_points(M, x_i, mu, [0.2, 0.8], device="cpu", threads=1)
-    assert [ptrs for _, ptrs in seen[-2:]] == [
-        [x_i.ctypes.data, mu.ctypes.data, x_t.ctypes.data + k * x_t[0].nbytes] for k in range(2)
+    x_t = vsynth.transfer_points(M, x_i, mu, [0.2, 0.8, 0.9], device="cpu", threads=1)
+    assert [ptrs for _, ptrs in seen[-2:]] == [  # two views a launch, the odd one alone
+        [x_i.ctypes.data, mu.ctypes.data, x_t.ctypes.data, x_t.ctypes.data + x_t[0].nbytes],
+        [x_i.ctypes.data, mu.ctypes.data, x_t.ctypes.data + 2 * x_t[0].nbytes],
     ]
     y_i, y_j = vsynth.sampson_correction(F, x_i, x_j, device="cpu", threads=1)
     assert seen[-1][1] == [x_i.ctypes.data, x_j.ctypes.data, y_i.ctypes.data, y_j.ctypes.data]
     assert {key.rsplit("__", 1)[-1] for key, _ in seen} == {
         "relative_affine_structure_rows",
+        "transfer_view_pair_rows",
         "transfer_view_rows",
         "sampson_correction_rows",
     }  # the row kernels (the correction's made per iteration count)

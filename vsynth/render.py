@@ -13,7 +13,7 @@ CUDA graph (``wp.ScopedCapture``) and replayed. On the CPU, where Warp runs a la
 thread and releases the GIL meanwhile, ``threads`` splits the points into contiguous chunks
 launched concurrently (default: every core from :data:`THREADS_MIN_N` points up, where the
 split pays; measured in bench/RESULTS.md); there the transfer runs one vectorised launch per
-view (see ``kernels/transfer.py``), on a GPU one launch writes all K views.
+two views (see ``kernels/transfer.py``), on a GPU one launch writes all K views.
 
 Inputs: Warp arrays, PyTorch tensors (``wp.from_torch``) or any DLPack exporter, NumPy on the
 CPU included — zero-copy, in either layout of :mod:`vsynth._layout`: points as N vec2,
@@ -245,21 +245,18 @@ class TransferPlan:
         if device.is_cpu:
             matrices = [kernels.transfer.mat34d(*m.ravel()) for m in self._views[0][first : first + count]]
 
-            def work(a, b):  # one vectorised launch per view (the CPU kernels read host matrices)
-                for k, m in enumerate(matrices):
+            def work(a, b):  # vectorised launches of two views, the last alone if K is odd
+                for k in range(0, count, 2):
+                    pair = matrices[k : k + 2]
                     if rows:
-                        kernel, inputs, outputs = (
-                            kernels.transfer_view_rows,
-                            [p.rows[2 * a : 2 * b]],
-                            [out.rows[k, 2 * a : 2 * b]],
-                        )
+                        inputs = [p.rows[2 * a : 2 * b], mu[a:b], *pair]
+                        outputs = [out.rows[j, 2 * a : 2 * b] for j in range(k, k + len(pair))]
+                        kernel = kernels.transfer_view_pair_rows if len(pair) == 2 else kernels.transfer_view_rows
                     else:
-                        kernel, inputs, outputs = (
-                            kernels.transfer_view,
-                            [p.u[a:b], p.v[a:b]],
-                            [out.u[k, a:b], out.v[k, a:b]],
-                        )
-                    wp.launch(kernel, dim=b - a, inputs=[*inputs, mu[a:b], m], outputs=outputs, device=device)
+                        inputs = [p.u[a:b], p.v[a:b], mu[a:b], *pair]
+                        outputs = [c[j, a:b] for j in range(k, k + len(pair)) for c in (out.u, out.v)]
+                        kernel = kernels.transfer_view_pair if len(pair) == 2 else kernels.transfer_view
+                    wp.launch(kernel, dim=b - a, inputs=inputs, outputs=outputs, device=device)
 
             _run(_split(p.n, device, threads), work)
             return
