@@ -6,6 +6,12 @@ Points and views
     (reference) image, view *j* the second. Host arrays are float64; kernel buffers are
     float32 by default and float64 on request.
 
+Images
+    An image is a NumPy array ``(H, W)`` (grey) or ``(H, W, C)`` (colour), float32 in
+    [0, 1] or uint8. Pixel (row r, column c) has its **centre** at the point
+    ``(u, v) = (c, r)`` (OpenCV's convention), so the image covers
+    ``[−0.5, W − 0.5] × [−0.5, H − 0.5]``.
+
 Epipolar geometry
     ``x_jᵀ F x_i = 0``. ``e_ij`` is the epipole **in image i** (``F e_ij = 0``), ``e_ji``
     the epipole in image j (``Fᵀ e_ji = 0``).
