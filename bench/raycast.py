@@ -1,12 +1,13 @@
 """Ray-cast rendering time and antialiasing of the ground-truth scenes (not a test).
 
-``python -m bench.raycast [--repeats 5] [--hd]``
+``python -m bench.raycast [--repeats 9] [--hd]``
 
 For the corridor's view i (:func:`vsynth.groundtruth.corridor_pair`, 3.7°) at 512×384 (and
 1920×1080 with ``--hd``), for supersampling s = 1, 2, 3 and 1 or all CPU threads: the median
-wall time of ``TexturedScene.render`` after a warm-up, and the PSNR of the image against
-s = 8 (the aliasing left: the textures are band-limited to the pixel, so this is mostly the
-silhouettes).
+and the minimum wall time of ``TexturedScene.render`` after a warm-up (the machine is
+shared: the minimum is the least disturbed run), megapixels per second at the median, and
+the PSNR of the image against s = 8 (the aliasing left: textures are band-limited to the
+pixel, so this is the silhouettes, where s × s rays are cast).
 """
 
 from __future__ import annotations
@@ -29,14 +30,14 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument("--hd", action="store_true", help="also 1920×1080")
     args = parser.parse_args(argv)
     wp.config.quiet = True
     scene = corridor_scene()
     sizes = [(512, 384)] + ([(1920, 1080)] if args.hd else [])
     cores = os.cpu_count() or 1
-    print(f"{'size':>10} {'s':>2} {'threads':>7} {'median s':>9} {'Mray/s':>7} {'PSNR vs s=8':>11}")
+    print(f"{'size':>10} {'s':>2} {'threads':>7} {'median s':>9} {'min s':>7} {'Mpx/s':>6} {'PSNR vs s=8':>11}")
     for size in sizes:
         P, _ = corridor_cameras(3.7, size)
         reference = scene.render(P, size, supersample=8).image
@@ -50,10 +51,9 @@ def main(argv=None) -> None:
                     wp.synchronize_device()
                     times.append(time.perf_counter() - t0)
                 med = statistics.median(times)
-                rays = size[0] * size[1] * (s * s + (s % 2 == 0))
                 print(
-                    f"{size[0]}×{size[1]:<4} {s:>2} {threads:>7} {med:>9.3f} {rays / med / 1e6:>7.2f} "
-                    f"{psnr(image, reference):>11.1f}"
+                    f"{size[0]}×{size[1]:<4} {s:>2} {threads:>7} {med:>9.3f} {min(times):>7.3f} "
+                    f"{size[0] * size[1] / med / 1e6:>6.2f} {psnr(image, reference):>11.1f}"
                 )
 
 

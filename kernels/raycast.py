@@ -13,10 +13,13 @@ accuracy whatever the BVH's rounding: a hit point re-projects to its ray's image
 triangle in float64.
 
 * :func:`raycast_points` — rays through N arbitrary image points: depth, point, face.
+* :func:`cast_corners` — the surface seen at every pixel corner, (H + 1) × (W + 1).
 * :func:`render_pixels` — rays through every pixel centre (pixel (r, c) at (u, v) = (c, r)):
-  depth, point and face from the centre ray; colour the mean of ``s × s`` rays on a regular
-  sub-pixel grid, each shaded by its surface's procedural texture (kernels/textures.py)
-  band-limited to the pixel's footprint. For odd s the centre ray is one of them.
+  depth, point and face from the centre ray; colour from the procedural texture of the
+  surface hit (kernels/textures.py), band-limited to the pixel's footprint. Where the centre
+  and the four corners of a pixel do not all see one surface (a silhouette or a crease),
+  the colour is the mean of ``s × s`` rays on a regular sub-pixel grid instead (for odd s the
+  centre ray is one of them): the textures need no supersampling, the edges of surfaces do.
 
 No hit: face −1, depth +inf, point NaN, colour 0. Both kernels run one thread per ray (BVH
 traversal is scalar code on the CPU backend).
@@ -111,25 +114,51 @@ def shade_ray(
 
 
 @wp.kernel
+def cast_corners(
+    mesh: wp.uint64,
+    vertices: wp.array(dtype=wp.vec3d),  # (V,)
+    indices: wp.array(dtype=wp.int32),  # (3T,)
+    material: wp.array(dtype=wp.int32),  # (T,) surface (material index) of each triangle
+    C: wp.vec3d,
+    Q_inv: wp.mat33d,
+    width: int,  # W + 1 corners per row
+    start: int,
+    corners: wp.array(dtype=wp.int32),  # ((H+1)·(W+1),) out, surface at each pixel corner, −1: none
+):
+    """The surface seen at every pixel corner (u, v) = (c − ½, r − ½)."""
+    n = wp.tid() + start
+    u = wp.float64(n % width) - wp.float64(0.5)
+    v = wp.float64(n / width) - wp.float64(0.5)
+    f, lam = first_hit(mesh, vertices, indices, C, Q_inv * wp.vec3d(u, v, wp.float64(1.0)))
+    if f >= 0:
+        corners[n] = material[f]
+    else:
+        corners[n] = -1
+
+
+@wp.kernel
 def render_pixels(
     mesh: wp.uint64,
     vertices: wp.array(dtype=wp.vec3d),  # (V,)
     indices: wp.array(dtype=wp.int32),  # (3T,)
-    material: wp.array(dtype=wp.int32),  # (T,) index into materials of each triangle
+    material: wp.array(dtype=wp.int32),  # (T,) surface (material index) of each triangle
     materials: wp.array(dtype=Material),  # (M,)
     C: wp.vec3d,
     Q_inv: wp.mat33d,
     width: int,
     start: int,  # first pixel (row-major) of this launch
-    supersample: int,  # s: s × s colour rays per pixel
+    supersample: int,  # s: s × s colour rays per pixel where the pixel is not on one surface
+    corners: wp.array(dtype=wp.int32),  # ((H+1)·(W+1),) from cast_corners (unread if s = 1)
     depth: wp.array(dtype=wp.float32),  # (H·W,) out
     points: wp.array(dtype=wp.vec3d),  # (H·W,) out, world
     face: wp.array(dtype=wp.int32),  # (H·W,) out
     colour: wp.array(dtype=wp.vec3),  # (H·W,) out, RGB
 ):
     n = wp.tid() + start
-    u = wp.float64(n % width)
-    v = wp.float64(n / width)
+    c = n % width
+    r = n / width
+    u = wp.float64(c)
+    v = wp.float64(r)
     d = Q_inv * wp.vec3d(u, v, wp.float64(1.0))
     f, lam = first_hit(mesh, vertices, indices, C, d)
     face[n] = wp.int32(f)
@@ -139,14 +168,30 @@ def render_pixels(
     else:
         points[n] = wp.vec3d(wp.float64(wp.nan))
     s = supersample
-    total = wp.vec3(0.0)
-    for k in range(s * s):
-        du = (float(k % s) + 0.5) / float(s) - 0.5
-        dv = (float(k / s) + 0.5) / float(s) - 0.5
-        if du == 0.0 and dv == 0.0:
-            total += shade_ray(mesh, vertices, indices, material, materials, C, Q_inv, d, f, lam)
-        else:
-            d_k = Q_inv * wp.vec3d(u + wp.float64(du), v + wp.float64(dv), wp.float64(1.0))
-            f_k, lam_k = first_hit(mesh, vertices, indices, C, d_k)
-            total += shade_ray(mesh, vertices, indices, material, materials, C, Q_inv, d_k, f_k, lam_k)
-    colour[n] = total / float(s * s)
+    if s > 1:
+        surface = -1
+        if f >= 0:
+            surface = material[f]
+        k0 = r * (width + 1) + c
+        k1 = k0 + width + 1
+        if (
+            corners[k0] == surface
+            and corners[k0 + 1] == surface
+            and corners[k1] == surface
+            and corners[k1 + 1] == surface
+        ):
+            s = 1  # one surface over the whole pixel: its texture is already band-limited to the pixel
+    if s == 1:
+        colour[n] = shade_ray(mesh, vertices, indices, material, materials, C, Q_inv, d, f, lam)
+    else:
+        total = wp.vec3(0.0)
+        for k in range(s * s):
+            du = (float(k % s) + 0.5) / float(s) - 0.5
+            dv = (float(k / s) + 0.5) / float(s) - 0.5
+            if du == 0.0 and dv == 0.0:
+                total += shade_ray(mesh, vertices, indices, material, materials, C, Q_inv, d, f, lam)
+            else:
+                d_k = Q_inv * wp.vec3d(u + wp.float64(du), v + wp.float64(dv), wp.float64(1.0))
+                f_k, lam_k = first_hit(mesh, vertices, indices, C, d_k)
+                total += shade_ray(mesh, vertices, indices, material, materials, C, Q_inv, d_k, f_k, lam_k)
+        colour[n] = total / float(s * s)

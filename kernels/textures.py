@@ -4,15 +4,17 @@ A surface carries a :class:`Material`: a kind, a feature size, three colours and
 Texture coordinates ``(a, b)`` are metres along the two unit tangent axes of the surface
 from its origin, so a texture is fixed to the surface, the same in every view.
 
-Band limiting: each texture takes the pixel footprint ``w`` (metres on the surface, the
-geometric mean of its two axes) and keeps only detail that a pixel can carry. An octave of
-Perlin noise of frequency f (cycles per metre) is weighted ``clamp(2 − 4 f w, 0, 1)``:
-whole below a quarter cycle per pixel, gone at half a cycle (the Nyquist limit), so faded
-octaves leave their mean, not aliases. Edges (mortar, checker squares, tile joints) are
-box-filtered analytically over ``w``: the box filter of a separable product is the product
-of the 1-D filters, and the 1-D filter of a periodic pulse is a difference of its running
-integral. Supersampling in the renderer (kernels/raycast.py) handles what remains:
-silhouettes and the anisotropy of grazing surfaces.
+Band limiting: each texture takes the extents ``w_a``, ``w_b`` (metres) of the pixel's
+footprint along its two axes (from ray differentials, kernels/raycast.py), widened by
+``FOOTPRINT`` for the pixel's own box. An octave of Perlin noise of frequency f (cycles per
+metre) is weighted ``clamp((BAND_STOP − f w) / (BAND_STOP − BAND_PASS), 0, 1)`` with w the
+geometric mean of the extents: whole below a quarter cycle per pixel, gone at half a cycle
+(the Nyquist limit), so faded octaves leave their mean, not aliases. Edges (mortar, checker
+squares, tile joints) are filtered analytically along each axis with a tent of half-width
+``EDGE`` extents (box ⊗ box: the second difference of the pattern's second integral), and a
+pattern whose period nears two pixels fades to its mean, as do per-cell colours. Separable
+patterns filter exactly as products of 1-D filters. Supersampling in the renderer handles
+the edges of surfaces.
 
 Kinds: ``NOISE`` multi-octave gradient noise between two colours, with a third colour's
 low-frequency tint; ``BRICKS`` running bond, a colour per brick, mortar, grain; ``CHECKER``
@@ -29,10 +31,11 @@ BRICKS = wp.constant(1)
 CHECKER = wp.constant(2)
 TILES = wp.constant(3)
 MARBLE = wp.constant(4)
-OCTAVES = wp.constant(7)
-EDGE = wp.constant(1.5)
-BAND_PASS = wp.constant(0.25)
-BAND_STOP = wp.constant(0.5)
+OCTAVES = wp.constant(7)  # of each noise, from its base frequency up
+FOOTPRINT = wp.constant(1.3)  # widens the filters by the pixel's box (resampling within 0.6 dB of 9 rays/pixel)
+EDGE = wp.constant(1.5)  # tent half-width of the edge filter, in footprints
+BAND_PASS = wp.constant(0.25)  # cycles per pixel kept whole…
+BAND_STOP = wp.constant(0.5)  # …and removed (Nyquist)
 GRAIN = wp.constant(0.5)  # relative amplitude of the fine detail on every kind…
 GRAIN_ADD = wp.constant(0.15)  # …and its absolute part, which dark colours need
 GRAIN_GAIN = wp.constant(0.8)  # its octaves fall slowly: detail down to the pixel
@@ -113,6 +116,8 @@ def shade(m: Material, a: float, b: float, w_a: float, w_b: float):
     """Colour of material ``m`` at texture coordinates (a, b) (m) for a pixel footprint of
     extents ``w_a``, ``w_b`` (m) along the two axes."""
     s = m.scale
+    w_a = w_a * FOOTPRINT
+    w_b = w_b * FOOTPRINT
     w = wp.sqrt(w_a * w_b)  # geometric mean: measured better than the max for resampling and contrast
     grain = fbm(m.seed + 1, a, b, 3.0 / s, w, OCTAVES, GRAIN_GAIN)  # fine detail everywhere
     colour = wp.vec3(0.0)

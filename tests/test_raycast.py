@@ -75,6 +75,23 @@ def test_kernels_match_the_float64_twin(seed):
     np.testing.assert_allclose(view.points.reshape(-1, 3)[g], points[:n_grid][g], rtol=0, atol=1e-12)
 
 
+def test_supersampling_only_where_a_pixel_spans_two_surfaces():
+    import cv2
+
+    scene = corridor_scene()
+    P, _ = corridor_cameras(3.7, SIZE)
+    one, three = scene.render(P, SIZE, supersample=1), scene.render(P, SIZE, supersample=3)
+    assert np.array_equal(one.face, three.face) and np.array_equal(one.depth, three.depth)
+    s = one.surface
+    edge = np.zeros(s.shape, dtype=np.uint8)
+    edge[:, 1:] |= s[:, 1:] != s[:, :-1]
+    edge[1:] |= s[1:] != s[:-1]
+    near_edge = cv2.dilate(edge, np.ones((3, 3), np.uint8)).astype(bool)  # within a pixel of a surface change
+    changed = np.any(one.image != three.image, axis=-1)
+    assert 0 < changed.mean() < 0.1  # measured 5.4 % at 160×120, 1.8 % at 512×384
+    assert np.all(near_edge[changed])
+
+
 def test_hit_points_reproject_to_their_pixel_centres(corridor):
     view = corridor.view_i
     assert (view.face >= 0).all()  # the corridor is closed: every ray hits

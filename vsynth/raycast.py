@@ -83,7 +83,8 @@ class Hits:
 @dataclass(frozen=True, eq=False)  # arrays inside: identity, not value, equality
 class Rendering:
     """One camera's view of a scene, per pixel (row r, column c) — all from the ray through
-    the pixel centre (u, v) = (c, r) except ``image``, the mean of ``supersample²`` rays.
+    the pixel centre (u, v) = (c, r); ``image`` from it too, or, where the pixel's centre
+    and corners do not all see one surface, the mean of ``supersample²`` rays.
 
     image (H, W, 3) float32 RGB in [0, 1]; depth (H, W) float32, depth in the camera
     (+inf: no hit); points (H, W, 3) float64 world points (NaN: no hit); face (H, W) int32
@@ -206,10 +207,13 @@ class TexturedScene:
     def render(self, P, size, *, supersample: int = 3, device=None, threads: int | None = None) -> Rendering:
         """Ray-cast every pixel of camera ``P`` (3, 4) for an image of ``size`` (width, height).
 
-        ``supersample``: s ≥ 1, the image is the mean of s × s rays per pixel on a regular
-        sub-pixel grid (depth, points and ids come from the centre ray). ``threads``: on the
-        CPU, split the rows over that many concurrent launches (Warp runs a launch on one
-        thread); default one per CPU core. Returns a :class:`Rendering`.
+        ``supersample``: s ≥ 1; where the centre and the four corners of a pixel do not all
+        see one surface (silhouettes, creases), its colour is the mean of s × s rays on a
+        regular sub-pixel grid; elsewhere the texture, band-limited to the pixel, is shaded
+        once at the centre. Depth, points and ids always come from the centre ray.
+
+        ``threads``: on the CPU, split the rows over that many concurrent launches (Warp runs
+        a launch on one thread); default one per CPU core. Returns a :class:`Rendering`.
         """
         P, C, Q_inv = _camera(P)
         width, height = _check_size(size)
@@ -221,16 +225,23 @@ class TexturedScene:
         points = wp.empty(n, dtype=wp.vec3d, device=device)
         face = wp.empty(n, dtype=wp.int32, device=device)
         colour = wp.empty(n, dtype=wp.vec3, device=device)
-        camera = [wp.vec3d(*C), wp.mat33d(*Q_inv.ravel()), width]
+        camera = [wp.vec3d(*C), wp.mat33d(*Q_inv.ravel())]
+        threads = os.cpu_count() if threads is None else threads
+        corners = wp.empty((height + 1) * (width + 1) if supersample > 1 else 1, dtype=wp.int32, device=device)
+
+        def corner_work(a, b):
+            inputs = [mesh.id, vertices, indices, material, *camera, width + 1, a]
+            wp.launch(_kernels.cast_corners, dim=b - a, inputs=inputs, outputs=[corners], device=device)
 
         def work(a, b):
-            inputs = [mesh.id, vertices, indices, material, materials, *camera, a, int(supersample)]
+            inputs = [mesh.id, vertices, indices, material, materials, *camera, width, a, int(supersample), corners]
             wp.launch(
                 _kernels.render_pixels, dim=b - a, inputs=inputs, outputs=[depth, points, face, colour], device=device
             )
 
         # whole rows per chunk keep each launch's memory contiguous
-        threads = os.cpu_count() if threads is None else threads
+        if supersample > 1:
+            _run([(a * (width + 1), b * (width + 1)) for a, b in _split(height + 1, device, threads)], corner_work)
         _run([(a * width, b * width) for a, b in _split(height, device, threads)], work)
         face_ = face.numpy().reshape(height, width)
         surface = np.where(face_ >= 0, self.surface_of_triangle[np.maximum(face_, 0)], -1).astype(np.int32)
