@@ -19,7 +19,7 @@ from vsynth.motion import transfer_matrices
 from vsynth.raycast import Material, Surface, TexturedScene, _camera, normalized_camera, raycast_points
 from vsynth.scenes import corridor_scene, cube_scene
 from vsynth.synthetic import Scene, camera_matrix, look_at, paper_scene
-from vsynth.twins import transfer_points
+from vsynth.twins import relative_affine_structure, transfer_points
 
 SIZE = (160, 120)  # small views keep the file fast; the maths does not depend on the size
 
@@ -170,8 +170,13 @@ def test_structure_is_positive_inverse_depth_and_transfers_exactly(corridor):
         assert np.corrcoef(mu.ravel(), 1 / z)[0, 1] > 0.99
         k = mu.ravel() * z
         assert np.ptp(k) < 1e-9 * k.mean()  # exactly ∝ 1/z: measured 2e-13
-    # The fit's x(t) with the exact μ is the projection by the camera of the path.
+    # μ_j = μ_i / w, w the third coordinate of A∞ x_i + μ_i e (COMMON.md), at view j's pixels
     grid = pixel_grid(SIZE).reshape(-1, 2)
+    x_i = corridor.x_j2i.reshape(-1, 2)
+    mu_i = relative_affine_structure(fit.A_inf, fit.epipole, x_i, grid)
+    w = (homogeneous(x_i) @ fit.A_inf.T + mu_i[:, None] * fit.epipole)[:, 2]
+    np.testing.assert_allclose(exact.mu_j.ravel(), mu_i / w, rtol=1e-9)
+    # The fit's x(t) with the exact μ is the projection by the camera of the path.
     X = corridor.view_i.points.reshape(-1, 3)
     for t in (0.5, 1.0):
         x_t = transfer_points(transfer_matrices(fit.M, t), grid, exact.mu_i.ravel())[0]
@@ -198,8 +203,8 @@ def test_textures_have_contrast_almost_everywhere(cameras, scene):
     grey = view.grey()
     mean = cv2.blur(grey, (7, 7))
     std = np.sqrt(np.maximum(cv2.blur(grey * grey, (7, 7)) - mean * mean, 0))
-    # A 7×7 patch has a grey-level standard deviation above 0.02 (5 of 255) at 97.8 %
-    # (corridor) / 98.4 % (cube) of the pixels, measured.
+    # A 7×7 patch has a grey-level standard deviation above 0.02 (5 of 255) at 96.6 %
+    # (corridor) / 97.3 % (cube) of the pixels, measured.
     assert np.mean(std > 0.02) > 0.95
     assert view.image.dtype == np.float32 and 0 <= view.image.min() and view.image.max() <= 1
 

@@ -81,6 +81,10 @@ class ExactFit:
 class TexturedPair:
     """Two ray-cast views of a scene and their exact dense correspondences.
 
+    ``TexturedPair(scene, P_i, P_j, size, supersample=3, threads=None)`` renders both views
+    at ``size`` (width, height) and matches them; P_i, P_j (3, 4) must share one K (else
+    ``InvalidInput``). ``supersample`` and ``threads`` as in :meth:`TexturedScene.render`.
+
     Attributes
     ----------
     scene : TexturedScene.
@@ -105,8 +109,8 @@ class TexturedPair:
             )
         self.view_i = self.render(self.P_i)
         self.view_j = self.render(self.P_j)
-        self.x_i2j, self.visible_i2j = self._correspondences(self.view_i, self.P_j)
-        self.x_j2i, self.visible_j2i = self._correspondences(self.view_j, self.P_i)
+        self.x_i2j, self.visible_i2j = self.correspondences(self.view_i, self.P_j)
+        self.x_j2i, self.visible_j2i = self.correspondences(self.view_j, self.P_i)
 
     def __repr__(self) -> str:
         return f"TexturedPair({self.scene!r}, size={self.size}, rotation={self.rotation_deg():.2f}°)"
@@ -116,7 +120,11 @@ class TexturedPair:
         s = self.supersample if supersample is None else supersample
         return self.scene.render(P, self.size, supersample=s, threads=self.threads)
 
-    def _correspondences(self, view: Rendering, P_other: np.ndarray):
+    def correspondences(self, view: Rendering, P_other) -> tuple[np.ndarray, np.ndarray]:
+        """Where the pixels of ``view`` (a Rendering at this size) are seen by camera ``P_other``
+        (3, 4): their points' images (H, W, 2) float64 and whether P_other sees them (H, W) bool
+        (inside its image, in front, not occluded; see the class docstring)."""
+        P_other = normalized_camera(P_other)
         X = view.points.reshape(-1, 3)  # (N,3)
         y = homogeneous(X) @ P_other.T  # (N,3) = depth in the other view × (u, v, 1)
         x = y[:, :2] / y[:, 2:]

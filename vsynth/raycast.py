@@ -58,7 +58,7 @@ class Material:
         check_matrix(self.colours, "colours", (3, 3))
 
 
-@dataclass(frozen=True, eq=False)  # arrays inside: identity, not value, equality
+@dataclass(frozen=True, eq=False)
 class Surface:
     """A planar rectangle ``origin + a·edge_a + b·edge_b``, (a, b) ∈ [0, 1]², with its
     material and a name; all (3,) float64 world vectors."""
@@ -70,7 +70,7 @@ class Surface:
     material: Material
 
 
-@dataclass(frozen=True, eq=False)  # arrays inside: identity, not value, equality
+@dataclass(frozen=True, eq=False)
 class Hits:
     """Rays through N image points: ``depth`` (N,) float64 (+inf: no hit), ``points`` (N, 3)
     float64 world (NaN: no hit), ``face`` (N,) int32 triangle id (−1: no hit)."""
@@ -80,7 +80,7 @@ class Hits:
     face: np.ndarray
 
 
-@dataclass(frozen=True, eq=False)  # arrays inside: identity, not value, equality
+@dataclass(frozen=True, eq=False)
 class Rendering:
     """One camera's view of a scene, per pixel (row r, column c) — all from the ray through
     the pixel centre (u, v) = (c, r); ``image`` from it too, or, where the pixel's centre
