@@ -75,6 +75,27 @@ def test_kernels_match_the_float64_twin(seed):
     np.testing.assert_allclose(view.points.reshape(-1, 3)[g], points[:n_grid][g], rtol=0, atol=1e-12)
 
 
+def test_corner_kernel_matches_the_twin():
+    import warp as wp
+    from vsynth.kernels import raycast as kernels
+
+    rng = np.random.default_rng(4)
+    scene = _random_scene(rng)
+    K = np.array([[50.0, 0.0, 19.5], [0.0, 50.0, 14.5], [0.0, 0.0, 1.0]])
+    P = camera_matrix(K, *look_at((0.2, -0.1, 0.0), (0.0, 0.0, 6.0)))
+    _, C, Q_inv = _camera(P)
+    w, h = 40, 30
+    device, mesh, vertices, indices, material, _ = scene._on("cpu")
+    corners = wp.empty((w + 1) * (h + 1), dtype=wp.int32, device=device)
+    inputs = [mesh.id, vertices, indices, material, wp.vec3d(*C), wp.mat33d(*Q_inv.ravel()), w + 1, 0]
+    wp.launch(kernels.cast_corners, dim=(w + 1) * (h + 1), inputs=inputs, outputs=[corners], device=device)
+    x = pixel_grid((w + 1, h + 1)).reshape(-1, 2) - 0.5  # corners at (c − ½, r − ½)
+    _, _, face = raycast_points(scene.vertices, scene.triangles, C, Q_inv, x[:, 0], x[:, 1])
+    expected = np.where(face >= 0, scene.surface_of_triangle[np.maximum(face, 0)], -1)
+    assert (expected >= 0).mean() > 0.3
+    assert np.mean(corners.numpy() == expected) > 0.995  # shared edges may tip; measured all equal
+
+
 def test_supersampling_only_where_a_pixel_spans_two_surfaces():
     import cv2
 
@@ -107,26 +128,29 @@ def test_cube_agrees_with_the_point_projection_of_synthetic():
     np.testing.assert_allclose(P_i, normalized_camera(ref.P_i), rtol=0, atol=1e-12)
     np.testing.assert_allclose(P_j, normalized_camera(ref.P_j), rtol=0, atol=1e-12)
     scene = cube_scene()
-    X = np.vstack([ref.points[ref.plane >= 0], ref.vertices])
-    label = np.concatenate([ref.plane[ref.plane >= 0], np.full(8, -1)])
+    on_faces = ref.plane >= 0
+    X, label = ref.points[on_faces], ref.plane[on_faces]
+    normals = np.array([(1, 0, 0), (-1, 0, 0), (0, 0, 1), (0, 0, -1)], dtype=float)[label]
     for P in (ref.P_i, ref.P_j):
-        x = ref.project(X, P)  # vsynth.synthetic's projection
-        hits = scene.cast(P, x)
-        assert np.abs(_reprojection(P, hits.points) - x).max() < 1e-4  # the bound; measured 3e-13 px
+        for points in (X, ref.vertices):
+            x = ref.project(points, P)  # vsynth.synthetic's projection
+            hits = scene.cast(P, x)
+            assert np.abs(_reprojection(P, hits.points) - x).max() < 1e-4  # the bound; measured 5e-13 px
+        depth = homogeneous(X) @ normalized_camera(P)[2]
         # Face points on a face turned to the camera are hit exactly there, on that face;
         # the others are hidden behind the cube's front faces: hit nearer.
+        hits = scene.cast(P, ref.project(X, P))
         centre = -np.linalg.solve(P[:, :3], P[:, 3])
-        facing = np.array([0.0 < (centre - X[k]) @ _normal(label[k]) for k in range(len(X))])
-        front = facing & (label >= 0)
-        assert front.sum() > 100
+        front = np.einsum("nk,nk->n", centre - X, normals) > 0
+        assert front.sum() >= 200  # two faces of 100 points
         np.testing.assert_allclose(hits.points[front], X[front], rtol=0, atol=1e-12)
         assert np.all(scene.surface_of_triangle[hits.face[front]] == label[front])
-        depth = homogeneous(X) @ normalized_camera(P)[2]
-        assert np.all(hits.depth[(label >= 0) & ~facing] < depth[(label >= 0) & ~facing] - 1e-3)
-
-
-def _normal(label):
-    return [(1, 0, 0), (-1, 0, 0), (0, 0, 1), (0, 0, -1)][label] if label >= 0 else (0, 0, 0)
+        assert np.all(hits.depth[~front] < depth[~front] - 1e-3)
+        # A vertex is hit where it is (on the cube or the floor it stands on), or hidden.
+        hits = scene.cast(P, ref.project(ref.vertices, P))
+        at_vertex = np.linalg.norm(hits.points - ref.vertices, axis=1) < 1e-12
+        hidden = hits.depth < homogeneous(ref.vertices) @ normalized_camera(P)[2] - 1e-3
+        assert np.all(at_vertex | hidden) and at_vertex.sum() >= 6  # measured 7 (view i), 6 (view j)
 
 
 @pytest.mark.parametrize("cameras", [cube_cameras(), corridor_cameras(7.4)], ids=["cube", "corridor"])

@@ -36,6 +36,12 @@ from .twins import relative_affine_structure
 VISIBILITY_RTOL = 1e-6
 
 
+def rigid_motion(P_i, P_j) -> np.ndarray:
+    """``T_ij = T_j T_i⁻¹`` with ``T_k = [[P_k], [0 0 0 1]]`` (Sec. 5), P_k normalised → (4, 4)."""
+    T_i, T_j = (np.vstack([normalized_camera(P), [0.0, 0.0, 0.0, 1.0]]) for P in (P_i, P_j))
+    return T_j @ np.linalg.inv(T_i)
+
+
 def path_camera(P_i, P_j, t) -> np.ndarray:
     """The camera of the path at each t (Eq. 22): ``P(t) = [I|0] T_ij^t T_i`` → (K, 3, 4).
 
@@ -44,8 +50,8 @@ def path_camera(P_i, P_j, t) -> np.ndarray:
     :meth:`vsynth.synthetic.Scene.ground_truth`: rotation by SLERP, centre along a screw.
     P_i, P_j (3, 4) with equal intrinsics; t scalar or (K,).
     """
-    T_i, T_j = (np.vstack([normalized_camera(P), [0.0, 0.0, 0.0, 1.0]]) for P in (P_i, P_j))
-    return (matrix_power(T_j @ np.linalg.inv(T_i), check_times(t)) @ T_i)[:, :3, :]  # Eq. 22
+    T_i = np.vstack([normalized_camera(P_i), [0.0, 0.0, 0.0, 1.0]])
+    return (matrix_power(rigid_motion(P_i, P_j), check_times(t)) @ T_i)[:, :3, :]  # Eq. 22
 
 
 def intrinsics(P) -> np.ndarray:
@@ -148,9 +154,8 @@ class TexturedPair:
         return self.x_j2i - pixel_grid(self.size)
 
     def motion(self) -> np.ndarray:
-        """``T_ij = T_j T_i⁻¹`` with ``T_k = [[P_k], [0 0 0 1]]`` (Sec. 5) → (4, 4)."""
-        T_i, T_j = (np.vstack([P, [0.0, 0.0, 0.0, 1.0]]) for P in (self.P_i, self.P_j))
-        return T_j @ np.linalg.inv(T_i)
+        """``T_ij`` of the two cameras (:func:`rigid_motion`) → (4, 4)."""
+        return rigid_motion(self.P_i, self.P_j)
 
     def rotation_deg(self) -> float:
         """The rotation angle between the two cameras, degrees."""
