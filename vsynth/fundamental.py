@@ -1,4 +1,10 @@
-"""Fundamental matrix and epipoles from point correspondences (paper Eq. 10)."""
+"""Fundamental matrix and epipoles from point correspondences (paper Eq. 10).
+
+Public (validate, then call the worker): :func:`fundamental_matrix_from_correspondences`,
+:func:`epipoles_from_fundamental`. Workers (trust their inputs: float64 arrays of the
+right shapes; the pipeline, MSAC and the refits call them): :func:`eight_point`,
+:func:`epipoles`.
+"""
 
 from __future__ import annotations
 
@@ -26,6 +32,11 @@ def fundamental_matrix_from_correspondences(x_i, x_j) -> np.ndarray:
     F : (3, 3) float64, unit Frobenius norm.
     """
     x_i, x_j = check_correspondences(x_i, x_j, min_n=8)
+    return eight_point(x_i, x_j)
+
+
+def eight_point(x_i: np.ndarray, x_j: np.ndarray) -> np.ndarray:
+    """Worker of :func:`fundamental_matrix_from_correspondences`: x_i, x_j (N, 2) float64, N >= 8."""
     T_i, T_j = normalizing_similarity(x_i), normalizing_similarity(x_j)
     p = homogeneous(x_i) @ T_i.T  # (N,3)
     q = homogeneous(x_j) @ T_j.T  # (N,3)
@@ -52,7 +63,11 @@ def epipoles_from_fundamental(F) -> tuple[np.ndarray, np.ndarray]:
     Returns ``(e_ij, e_ji)``: ``e_ij`` in image i (``F e_ij = 0``), ``e_ji`` in image j
     (``Fᵀ e_ji = 0``).
     """
-    F = check_matrix(F, "F", (3, 3))
+    return epipoles(check_matrix(F, "F", (3, 3)))
+
+
+def epipoles(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Worker of :func:`epipoles_from_fundamental`: F (3, 3) float64."""
     U, s, Vt = np.linalg.svd(F)
     if s[1] <= _RANK_TOL * s[0]:
         raise DegenerateConfiguration(f"F: rank below 2 (singular values {s}), the epipoles are not determined")

@@ -1,10 +1,17 @@
-"""Plane homographies ``x_j ≅ A x_i``: normalised DLT, and the homography compatible with F."""
+"""Plane homographies ``x_j ≅ A x_i``: normalised DLT, and the homography compatible with F.
+
+Public (validate, then call the worker) → worker (trusts its inputs):
+:func:`homography_from_correspondences` → :func:`normalized_dlt`,
+:func:`homography_from_fundamental` → :func:`compatible_homography`,
+:func:`dlt_homography` → :func:`homogeneous_dlt`.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._checks import check_correspondences, check_matrix
+from ._checks import check_correspondences, check_homogeneous, check_matrix
+from ._guards import require_off_epipole
 from .conventions import homogeneous, normalizing_similarity, skew
 from .errors import DegenerateConfiguration
 from .twins import relative_affine_structure
@@ -19,13 +26,19 @@ def _require_not_collinear(x: np.ndarray, name: str) -> None:
         raise DegenerateConfiguration(f"{name}: the points are collinear, they determine no homography")
 
 
-def dlt_homography(X_i: np.ndarray, X_j: np.ndarray) -> np.ndarray:
+def dlt_homography(X_i, X_j) -> np.ndarray:
     """Homography from ``(N, 3)`` homogeneous correspondences, N >= 4, by the DLT.
 
     Each vector is scaled to unit norm, so points at infinity (vanishing points) are as
     welcome as finite ones; condition the coordinates before calling (see
     :func:`vsynth.conventions.normalizing_similarity`).
     """
+    X_i = check_homogeneous(X_i, "X_i", min_n=4)
+    return homogeneous_dlt(X_i, check_homogeneous(X_j, "X_j", n=len(X_i)))
+
+
+def homogeneous_dlt(X_i: np.ndarray, X_j: np.ndarray) -> np.ndarray:
+    """Worker of :func:`dlt_homography`: X_i, X_j (N, 3) float64, non-zero rows, N >= 4."""
     p = X_i / np.linalg.norm(X_i, axis=1, keepdims=True)
     q = X_j / np.linalg.norm(X_j, axis=1, keepdims=True)
     # [q]× A p = ([q]× ⊗ pᵀ) vec(A): three rows (rank 2) per correspondence.
@@ -50,10 +63,15 @@ def homography_from_correspondences(x_i, x_j) -> np.ndarray:
     A : (3, 3) float64, unit Frobenius norm.
     """
     x_i, x_j = check_correspondences(x_i, x_j, min_n=4)
+    return normalized_dlt(x_i, x_j)
+
+
+def normalized_dlt(x_i: np.ndarray, x_j: np.ndarray) -> np.ndarray:
+    """Worker of :func:`homography_from_correspondences`: x_i, x_j (N, 2) float64, N >= 4."""
     _require_not_collinear(x_i, "x_i")
     _require_not_collinear(x_j, "x_j")
     T_i, T_j = normalizing_similarity(x_i), normalizing_similarity(x_j)
-    A = dlt_homography(homogeneous(x_i) @ T_i.T, homogeneous(x_j) @ T_j.T)
+    A = homogeneous_dlt(homogeneous(x_i) @ T_i.T, homogeneous(x_j) @ T_j.T)
     A = np.linalg.solve(T_j, A @ T_i)
     return A / np.linalg.norm(A)
 
@@ -78,12 +96,15 @@ def homography_from_fundamental(F, e_ji, x_i, x_j) -> np.ndarray:
     F = check_matrix(F, "F", (3, 3))
     e = check_matrix(e_ji, "e_ji", (3,))
     x_i, x_j = check_correspondences(x_i, x_j, min_n=3)
+    return compatible_homography(F, e, x_i, x_j)
+
+
+def compatible_homography(F: np.ndarray, e: np.ndarray, x_i: np.ndarray, x_j: np.ndarray) -> np.ndarray:
+    """Worker of :func:`homography_from_fundamental`: F (3, 3), e (3,), x_i, x_j (N, 2), N >= 3."""
     _require_not_collinear(x_i, "x_i")
     A0 = skew(e) @ F
     with np.errstate(divide="ignore", invalid="ignore"):
-        mu0 = relative_affine_structure(A0, e, x_i, x_j)  # Eq. 11 with A₀
-    if not np.all(np.isfinite(mu0)):
-        raise DegenerateConfiguration("x_j: a point of the plane coincides with the epipole e_ji")
+        mu0 = require_off_epipole(relative_affine_structure(A0, e, x_i, x_j), "x_j", "e_ji")  # Eq. 11 with A₀
     T = normalizing_similarity(x_i)
     v_n, *_ = np.linalg.lstsq(homogeneous(x_i) @ T.T, mu0, rcond=None)  # conditioned: vᵀx = v_nᵀ(T x)
     A = A0 + np.outer(e, T.T @ v_n)

@@ -17,6 +17,15 @@ The plane methods solve small least-squares systems whose conditioning and degen
 tests assume coordinates of order one: pass conditioned coordinates (as
 :class:`vsynth.ViewSynthesis` does), or pixel coordinates together with
 ``frame=normalizing_similarity(x_i, x_j)``.
+
+Public (validate, map into ``frame``, call the worker, map back) → worker (trusts its
+inputs, conditioned coordinates), one per source of the pipeline's method table
+(:mod:`vsynth.sources`): :func:`infinite_homography_from_cameras` → :func:`solve_ppm`,
+:func:`infinite_homography_from_vanishing_points` → :func:`solve_vp3`,
+:func:`infinite_homography_from_plane_pair_and_vanishing_point` → :func:`solve_plnvp`,
+:func:`infinite_homography_from_parallel_planes` → :func:`solve_pln`; and
+:func:`pencil_residual` → :func:`pencils_meeting`, :func:`vanishing_point_sines` →
+:func:`sines_to_vanishing_line`.
 """
 
 from __future__ import annotations
@@ -26,9 +35,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from ._checks import check_homogeneous, check_matrix, check_nonsingular
+from ._guards import nonsingular_determinant
 from .conventions import unit_determinant
 from .errors import DegenerateConfiguration, InvalidInput
-from .homography import dlt_homography
+from .frame import Frame
+from .homography import homogeneous_dlt
 
 # A vanishing point whose (scale-free) sine to the planes' vanishing line is below this lies
 # "on the planes" and leaves Eq. 39 without a solution.
@@ -47,9 +58,14 @@ def infinite_homography_from_cameras(P_i, P_j) -> np.ndarray:
     """
     P_i = check_matrix(P_i, "P_i", (3, 4))
     P_j = check_matrix(P_j, "P_j", (3, 4))
-    Q_i = check_nonsingular(P_i[:, :3], "P_i[:, :3]")
-    Q_j = check_nonsingular(P_j[:, :3], "P_j[:, :3]")
-    return unit_determinant(Q_j @ np.linalg.inv(Q_i))
+    check_nonsingular(P_i[:, :3], "P_i[:, :3]")
+    check_nonsingular(P_j[:, :3], "P_j[:, :3]")
+    return solve_ppm(P_i, P_j)
+
+
+def solve_ppm(P_i: np.ndarray, P_j: np.ndarray) -> np.ndarray:
+    """Worker of :func:`infinite_homography_from_cameras`: (3, 4) cameras, non-singular Q."""
+    return unit_determinant(P_j[:, :3] @ np.linalg.inv(P_i[:, :3]))
 
 
 def infinite_homography_from_vanishing_points(vp_i, vp_j, e_ij, e_ji) -> np.ndarray:
@@ -66,10 +82,13 @@ def infinite_homography_from_vanishing_points(vp_i, vp_j, e_ij, e_ji) -> np.ndar
     """
     vp_i = check_homogeneous(vp_i, "vp_i", min_n=3)
     vp_j = check_homogeneous(vp_j, "vp_j", n=vp_i.shape[0])
-    e_ij = check_matrix(e_ij, "e_ij", (3,))
-    e_ji = check_matrix(e_ji, "e_ji", (3,))
+    return solve_vp3(vp_i, vp_j, check_matrix(e_ij, "e_ij", (3,)), check_matrix(e_ji, "e_ji", (3,)))
+
+
+def solve_vp3(vp_i: np.ndarray, vp_j: np.ndarray, e_ij: np.ndarray, e_ji: np.ndarray) -> np.ndarray:
+    """Worker of :func:`infinite_homography_from_vanishing_points`."""
     try:
-        A = dlt_homography(np.vstack([vp_i, e_ij]), np.vstack([vp_j, e_ji]))
+        A = homogeneous_dlt(np.vstack([vp_i, e_ij]), np.vstack([vp_j, e_ji]))
     except DegenerateConfiguration:
         raise DegenerateConfiguration(
             "vp_i, vp_j: the vanishing points and the epipole do not determine A∞ "
@@ -82,7 +101,7 @@ def normalized_plane_homography(A_pi, e_ji, x0_i, x0_j) -> np.ndarray:
     """``A*(π) = λ A(π)`` with ``x_j⁰ = A*(π) x_i⁰ + s e_ji`` (Eq. 33), λ and s by least squares.
 
     The reference point's third coordinates are 1, which gives every plane homography the
-    same scale relative to A∞ (Eq. 34).
+    same scale relative to A∞ (Eq. 34). A worker: (3, 3), (3,), (2,), (2,) float64.
     """
     p = np.append(x0_i, 1.0)
     q = np.append(x0_j, 1.0)
@@ -114,9 +133,15 @@ def infinite_homography_from_plane_pair_and_vanishing_point(
         if a vanishing point lies on the planes (its sine to their vanishing line is below
         ``min_sine``) or the two planes coincide.
     """
-    A_pi, A_omega, e, x0_i, x0_j, T = _plane_inputs(frame, e_ji, x0_i, x0_j, A_pi, A_omega)
-    vp_i = check_homogeneous(vp_i, "vp_i") @ T.T
-    vp_j = check_homogeneous(vp_j, "vp_j", n=vp_i.shape[0]) @ T.T
+    f, e, x0_i, x0_j, (A_pi, A_omega) = _plane_inputs(frame, e_ji, x0_i, x0_j, [("A_pi", A_pi), ("A_omega", A_omega)])
+    vp_i = f.vectors(check_homogeneous(vp_i, "vp_i"))
+    vp_j = f.vectors(check_homogeneous(vp_j, "vp_j", n=vp_i.shape[0]))
+    return f.homography_to_pixels(solve_plnvp(A_pi, A_omega, e, x0_i, x0_j, vp_i, vp_j, min_sine))
+
+
+def solve_plnvp(A_pi, A_omega, e, x0_i, x0_j, vp_i, vp_j, min_sine: float = MIN_VANISHING_POINT_SINE) -> np.ndarray:
+    """Worker of :func:`infinite_homography_from_plane_pair_and_vanishing_point`
+    (conditioned coordinates)."""
     A1 = normalized_plane_homography(A_pi, e, x0_i, x0_j)
     A2 = normalized_plane_homography(A_omega, e, x0_i, x0_j)
     G = _pencil_direction(A1, A2, e, "A_pi, A_omega")  # (3,3) P (A*(π) − A*(ω)), Eq. 37
@@ -136,7 +161,7 @@ def infinite_homography_from_plane_pair_and_vanishing_point(
     _, _, vt = np.linalg.svd(B / scale)
     X, Y = vt[-1] / scale
     A = X * A1 + Y * G  # Eq. 37 up to the scale k of Eq. 38
-    return np.linalg.solve(T, _unit_determinant_checked(A, "plane pair and vanishing point") @ T)
+    return _unit_determinant_checked(A, "plane pair and vanishing point")
 
 
 def infinite_homography_from_parallel_planes(
@@ -162,30 +187,32 @@ def infinite_homography_from_parallel_planes(
         if the pencils do not meet in one A∞ (relative residual above ``max_residual``:
         a "parallel" pair is not parallel), or the two pairs are parallel to each other.
     """
-    A, T, residual = _pencils_meeting(pairs, e_ji, x0_i, x0_j, frame)
+    f, e, x0_i, x0_j, H = _plane_inputs(frame, e_ji, x0_i, x0_j, _pair_matrices(pairs))
+    return f.homography_to_pixels(solve_pln(((H[0], H[1]), (H[2], H[3])), e, x0_i, x0_j, max_residual))
+
+
+def solve_pln(pairs, e, x0_i, x0_j, max_residual: float = MAX_PENCIL_RESIDUAL) -> np.ndarray:
+    """Worker of :func:`infinite_homography_from_parallel_planes` (conditioned coordinates)."""
+    A, residual = pencils_meeting(pairs, e, x0_i, x0_j)
     if residual > max_residual:
         raise DegenerateConfiguration(
             f"pairs: the two pencils of plane homographies do not meet in one A∞ (relative residual "
             f"{residual:.2e} > {max_residual:g} of the Sec. 5.2.2 system): a pair labelled parallel is not parallel"
         )
-    return np.linalg.solve(T, _unit_determinant_checked(A, "two parallel pairs") @ T)
+    return _unit_determinant_checked(A, "two parallel pairs")
 
 
 def pencil_residual(pairs, e_ji, x0_i, x0_j, *, frame=None) -> float:
     """The relative residual of the Sec. 5.2.2 system for two parallel pairs: how far their
     pencils of plane homographies are from meeting in one A∞ (0 when they do)."""
-    return _pencils_meeting(pairs, e_ji, x0_i, x0_j, frame)[2]
+    _, e, x0_i, x0_j, H = _plane_inputs(frame, e_ji, x0_i, x0_j, _pair_matrices(pairs))
+    return pencils_meeting(((H[0], H[1]), (H[2], H[3])), e, x0_i, x0_j)[1]
 
 
-def _pencils_meeting(pairs, e_ji, x0_i, x0_j, frame):
-    """Least-squares meeting point of the two pencils (Eqs. 37, 40-42): κ A∞ in the frame,
-    the frame T, and the relative residual of the system."""
-    if len(pairs) != 2 or any(len(pair) != 2 for pair in pairs):
-        raise InvalidInput(f"pairs: expected two (A_pi, A_omega) pairs, got {len(pairs)}")
+def pencils_meeting(pairs, e, x0_i, x0_j) -> tuple[np.ndarray, float]:
+    """Worker: least-squares meeting point of the two pencils (Eqs. 37, 40-42), κ A∞, and the
+    relative residual of the system (conditioned coordinates)."""
     (A_pi, A_omega), (A_pi2, A_omega2) = pairs
-    A_pi, A_omega, e, x0_i, x0_j, T = _plane_inputs(frame, e_ji, x0_i, x0_j, A_pi, A_omega)
-    A_pi2 = T @ check_matrix(A_pi2, "pairs[1][0]", (3, 3)) @ np.linalg.inv(T)
-    A_omega2 = T @ check_matrix(A_omega2, "pairs[1][1]", (3, 3)) @ np.linalg.inv(T)
     A1, A2 = (normalized_plane_homography(A, e, x0_i, x0_j) for A in (A_pi, A_omega))
     B1, B2 = (normalized_plane_homography(A, e, x0_i, x0_j) for A in (A_pi2, A_omega2))
     G = _pencil_direction(A1, A2, e, "pairs[0]")  # P Δ = ē dᵀ, Eq. 37
@@ -202,18 +229,45 @@ def _pencils_meeting(pairs, e_ji, x0_i, x0_j, frame):
         )
     (u, u2), *_ = np.linalg.lstsq(system, rhs, rcond=None)
     residual = np.linalg.norm(system @ [u, u2] - rhs) / max(np.linalg.norm(rhs), 1e-300)
-    return A1 + u * G, T, residual  # κ A∞ by Eq. 37 with the 1/α solved through Eq. 42
+    return A1 + u * G, float(residual)  # κ A∞ by Eq. 37 with the 1/α solved through Eq. 42
 
 
-def _plane_inputs(frame, e_ji, x0_i, x0_j, A_pi, A_omega):
-    T = np.eye(3) if frame is None else check_matrix(frame, "frame", (3, 3))
-    T_inv = np.linalg.inv(check_nonsingular(T, "frame"))
-    e = T @ check_matrix(e_ji, "e_ji", (3,))
-    x0_i = (T @ np.append(check_matrix(x0_i, "x0_i", (2,)), 1.0))[:2]
-    x0_j = (T @ np.append(check_matrix(x0_j, "x0_j", (2,)), 1.0))[:2]
-    A_pi = T @ check_matrix(A_pi, "A_pi", (3, 3)) @ T_inv
-    A_omega = T @ check_matrix(A_omega, "A_omega", (3, 3)) @ T_inv
-    return A_pi, A_omega, e, x0_i, x0_j, T
+def vanishing_point_sines(A_pi, A_omega, e_ji, x0_i, x0_j, vp_i) -> np.ndarray:
+    """For each vanishing point, its scale-free sine to the vanishing line of the parallel
+    pair (π, ω) in image i; below :data:`MIN_VANISHING_POINT_SINE` it lies on the planes.
+
+    Same coordinates as :func:`infinite_homography_from_plane_pair_and_vanishing_point`
+    without ``frame`` (conditioned ones).
+    """
+    _, e, x0_i, x0_j, (A_pi, A_omega) = _plane_inputs(None, e_ji, x0_i, x0_j, [("A_pi", A_pi), ("A_omega", A_omega)])
+    return sines_to_vanishing_line(A_pi, A_omega, e, x0_i, x0_j, check_homogeneous(vp_i, "vp_i"))
+
+
+def sines_to_vanishing_line(A_pi, A_omega, e, x0_i, x0_j, vp_i) -> np.ndarray:
+    """Worker of :func:`vanishing_point_sines` → (V,)."""
+    A1 = normalized_plane_homography(A_pi, e, x0_i, x0_j)
+    A2 = normalized_plane_homography(A_omega, e, x0_i, x0_j)
+    line = e @ (A1 - A2)
+    return np.array([_sine_to_line(p, line, x0_i) for p in vp_i])
+
+
+def _pair_matrices(pairs) -> list:
+    if len(pairs) != 2 or any(len(pair) != 2 for pair in pairs):
+        raise InvalidInput(f"pairs: expected two (A_pi, A_omega) pairs, got {len(pairs)}")
+    return [(f"pairs[{a}][{b}]", pairs[a][b]) for a in range(2) for b in range(2)]
+
+
+def _plane_inputs(frame, e_ji, x0_i, x0_j, homographies):
+    """Validated inputs of the plane methods, mapped into ``frame`` (default: identity)."""
+    if frame is None:
+        f = Frame.identity()
+    else:
+        f = Frame(check_nonsingular(check_matrix(frame, "frame", (3, 3)), "frame"))
+    e = f.T @ check_matrix(e_ji, "e_ji", (3,))
+    x0_i = f.points(check_matrix(x0_i, "x0_i", (2,)))
+    x0_j = f.points(check_matrix(x0_j, "x0_j", (2,)))
+    H = [f.homography(check_matrix(A, name, (3, 3))) for name, A in homographies]
+    return f, e, x0_i, x0_j, H
 
 
 def _pencil_direction(A1: np.ndarray, A2: np.ndarray, e: np.ndarray, name: str) -> np.ndarray:
@@ -240,23 +294,5 @@ def _require_full_rank(B: np.ndarray, message: str) -> None:
 
 
 def _unit_determinant_checked(A: np.ndarray, source: str) -> np.ndarray:
-    det = np.linalg.det(A)
-    if not np.isfinite(det) or abs(det) <= 1e-12 * np.linalg.norm(A) ** 3:
-        raise DegenerateConfiguration(f"{source}: the estimated infinite homography is singular")
-    return unit_determinant(A)
-
-
-def vanishing_point_sines(A_pi, A_omega, e_ji, x0_i, x0_j, vp_i) -> np.ndarray:
-    """For each vanishing point, its scale-free sine to the vanishing line of the parallel
-    pair (π, ω) in image i; below :data:`MIN_VANISHING_POINT_SINE` it lies on the planes.
-
-    Same coordinates as :func:`infinite_homography_from_plane_pair_and_vanishing_point`
-    without ``frame`` (conditioned ones).
-    """
-    e = check_matrix(e_ji, "e_ji", (3,))
-    A1 = normalized_plane_homography(check_matrix(A_pi, "A_pi", (3, 3)), e, x0_i, x0_j)
-    A2 = normalized_plane_homography(check_matrix(A_omega, "A_omega", (3, 3)), e, x0_i, x0_j)
-    line = e @ (A1 - A2)
-    return np.array(
-        [_sine_to_line(p, line, np.asarray(x0_i, dtype=np.float64)) for p in check_homogeneous(vp_i, "vp_i")]
-    )
+    det = nonsingular_determinant(A, f"{source}: the estimated infinite homography is singular")
+    return A / np.cbrt(det)

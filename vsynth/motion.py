@@ -5,6 +5,14 @@
 the Euclidean motion ``T_ij`` (Eq. 28 — the paper's display of V ends in "= β", a typo),
 so ``x(t) ≅ [I|0] M^t X_i^P`` (Eq. 29) is the view of a camera moving along the SE(3)
 geodesic between the two real ones.
+
+Public (validate, then call the worker) → worker (trusts its inputs): :func:`scale_epipole`
+→ :func:`scaled_epipole`, :func:`relative_motion` → :func:`closed_form_motion`,
+:func:`relative_motion_from_correspondences` → :func:`motion_dlt`,
+:func:`scene_calibration_matrix` → :func:`calibration_matrix`, :func:`motion_matrix` →
+:func:`calibrated_motion`, :func:`matrix_power` → :func:`powers`, :func:`transfer_matrices`
+→ :func:`transfer_rows`. :func:`principal_logarithm` and :func:`require_principal_logarithm`
+take any real square matrix.
 """
 
 from __future__ import annotations
@@ -14,7 +22,8 @@ import functools
 import numpy as np
 import scipy.linalg
 
-from ._checks import check_matrix, check_times
+from ._checks import as_float_array, check_matrix, check_times, require_finite
+from ._guards import nonsingular_determinant
 from .conventions import homogeneous, lift_similarity, normalizing_similarity
 from .errors import DegenerateConfiguration, InvalidInput, NoPrincipalLogarithm
 
@@ -38,28 +47,41 @@ def scale_epipole(A_inf, e_ji, x0_i, x0_j) -> tuple[np.ndarray, float]:
     e : (3,) the scaled epipole ``s e_ji`` (Eq. 27: ``ē_ji / z_i⁰``).
     beta : float, ``z_j⁰ / z_i⁰``.
     """
-    A = check_matrix(A_inf, "A_inf", (3, 3))
-    e = check_matrix(e_ji, "e_ji", (3,))
-    p = np.append(check_matrix(x0_i, "x0_i", (2,)), 1.0)
-    q = np.append(check_matrix(x0_j, "x0_j", (2,)), 1.0)
+    return scaled_epipole(
+        check_matrix(A_inf, "A_inf", (3, 3)),
+        check_matrix(e_ji, "e_ji", (3,)),
+        check_matrix(x0_i, "x0_i", (2,)),
+        check_matrix(x0_j, "x0_j", (2,)),
+    )
+
+
+def scaled_epipole(A: np.ndarray, e: np.ndarray, x0_i: np.ndarray, x0_j: np.ndarray) -> tuple[np.ndarray, float]:
+    """Worker of :func:`scale_epipole`."""
+    p = np.append(x0_i, 1.0)
+    q = np.append(x0_j, 1.0)
     B = np.column_stack([q, -e])  # (3,2)
     unit = B / np.linalg.norm(B, axis=0)
     if np.linalg.svd(unit, compute_uv=False)[-1] < 1e-9:
         raise DegenerateConfiguration("x0_j: the reference point coincides with the epipole e_ji; choose another")
-    (beta, s), *_ = np.linalg.lstsq(B, A @ p, rcond=None)
+    (beta, s), *_ = np.linalg.lstsq(B, A @ p, rcond=None)  # Eq. 26
     if s == 0 or beta == 0:
         raise DegenerateConfiguration(
             "x0_i, x0_j: the reference correspondence gives a zero scale (point at infinity?)"
         )
-    return s * e, float(beta)
+    return s * e, float(beta)  # Eq. 27
 
 
 def relative_motion(A_inf, e, beta) -> np.ndarray:
     """``D = [[A∞, e], [0ᵀ, β]]`` (Eq. 24 with Eq. 27), e the scaled epipole."""
+    return closed_form_motion(check_matrix(A_inf, "A_inf", (3, 3)), check_matrix(e, "e", (3,)), float(beta))
+
+
+def closed_form_motion(A: np.ndarray, e: np.ndarray, beta: float) -> np.ndarray:
+    """Worker of :func:`relative_motion`."""
     D = np.zeros((4, 4))
-    D[:3, :3] = check_matrix(A_inf, "A_inf", (3, 3))
-    D[:3, 3] = check_matrix(e, "e", (3,))
-    D[3, 3] = float(beta)
+    D[:3, :3] = A
+    D[:3, 3] = e
+    D[3, 3] = float(beta)  # Eq. 24
     return D
 
 
@@ -72,14 +94,19 @@ def relative_motion_from_correspondences(X_i, X_j) -> np.ndarray:
     ----------
     X_i, X_j : (N, 4) projective points ``[x; μ]`` in views i and j.
     """
-    X_i = np.asarray(X_i, dtype=np.float64)
-    X_j = np.asarray(X_j, dtype=np.float64)
+    X_i = as_float_array(X_i, "X_i")
+    X_j = as_float_array(X_j, "X_j")
     if X_i.ndim != 2 or X_i.shape[1] != 4 or X_j.shape != X_i.shape:
         raise InvalidInput(f"X_i, X_j: expected two (N, 4) arrays of the same N, got {X_i.shape} and {X_j.shape}")
     if X_i.shape[0] < 5:
         raise InvalidInput(f"X_i: at least 5 correspondences are needed for the 4×4 DLT, got {X_i.shape[0]}")
-    if not (np.isfinite(X_i).all() and np.isfinite(X_j).all()):
-        raise InvalidInput("X_i, X_j: contain NaN or inf")
+    require_finite(X_i, "X_i")
+    require_finite(X_j, "X_j")
+    return motion_dlt(X_i, X_j)
+
+
+def motion_dlt(X_i: np.ndarray, X_j: np.ndarray) -> np.ndarray:
+    """Worker of :func:`relative_motion_from_correspondences`: (N, 4) finite float64, N >= 5."""
     # Condition each side with S = diag(T, s): T Hartley's similarity of the image points,
     # s scaling μ to unit RMS.
     S_i, S_j = (_conditioning(X) for X in (X_i, X_j))
@@ -100,9 +127,7 @@ def relative_motion_from_correspondences(X_i, X_j) -> np.ndarray:
     if w[1] <= 1e-20 * w[-1]:
         raise DegenerateConfiguration("X_i, X_j: the correspondences do not determine D (coplanar in P³)")
     D = np.linalg.solve(S_j, V[:, 0].reshape(4, 4) @ S_i)
-    det = np.linalg.det(D[:3, :3])
-    if abs(det) <= 1e-12 * np.linalg.norm(D[:3, :3]) ** 3:
-        raise DegenerateConfiguration("X_i, X_j: the estimated D has a singular A∞ block")
+    det = nonsingular_determinant(D[:3, :3], "X_i, X_j: the estimated D has a singular A∞ block")
     return D / np.cbrt(det)
 
 
@@ -116,7 +141,11 @@ def _conditioning(X: np.ndarray) -> np.ndarray:
 
 def scene_calibration_matrix(D) -> np.ndarray:
     """``V = diag(1, 1, 1, 1/β)`` with ``β = D[3, 3]`` — so ``V·D`` ends in 1 (Eq. 28)."""
-    D = check_matrix(D, "D", (4, 4))
+    return calibration_matrix(check_matrix(D, "D", (4, 4)))
+
+
+def calibration_matrix(D: np.ndarray) -> np.ndarray:
+    """Worker of :func:`scene_calibration_matrix`."""
     if D[3, 3] == 0:
         raise DegenerateConfiguration("D: D[3, 3] = β is zero, the scene calibration matrix does not exist")
     return np.diag([1.0, 1.0, 1.0, 1.0 / D[3, 3]])
@@ -124,7 +153,27 @@ def scene_calibration_matrix(D) -> np.ndarray:
 
 def motion_matrix(D) -> np.ndarray:
     """``M = V·D`` (Eq. 28), the matrix whose powers move the virtual camera."""
-    return scene_calibration_matrix(D) @ check_matrix(D, "D", (4, 4))
+    return calibrated_motion(check_matrix(D, "D", (4, 4)))
+
+
+def calibrated_motion(D: np.ndarray) -> np.ndarray:
+    """Worker of :func:`motion_matrix`."""
+    return calibration_matrix(D) @ D  # Eq. 28
+
+
+def require_principal_logarithm(M: np.ndarray) -> None:
+    """Raise :class:`NoPrincipalLogarithm` if an eigenvalue of the real square M lies on the
+    closed negative real axis (including 0): then ``M^t`` has no principal branch.
+
+    The test alone (no logarithm): what the fit needs to fail early."""
+    w = np.linalg.eigvals(M)
+    scale = np.abs(w).max()
+    bad = (np.abs(w) <= 1e-12 * scale) | ((w.real <= 0) & (np.abs(w.imag) <= _NEGATIVE_AXIS_TOL * np.abs(w)))
+    if scale == 0 or bad.any():
+        raise NoPrincipalLogarithm(
+            f"M: eigenvalue {w[np.argmax(bad)]:.6g} lies on the closed negative real axis, so M^t has no "
+            "principal branch (a rotation of 180° between the views, or a mirrored camera)"
+        )
 
 
 def principal_logarithm(M) -> np.ndarray:
@@ -139,49 +188,22 @@ def principal_logarithm(M) -> np.ndarray:
     return _principal_logarithm(M.tobytes(), M.shape[0])
 
 
-@functools.lru_cache(maxsize=64)  # scipy's logm takes ~1.4 ms; render loops reuse one M
+# SciPy's inverse scaling and squaring (Al-Mohy & Higham). A hand-written Denman-Beavers +
+# series version was replaced: on this project's matrices SciPy 1.17 was faster on the
+# paper's M (1.67 vs 2.97 ms) and more accurate everywhere (‖expm(L) − M‖/‖M‖ worst over 50
+# random scenes 2.2e-15 vs 7.9e-15); the hand-written one won only near the identity, where
+# no square root is needed (0.22 vs 0.87 ms at a 1° motion) — a once-per-M cost behind this
+# cache and no longer paid by the fit (which runs only the eigenvalue test), so not kept.
+@functools.lru_cache(maxsize=64)  # render loops reuse one M
 def _principal_logarithm(data: bytes, n: int) -> np.ndarray:
     M = np.frombuffer(data, dtype=np.float64).reshape(n, n)
-    w = np.linalg.eigvals(M)
-    scale = np.abs(w).max()
-    bad = (np.abs(w) <= 1e-12 * scale) | ((w.real <= 0) & (np.abs(w.imag) <= _NEGATIVE_AXIS_TOL * np.abs(w)))
-    if scale == 0 or bad.any():
-        raise NoPrincipalLogarithm(
-            f"M: eigenvalue {w[np.argmax(bad)]:.6g} lies on the closed negative real axis, so M^t has no "
-            "principal branch (a rotation of 180° between the views, or a mirrored camera)"
-        )
-    L = _inverse_scaling_and_squaring(M)
+    require_principal_logarithm(M)
+    L = scipy.linalg.logm(M)
+    if np.iscomplexobj(L):  # older SciPy: no eigenvalue on the negative axis, so the log is real
+        L = L.real
+    L = np.array(L, dtype=np.float64)
     L.flags.writeable = False
     return L
-
-
-def _inverse_scaling_and_squaring(M: np.ndarray) -> np.ndarray:
-    """Real principal logarithm: square roots (Denman-Beavers) until ``‖A − I‖₁ <= 1/4``,
-    then the series of ``log(I + X)`` to 28 terms (truncation below 1e-18), times 2^k.
-
-    ~0.3 ms for 4×4 against ~5 ms for ``scipy.linalg.logm`` (it estimates norms with
-    randomised 1-norm estimators, which pays off only for large matrices); the tests
-    compare the two. Caller guarantees no eigenvalue on the closed negative real axis, so
-    every square root is the principal one.
-    """
-    n = M.shape[0]
-    identity = np.eye(n)
-    A, k = M.copy(), 0
-    while np.abs(A - identity).sum(axis=0).max() > 0.25:
-        if k == 64:
-            raise NoPrincipalLogarithm("M: repeated square roots do not approach the identity")
-        Y, Z = A, identity
-        for _ in range(100):  # coupled Denman-Beavers iteration: Y → A^½, Z → A^-½
-            Y, Z = 0.5 * (Y + np.linalg.inv(Z)), 0.5 * (Z + np.linalg.inv(Y))
-            if np.abs(Y @ Y - A).max() <= 4e-16 * np.abs(A).max():
-                break
-        A, k = Y, k + 1
-    X = A - identity
-    L, P = np.zeros_like(X), identity
-    for j in range(1, 29):
-        P = P @ X
-        L += P / j if j % 2 else -P / j
-    return L * 2.0**k
 
 
 def matrix_power(M, t) -> np.ndarray:
@@ -196,7 +218,15 @@ def matrix_power(M, t) -> np.ndarray:
     -------
     (K, n, n) float64.
     """
-    t = check_times(t)
+    M = as_float_array(M, "M")
+    if M.ndim != 2 or M.shape[0] != M.shape[1]:
+        raise InvalidInput(f"M: expected a square matrix, got shape {M.shape}")
+    require_finite(M, "M")
+    return powers(M, check_times(t))
+
+
+def powers(M: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Worker of :func:`matrix_power`: M (n, n) finite float64, t (K,) finite float64."""
     # Balance first: a diagonal similarity commutes with powers, (D⁻¹MD)^t = D⁻¹M^tD, and
     # evens out pixel-scale entries (10³) against projective ones (10⁻⁴).
     B, (d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
@@ -206,7 +236,12 @@ def matrix_power(M, t) -> np.ndarray:
 
 def transfer_matrices(M, t) -> np.ndarray:
     """The top three rows ``[A_t | b_t]`` of ``M^t`` for every t → ``(K, 3, 4)``."""
-    return matrix_power(check_matrix(M, "M", (4, 4)), t)[:, :3, :]
+    return transfer_rows(check_matrix(M, "M", (4, 4)), check_times(t))
+
+
+def transfer_rows(M: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Worker of :func:`transfer_matrices`."""
+    return powers(M, t)[:, :3, :]
 
 
 def projective_points(x, mu) -> np.ndarray:

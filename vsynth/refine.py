@@ -12,6 +12,10 @@
   their midpoints and the vanishing point — ``p_i`` in image i (a parameter), ``A∞ p_i`` in
   image j. Each group of residuals (a plane, a vanishing point's segments in one image) is
   weighted by its own noise level, re-estimated from the fit.
+
+Public (validate, then call the worker) → worker (trusts its inputs; the pipeline calls
+these): :func:`refine_fundamental` → :func:`ml_fundamental`,
+:func:`refine_infinite_homography` → :func:`ml_infinite_homography`.
 """
 
 from __future__ import annotations
@@ -23,11 +27,13 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from .conventions import homogeneous, normalizing_similarity, skew, unit_determinant
-from .errors import DegenerateConfiguration
+from ._checks import check_correspondences, check_homogeneous, check_matrix, check_segments
+from ._guards import nonsingular_determinant
+from .conventions import homogeneous, normalizing_similarity, skew
+from .errors import DegenerateConfiguration, InvalidInput
 from .robust import sampson_distances
 from .twins import relative_affine_structure
-from .vanishing import vanishing_point_from_segments
+from .vanishing import intersect_segments
 
 
 def refine_fundamental(F0, x_i, x_j) -> np.ndarray:
@@ -35,6 +41,12 @@ def refine_fundamental(F0, x_i, x_j) -> np.ndarray:
 
     F0 : (3, 3) initial estimate; x_i, x_j : (N, 2) with N >= 8. Returns unit-norm F.
     """
+    x_i, x_j = check_correspondences(x_i, x_j, min_n=8)
+    return ml_fundamental(check_matrix(F0, "F0", (3, 3)), x_i, x_j)
+
+
+def ml_fundamental(F0: np.ndarray, x_i: np.ndarray, x_j: np.ndarray) -> np.ndarray:
+    """Worker of :func:`refine_fundamental`."""
     # Condition with one similarity for both views: Sampson distances scale uniformly, so
     # the minimiser is unchanged and the 7 parameters are of comparable size.
     T = normalizing_similarity(x_i, x_j)
@@ -143,7 +155,30 @@ def refine_infinite_homography(
     error of each plane's points under the fitted model (its planes sharing A∞ and their
     family's vanishing line).
     """
-    e = np.asarray(e_ji, dtype=np.float64)
+    F = check_matrix(F, "F", (3, 3))
+    e = check_matrix(e_ji, "e_ji", (3,))
+    A_inf0 = check_matrix(A_inf0, "A_inf0", (3, 3))
+    planes = {k: check_correspondences(*xy, min_n=3, names=(f"planes[{k}][0]", f"planes[{k}][1]"))
+              for k, xy in planes.items()}  # fmt: skip
+    pairs = [tuple(int(k) for k in pair) for pair in pairs]
+    for pair in pairs:
+        if len(pair) != 2 or not set(pair) <= set(planes):
+            raise InvalidInput(f"pairs: {pair} is not two labels of planes (labels: {sorted(planes)})")
+    checked = []
+    for v, c in enumerate(vanishing):
+        if c.segments_i is not None:
+            s_i = check_segments(c.segments_i, f"vanishing[{v}].segments_i")
+            s_j = check_segments(c.segments_j, f"vanishing[{v}].segments_j")
+            checked.append(VanishingConstraint(segments_i=s_i, segments_j=s_j, weight=c.weight))
+        else:
+            p_i, p_j = (check_homogeneous(p, f"vanishing[{v}].vp_{w}")[0] for p, w in ((c.vp_i, "i"), (c.vp_j, "j")))
+            checked.append(VanishingConstraint(vp_i=p_i, vp_j=p_j, weight=c.weight))
+    return ml_infinite_homography(F, e, A_inf0, planes, pairs, checked, reweight=int(reweight))
+
+
+def ml_infinite_homography(F, e, A_inf0, planes: dict, pairs, vanishing=(), *, reweight: int = 2) -> RefinedInfinite:
+    """Worker of :func:`refine_infinite_homography`: validated float64 arrays, pairs of plane
+    labels present in ``planes``."""
     A0 = skew(e) @ F
     v_inf0 = compatible_vector(A0, e, A_inf0)
     families = parallel_families(pairs)
@@ -155,7 +190,7 @@ def refine_infinite_homography(
     vp_init, segments = [], []
     for c in vanishing:
         if c.segments_i is not None:
-            p0 = vanishing_point_from_segments(c.segments_i)
+            p0 = intersect_segments(c.segments_i)
             vp_init.append((p0, _tangent_basis(p0)))
             segments.append((_Segments(c.segments_i), _Segments(c.segments_j)))
         else:
@@ -215,9 +250,7 @@ def refine_infinite_homography(
             floor = 0.25 * np.median(rms)  # no group may be trusted above 4× the typical one
             weights = 1.0 / np.maximum(rms, max(floor, 1e-12))
     A = A0 + np.outer(e, unpack(x)[0])
-    det = np.linalg.det(A)
-    if not np.isfinite(det) or abs(det) <= 1e-12 * np.linalg.norm(A) ** 3:
-        raise DegenerateConfiguration("refine: the refined infinite homography is singular")
+    det = nonsingular_determinant(A, "refine: the refined infinite homography is singular")
     labels = [k for family in families for k in family]
     rms = {k: float(np.sqrt(np.mean(g**2) * 2)) for k, g in zip(labels, groups(x))}  # per point, both coordinates
-    return RefinedInfinite(unit_determinant(A), rms)
+    return RefinedInfinite(A / np.cbrt(det), rms)

@@ -12,6 +12,11 @@ Estimators:
 * :func:`fundamental_matrix_msac` — normalised 8-point hypotheses, Sampson distance;
 * :func:`homography_msac` — homographies compatible with F, ``[e_ji]× F + e_ji vᵀ``, from
   3-point hypotheses, transfer distance in image j.
+
+Public (validate, then call the worker) → worker (trusts its inputs; the pipeline calls
+these): :func:`fundamental_matrix_msac` → :func:`msac_fundamental`,
+:func:`homography_msac` → :func:`msac_homography`. Their refits call the estimators'
+workers, so a robust fit validates its inputs once, not once per refit.
 """
 
 from __future__ import annotations
@@ -21,9 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import check_correspondences, check_matrix
+from ._checks import check_correspondences, check_generator, check_matrix, check_positive
 from .conventions import homogeneous, normalizing_similarity, skew
-from .errors import DegenerateConfiguration
+from .errors import DegenerateConfiguration, InvalidInput
+from .fundamental import eight_point
+from .homography import compatible_homography
 from .twins import relative_affine_structure
 
 _BATCH = 64
@@ -164,9 +171,17 @@ def fundamental_matrix_msac(
     -------
     RobustFit with ``model`` the (3, 3) F (unit norm) refitted on the inliers.
     """
-    from .fundamental import fundamental_matrix_from_correspondences
-
     x_i, x_j = check_correspondences(x_i, x_j, min_n=8)
+    return msac_fundamental(x_i, x_j, check_generator(rng), threshold=_threshold(threshold),
+                            initial_threshold=check_positive(initial_threshold, "initial_threshold"))  # fmt: skip
+
+
+def _threshold(threshold):
+    return None if threshold is None else check_positive(threshold, "threshold")
+
+
+def msac_fundamental(x_i, x_j, rng, *, threshold=None, initial_threshold: float = 30.0) -> RobustFit:
+    """Worker of :func:`fundamental_matrix_msac`: x_i, x_j (N, 2) float64, N >= 8."""
     p, q = homogeneous(x_i), homogeneous(x_j)
     T_i, T_j = normalizing_similarity(x_i), normalizing_similarity(x_j)
     pn, qn = p @ T_i.T, q @ T_j.T
@@ -177,7 +192,7 @@ def fundamental_matrix_msac(
         return F / np.linalg.norm(F, axis=(1, 2), keepdims=True)
 
     def refit(inliers):
-        return fundamental_matrix_from_correspondences(x_i[inliers], x_j[inliers])
+        return eight_point(x_i[inliers], x_j[inliers])
 
     residuals = lambda F: sampson_distances(F, p, q)  # noqa: E731
     return _robust(len(x_i), 8, hypotheses, residuals, refit, threshold, rng, 8, "F", 1, initial_threshold)
@@ -205,11 +220,17 @@ def homography_msac(
     -------
     RobustFit with ``model`` the (3, 3) homography refitted on the inliers.
     """
-    from .homography import homography_from_fundamental
-
     F = check_matrix(F, "F", (3, 3))
     e = check_matrix(e_ji, "e_ji", (3,))
     x_i, x_j = check_correspondences(x_i, x_j, min_n=4)
+    if dof not in _RESIDUAL_LAW:
+        raise InvalidInput(f"dof: expected 1 (corrected correspondences) or 2, got {dof!r}")
+    return msac_homography(F, e, x_i, x_j, check_generator(rng), threshold=_threshold(threshold),
+                           initial_threshold=check_positive(initial_threshold, "initial_threshold"), dof=dof)  # fmt: skip
+
+
+def msac_homography(F, e, x_i, x_j, rng, *, threshold=None, initial_threshold: float = 30.0, dof: int = 2) -> RobustFit:
+    """Worker of :func:`homography_msac`: F (3, 3), e (3,), x_i, x_j (N, 2) float64, N >= 4."""
     A0 = skew(e) @ F
     with np.errstate(divide="ignore", invalid="ignore"):
         mu0 = relative_affine_structure(A0, e, x_i, x_j)  # (N,) on the plane: vᵀ x_i = μ₀
@@ -227,7 +248,7 @@ def homography_msac(
         return np.linalg.norm(y[..., :2] / y[..., 2:] - x_j, axis=-1)
 
     def refit(inliers):
-        return homography_from_fundamental(F, e, x_i[inliers], x_j[inliers])
+        return compatible_homography(F, e, x_i[inliers], x_j[inliers])
 
     return _robust(
         len(x_i), 3, hypotheses, residuals, refit, threshold, rng, 4, "plane homography", dof, initial_threshold

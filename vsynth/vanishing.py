@@ -1,10 +1,15 @@
-"""Vanishing points: least-squares intersection of two or more image lines."""
+"""Vanishing points: least-squares intersection of two or more image lines.
+
+Public (validate, then call the worker) → worker (trusts its inputs):
+:func:`vanishing_point_from_lines` → :func:`intersect_lines`,
+:func:`vanishing_point_from_segments` → :func:`intersect_segments`.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._checks import _as_float_array, _require_finite, check_homogeneous
+from ._checks import check_homogeneous, check_segments
 from .conventions import homogeneous, normalizing_similarity
 from .errors import DegenerateConfiguration, InvalidInput
 
@@ -28,7 +33,12 @@ def vanishing_point_from_lines(lines) -> np.ndarray:
     normal = np.linalg.norm(L[:, :2], axis=1)
     if np.any(normal == 0):
         raise InvalidInput(f"lines: row {int(np.argmin(normal))} is the line at infinity, not an image line")
-    L = L / normal[:, None]
+    return intersect_lines(L)
+
+
+def intersect_lines(L: np.ndarray) -> np.ndarray:
+    """Worker of :func:`vanishing_point_from_lines`: (L, 3) float64 image lines, L >= 2."""
+    L = L / np.linalg.norm(L[:, :2], axis=1)[:, None]
     _, s, vt = np.linalg.svd(L)
     if s[1] <= _RANK_TOL * s[0]:
         raise DegenerateConfiguration("lines: all lines coincide, their intersection is not determined")
@@ -41,15 +51,14 @@ def vanishing_point_from_segments(segments) -> np.ndarray:
     The endpoints are conditioned by :func:`~vsynth.conventions.normalizing_similarity`
     before intersecting, and the result is mapped back. Returns a unit homogeneous 3-vector.
     """
-    S = _as_float_array(segments, "segments")
-    if S.ndim != 3 or S.shape[1:] != (2, 2) or S.shape[0] < 2:
-        raise InvalidInput(f"segments: expected shape (L >= 2, 2, 2), got {S.shape}")
-    _require_finite(S, "segments")
-    length = np.linalg.norm(S[:, 1] - S[:, 0], axis=1)
-    if np.any(length == 0):
-        raise InvalidInput(f"segments: segment {int(np.argmin(length))} has zero length")
+    return intersect_segments(check_segments(segments, "segments"))
+
+
+def intersect_segments(S: np.ndarray) -> np.ndarray:
+    """Worker of :func:`vanishing_point_from_segments`: (L, 2, 2) finite float64, L >= 2,
+    no segment of zero length."""
     T = normalizing_similarity(S.reshape(-1, 2))
     p = homogeneous(S[:, 0]) @ T.T
     q = homogeneous(S[:, 1]) @ T.T
-    v = np.linalg.solve(T, vanishing_point_from_lines(np.cross(p, q)))
+    v = np.linalg.solve(T, intersect_lines(np.cross(p, q)))
     return v / np.linalg.norm(v)
