@@ -1,4 +1,4 @@
-"""The ``vsynth`` command line: ``demo``, ``experiment`` and ``synth``.
+"""The ``vsynth`` command line: ``demo``, ``experiment``, ``real`` and ``synth``.
 
 Invalid input or a degenerate configuration ends the run with one line on stderr naming the
 key or the problem, exit status 2, and no output file.
@@ -82,7 +82,7 @@ def _synth(args) -> None:
 
     scene = load_scene(args.scene)
     x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
-    options = dict(refine=True, threshold=args.threshold, seed=args.seed, device=args.device) if args.refine else {}
+    options = dict(refine=True, threshold=args.threshold, seed=args.seed) if args.refine else {}
     vs = ViewSynthesis.fit(x_i, x_j, method=args.method, motion=args.motion, **options, **scene)
     t = np.asarray(args.t, dtype=np.float64)
     x_t = vs.transfer(t, device=args.device, dtype=args.dtype)
