@@ -3,50 +3,25 @@
 For each trial the scene is observed with Gaussian noise (Sec. 6.2), every method is fitted
 on the same observation, the 11 object points are transferred to every t by the Warp
 kernels and compared with the ground truth of Eq. 22; the error of Eq. 43 is summarised as
-RMSE and mean over the trials.
+RMSE and mean over the trials — the engine of the experiments (:mod:`vsynth.montecarlo`),
+with one noise generator drawn in turn and the kernels for the transfer.
 """
 
 from __future__ import annotations
 
 import csv
 import os
-from dataclasses import dataclass
 
 import numpy as np
 from tqdm import tqdm
 
 from ._io import atomic_path
-from .errors import VSynthError
-from .pipeline import ViewSynthesis
+from .montecarlo import Config, Tally, device_transfer, run_trials
+from .reports import pyplot, save
 from .synthetic import Scene, paper_scene
 
 #: Display order of the A∞ sources.
 DEMO_METHODS = ("ppm", "vp3", "plnvp", "pln")
-
-
-@dataclass
-class Errors:
-    """Eq. 43 distances of the evaluation points for one method: (trials, K, points)."""
-
-    method: str
-    distances: np.ndarray  # (trials_ok, K, M)
-    failures: dict[str, int]  # exception class name → count
-
-    @property
-    def rmse(self) -> np.ndarray:
-        return (
-            np.sqrt(np.mean(self.distances**2, axis=(0, 2)))
-            if len(self.distances)
-            else np.full(self.distances.shape[1], np.nan)
-        )
-
-    @property
-    def mean(self) -> np.ndarray:
-        return np.mean(self.distances, axis=(0, 2)) if len(self.distances) else np.full(self.distances.shape[1], np.nan)
-
-    @property
-    def n_failed(self) -> int:
-        return sum(self.failures.values())
 
 
 def synthetic_errors(
@@ -60,25 +35,15 @@ def synthetic_errors(
     motion="closed",
     device=None,
     progress=True,
-) -> dict[str, Errors]:
-    """Monte-Carlo distances (Eq. 43) of the scene's object points for each method."""
-    t = np.asarray(t, dtype=np.float64)
-    obj = scene.object_index
-    truth = scene.ground_truth(t, scene.points[obj])  # (K,M,2)
-    found = {m: [] for m in methods}
-    failures = {m: {} for m in methods}
-    for _ in tqdm(range(trials), desc=f"σ = {sigma:g} px", unit="trial", disable=not progress, leave=False):
-        obs = scene.observe(sigma, rng)
-        for m in methods:
-            try:
-                vs = ViewSynthesis.fit(obs.x_i, obs.x_j, method=m, motion=motion, **obs.fit_arguments())
-                x_t = vs.transfer(t, obs.x_i[obj], obs.x_j[obj], device=device)
-            except VSynthError as exc:
-                name = type(exc).__name__
-                failures[m][name] = failures[m].get(name, 0) + 1
-                continue
-            found[m].append(np.linalg.norm(x_t - truth, axis=-1))
-    return {m: Errors(m, np.array(found[m]).reshape(-1, len(t), len(obj)), failures[m]) for m in methods}
+) -> dict[str, Tally]:
+    """Monte-Carlo distances (Eq. 43) of the scene's object points for each method: the
+    observations drawn from ``rng`` in turn, transferred by the Warp kernels on ``device``."""
+    observations = ((0, scene.observe(sigma, rng)) for _ in range(trials))
+    observations = tqdm(observations, total=trials, desc=f"σ = {sigma:g} px", unit="trial", disable=not progress,
+                        leave=False)  # fmt: skip
+    configs = [Config(m, motion) for m in methods]
+    tallies = run_trials(scene, observations, configs, t, transfer=device_transfer(device))
+    return {c.method: tallies[c] for c in configs}
 
 
 def run_demo(
@@ -90,7 +55,7 @@ def run_demo(
     motion: str = "closed",
     device=None,
     progress: bool = True,
-) -> dict[str, Errors]:
+) -> dict[str, Tally]:
     """Run the demo, print its table, write ``demo_rmse.csv`` and ``demo_rmse.png``."""
     t = np.linspace(0.0, 1.0, 11)
     scene = paper_scene()
@@ -119,35 +84,31 @@ def run_demo(
     return errors
 
 
-def format_table(t, errors: dict[str, Errors]) -> str:
+def format_table(t, errors: dict[str, Tally]) -> str:
     head = f"{'t':>5} " + " ".join(f"{m:>10}" for m in errors)
     rows = [head]
     for k, tk in enumerate(t):
         rows.append(f"{tk:5.2f} " + " ".join(f"{e.rmse[k]:10.3f}" for e in errors.values()))
-    rows.append(f"{'fail':>5} " + " ".join(f"{e.n_failed:10d}" for e in errors.values()))
+    rows.append(f"{'fail':>5} " + " ".join(f"{e.failed:10d}" for e in errors.values()))
     return "\n".join(rows)
 
 
-def write_csv(path: str, t, errors: dict[str, Errors], sigma: float) -> None:
+def write_csv(path: str, t, errors: dict[str, Tally], sigma: float) -> None:
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["method", "sigma_px", "t", "rmse_px", "mean_px", "trials_ok", "trials_failed"])
         for m, e in errors.items():
             for k, tk in enumerate(t):
                 w.writerow(
-                    [m, sigma, f"{tk:.4f}", f"{e.rmse[k]:.6f}", f"{e.mean[k]:.6f}", len(e.distances), e.n_failed]
+                    [m, sigma, f"{tk:.4f}", f"{e.rmse[k]:.6f}", f"{e.mean[k]:.6f}", e.trials - e.failed, e.failed]
                 )
 
 
-def plot_rmse(path: str, t, errors: dict[str, Errors], title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def plot_rmse(path: str, t, errors: dict[str, Tally], title: str) -> None:
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     for m, e in errors.items():
-        ax.plot(t, e.rmse, marker="o", ms=3, label=f"{m} ({e.n_failed} failed)" if e.n_failed else m)
+        ax.plot(t, e.rmse, marker="o", ms=3, label=f"{m} ({e.failed} failed)" if e.failed else m)
     ax.set_xlabel("t")
     ax.set_ylabel("RMSE of the object points (px)")
     ax.set_yscale("log")
@@ -155,6 +116,4 @@ def plot_rmse(path: str, t, errors: dict[str, Errors], title: str) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    save(fig, path)
