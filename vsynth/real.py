@@ -1,13 +1,15 @@
 """``vsynth real``: view synthesis on a pair of VGG Oxford views, and its evaluation.
 
-1. Correspondences of the pair from the n-view tables; F robustly (MSAC + ML).
+1. Correspondences of the pair from the n-view tables; F robustly (MSAC + ML), once: the
+   segmentation and every fit below share it (:func:`vsynth.estimates.estimate_epipolar`).
 2. Planes: from the 3D points (``3d``) or from the images alone (``auto``), see
    :mod:`vsynth.planes`; parallel pairs by the homology test; the two pairs (``pln``) whose
    pencils meet best, or the strongest pair plus the vanishing points of the matched
    segments (``plnvp``).
 3. The pipeline (refined by default) and, beside it, A∞ from the camera matrices (``ppm``,
    the floor of what a better A∞ could give).
-4. Ground truth by Eq. 22 from the given cameras (made metric, ``K [R | t]``) and 3D points:
+4. Ground truth by Eq. 22 (:func:`vsynth.synthetic.ground_truth`) from the given cameras
+   (made metric, ``K [R | t]``) and 3D points:
    RMSE, median and 95th percentile over all points seen in both views.
 5. Held-out frames between the two views: t from where their camera centres lie along the
    path, transferred points against the corners actually observed there; the floor is the
@@ -25,9 +27,8 @@ import numpy as np
 from .conventions import homogeneous, normalizing_similarity
 from .datasets import VGGSet
 from .errors import DegenerateConfiguration, InvalidInput, NotParallel, VSynthError
-from .fundamental import epipoles_from_fundamental
+from .estimates import estimate_epipolar
 from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_planes, pencil_residual
-from .motion import matrix_power
 from .pipeline import ViewSynthesis
 from .planes import (
     MAX_NORMAL_ANGLE_DEG,
@@ -41,8 +42,7 @@ from .planes import (
     vanishing_line_sine,
     vanishing_point_pairs,
 )
-from .refine import refine_fundamental
-from .robust import fundamental_matrix_msac
+from .synthetic import ground_truth
 
 #: Inlier threshold of the image-only plane segmentation, in multiples of the inlier
 #: threshold of F (3σ̂ of the Sampson distances): a plane's transfer error adds its own
@@ -75,14 +75,6 @@ class Evaluation:
     heldout: list = field(default_factory=list)  # per frame: view, t, n, and (rmse, median, p95) of each source
     note: str = ""
     attempts: int = 1  # segmentations sampled (pln: until two pairs meet, at most SEGMENTATION_ATTEMPTS)
-
-
-def ground_truth(P_a, P_b, X, t) -> np.ndarray:
-    """Eq. 22: ``dehom([I|0] T_ab^t T_a X)`` for metric cameras ``K [R | t]`` → (K, N, 2)."""
-    T_a, T_b = (np.vstack([P, [0.0, 0.0, 0.0, 1.0]]) for P in (P_a, P_b))
-    X_a = homogeneous(X) @ T_a.T
-    y = np.einsum("kab,nb->kna", matrix_power(T_b @ np.linalg.inv(T_a), t)[:, :3, :], X_a)
-    return y[..., :2] / y[..., 2:]
 
 
 def _stats(d: np.ndarray) -> tuple[float, float, float]:
@@ -176,9 +168,8 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     X = data.metric_points[ids]
     ev = Evaluation(data.name, (a, b), t, method, planes, len(ids))
     rng = np.random.default_rng(seed)
-    robust = fundamental_matrix_msac(x_i, x_j, rng)
-    F = refine_fundamental(robust.model, x_i[robust.inliers], x_j[robust.inliers])
-    _, e_ji = epipoles_from_fundamental(F)
+    epipolar = estimate_epipolar(x_i, x_j, refine=True, rng=rng)  # F once per pair: the fits below reuse it
+    F, e_ji = epipolar.F_pixels, epipolar.e_ji_pixels
     seg_i, seg_j, _ = data.line_matches(a, b)
     slab = 0.015 * np.median((homogeneous(X) @ P_a.T)[:, 2])  # 3D plane threshold: 1.5 % of the depth
     for attempt in range(1, (SEGMENTATION_ATTEMPTS if method == "pln" else 1) + 1):  # noqa: B007 (read after)
@@ -188,7 +179,7 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
                                          min_points=10, pixel_threshold=3.0)  # fmt: skip
         vanishing = vanishing_point_pairs(seg_i, seg_j, rng)
         if planes == "auto":
-            threshold = AUTO_THRESHOLD * robust.threshold
+            threshold = AUTO_THRESHOLD * epipolar.threshold_pixels
             found = planes_from_images(x_i, x_j, F, rng, vanishing=vanishing, threshold=threshold)
         decisions = parallel_pairs(found, x_i, seg_i, seg_j, rng, vanishing=vanishing, epipole_j=e_ji) if found else []
         labels = labels_of(found, len(ids))
@@ -204,9 +195,10 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     ev.planes = [(p.label, len(p.members), p.orientation) for p in found]
     ev.decisions = decisions
     truth = ground_truth(P_a, P_b, X, [t])[0]
-    fit_args = dict(plane=labels, refine=refine, seed=seed)
+    shared = dict(refine=refine, seed=seed, epipolar=epipolar if refine else None)
+    fit_args = dict(plane=labels, **shared)
     # the floor: A∞ from the camera matrices
-    floor = ViewSynthesis.fit(x_i, x_j, method="ppm", P_i=P_a, P_j=P_b, refine=refine, seed=seed)
+    floor = ViewSynthesis.fit(x_i, x_j, method="ppm", P_i=P_a, P_j=P_b, **shared)
     ev.floor = dict(
         zip(("rmse", "median", "p95"), _stats(np.linalg.norm(floor.transfer(t, dtype=np.float64)[0] - truth, axis=1)))
     )

@@ -15,7 +15,7 @@ import numpy as np
 
 from .conventions import dehomogenize, homogeneous
 from .motion import matrix_power
-from .vanishing import vanishing_point_from_segments
+from .vanishing import intersect_segments
 
 # Faces of the box [-1, 1]³ (before its scaling and pose): label → (axis, side).
 # Labels 0/1 are the faces x = ±1, 2/3 the faces z = ±1; y is the box's vertical axis.
@@ -175,23 +175,35 @@ class Scene:
             measured.append((x, v))
         (x_i, v_i), (x_j, v_j) = measured
         s_i, s_j = self.segments(v_i), self.segments(v_j)
-        vp_i = np.array([vanishing_point_from_segments(s) for s in s_i])
-        vp_j = np.array([vanishing_point_from_segments(s) for s in s_j])
+        vp_i = np.array([intersect_segments(s) for s in s_i])
+        vp_j = np.array([intersect_segments(s) for s in s_j])
         plane, parallel = self.plane.copy(), self.parallel.copy()
         return Observation(x_i, x_j, plane, parallel, vp_i, vp_j, self.reference, self.P_i, self.P_j, s_i, s_j)
 
     def motion(self) -> np.ndarray:
         """``T_ij = T_j T_i⁻¹`` with ``T_k = [[P_k], [0 0 0 1]]`` (Sec. 5)."""
-        T_i, T_j = (np.vstack([P, [0.0, 0.0, 0.0, 1.0]]) for P in (self.P_i, self.P_j))
-        return T_j @ np.linalg.inv(T_i)
+        return rigid_motion(self.P_i, self.P_j)
 
     def ground_truth(self, t, X: np.ndarray | None = None) -> np.ndarray:
         """Eq. 22, ``x_gt(t) = dehom([I|0] T_ij^t T_i X)`` → (K, N, 2); default X: all points."""
-        X = self.points if X is None else X
-        T_i = np.vstack([self.P_i, [0.0, 0.0, 0.0, 1.0]])
-        X_i = homogeneous(X) @ T_i.T  # (N,4) = [z_i x_i; 1]
-        y = np.einsum("kab,nb->kna", matrix_power(self.motion(), t)[:, :3, :], X_i)
-        return y[..., :2] / y[..., 2:]
+        return ground_truth(self.P_i, self.P_j, self.points if X is None else X, t)
+
+
+def rigid_motion(P_i: np.ndarray, P_j: np.ndarray) -> np.ndarray:
+    """``T_ij = T_j T_i⁻¹`` with ``T_k = [[P_k], [0 0 0 1]]`` (Sec. 5) for metric cameras
+    ``K [R | t]`` (3, 4)."""
+    T_i, T_j = (np.vstack([P, [0.0, 0.0, 0.0, 1.0]]) for P in (P_i, P_j))
+    return T_j @ np.linalg.inv(T_i)
+
+
+def ground_truth(P_i: np.ndarray, P_j: np.ndarray, X: np.ndarray, t) -> np.ndarray:
+    """Eq. 22, ``x_gt(t) = dehom([I|0] T_ij^t T_i X)`` → (K, N, 2): the points X (N, 3) seen by
+    the camera moving along the SE(3) geodesic between the metric cameras ``K [R | t]`` P_i
+    and P_j (its rotation the SLERP, its centre a screw)."""
+    T_i = np.vstack([P_i, [0.0, 0.0, 0.0, 1.0]])
+    X_i = homogeneous(X) @ T_i.T  # (N,4) = [z_i x_i; 1]
+    y = np.einsum("kab,nb->kna", matrix_power(rigid_motion(P_i, P_j), t)[:, :3, :], X_i)  # Eq. 22
+    return y[..., :2] / y[..., 2:]
 
 
 def _scene(K, pose_i, pose_j, box_scale, box_rotation, box_center, object_points, reference, grid, image_size) -> Scene:
