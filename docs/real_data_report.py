@@ -22,10 +22,10 @@ from vsynth.datasets import VGGSet
 from vsynth.fundamental import epipoles_from_fundamental
 from vsynth.homography import homography_from_fundamental
 from vsynth.infinite import infinite_homography_from_cameras
-from vsynth.planes import vanishing_line_sine
 from vsynth.real import SEGMENTATION_ATTEMPTS, evaluate_pair, format_evaluation, ground_truth, plot_pair
 from vsynth.refine import refine_fundamental
 from vsynth.robust import fundamental_matrix_msac
+from vsynth.vanishing import vanishing_line_sine
 
 PAIRS = {
     "oxford_corridor": [("000", "002"), ("000", "004"), ("000", "006"), ("002", "006")],

@@ -1,17 +1,10 @@
 import numpy as np
 import pytest
-from conftest import SCENES
+from conftest import SCENES, true_fundamental  # test_correction.py imports it from here too
 
 from vsynth import DegenerateConfiguration, InvalidInput
-from vsynth.conventions import homogeneous, skew
+from vsynth.conventions import homogeneous
 from vsynth.fundamental import epipoles_from_fundamental, fundamental_matrix_from_correspondences
-
-
-def true_fundamental(scene):
-    """F from the cameras: F = [e_ji]× P_j P_i⁺ (HZ Eq. 9.1)."""
-    C = np.linalg.svd(scene.P_i)[2][-1]  # centre of camera i
-    e_ji = scene.P_j @ C
-    return skew(e_ji) @ scene.P_j @ np.linalg.pinv(scene.P_i)
 
 
 @pytest.mark.parametrize("name,scene", SCENES)

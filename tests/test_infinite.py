@@ -1,8 +1,6 @@
-import dataclasses
-
 import numpy as np
 import pytest
-from conftest import SCENES
+from conftest import SCENES, tilted_scene
 
 from vsynth import DegenerateConfiguration, InvalidInput
 from vsynth.conventions import normalizing_similarity
@@ -88,14 +86,6 @@ def test_coincident_planes_and_pairs_parallel_to_each_other(setup):
         )
     with pytest.raises(InvalidInput, match="two"):
         infinite_homography_from_parallel_planes([(setup.H[0], setup.H[1])], setup.e_ji, *setup.x0)
-
-
-def tilted_scene(scene, slope=0.4):
-    """Plane 3 (z = −1) tilted about the x axis: z = −1 + slope·y, no longer parallel to plane 2."""
-    points = scene.points.copy()
-    on = scene.plane == 3
-    points[on, 2] = -1.0 + slope * points[on, 1]
-    return dataclasses.replace(scene, points=points)
 
 
 def test_pairs_that_are_not_parallel_do_not_meet(paper):

@@ -3,8 +3,7 @@ and random ones, against the ground truth of Eq. 22."""
 
 import numpy as np
 import pytest
-from conftest import SCENES, TIMES, TRANSFER_TOL
-from test_infinite import tilted_scene
+from conftest import SCENES, TIMES, TRANSFER_TOL, tilted_scene
 
 from vsynth import DegenerateConfiguration, InvalidInput, NoPrincipalLogarithm, ViewSynthesis
 from vsynth.pipeline import METHODS, MOTIONS

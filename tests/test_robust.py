@@ -3,8 +3,7 @@ unmoved by gross outliers."""
 
 import numpy as np
 import pytest
-from conftest import SCENES, TIMES, TRANSFER_TOL
-from test_fundamental import true_fundamental
+from conftest import SCENES, TIMES, TRANSFER_TOL, true_fundamental
 
 from vsynth import ViewSynthesis
 from vsynth.conventions import apply_homography
@@ -184,7 +183,8 @@ def test_refined_pln_fits_every_pair_and_family(paper, rng):
 def test_vanishing_line_sine_tells_parallel_planes(paper):
     from vsynth.conventions import normalizing_similarity
     from vsynth.homography import homography_from_fundamental
-    from vsynth.planes import MAX_VANISHING_LINE_SINE, vanishing_line_sine
+    from vsynth.parallel import MAX_VANISHING_LINE_SINE
+    from vsynth.vanishing import vanishing_line_sine
 
     obs = paper.observe(0.0)
     F = true_fundamental(paper)

@@ -3,7 +3,8 @@
 Public (validate, then call the worker) → worker (trusts its inputs):
 :func:`homography_from_correspondences` → :func:`normalized_dlt`,
 :func:`homography_from_fundamental` → :func:`compatible_homography`,
-:func:`dlt_homography` → :func:`homogeneous_dlt`.
+:func:`dlt_homography` → :func:`homogeneous_dlt`, :func:`homology_strength` →
+:func:`homology_ratio` (two plane homographies: the planar homology between them).
 """
 
 from __future__ import annotations
@@ -109,3 +110,29 @@ def compatible_homography(F: np.ndarray, e: np.ndarray, x_i: np.ndarray, x_j: np
     v_n, *_ = np.linalg.lstsq(homogeneous(x_i) @ T.T, mu0, rcond=None)  # conditioned: vᵀx = v_nᵀ(T x)
     A = A0 + np.outer(e, T.T @ v_n)
     return A / np.linalg.norm(A)
+
+
+#: Smallest |μ − 1| of the homology of two planes for a usable parallel pair (below it the
+#: planes are too close, or the motion parallel to them: one plane found twice, or degenerate).
+MIN_HOMOLOGY_STRENGTH = 0.01
+
+
+def homology_strength(A_pi, A_omega) -> float:
+    """|μ − 1| of the planar homology ``A(ω)⁻¹ A(π)`` of two plane homographies (3, 3).
+
+    The homology has a double eigenvalue (its axis: fixed points) and a single one (its
+    vertex, the epipole); μ is their ratio.
+    """
+    A_pi, A_omega = check_matrix(A_pi, "A_pi", (3, 3)), check_matrix(A_omega, "A_omega", (3, 3))
+    return homology_ratio(A_pi, A_omega)
+
+
+def homology_ratio(A_pi: np.ndarray, A_omega: np.ndarray) -> float:
+    """Worker of :func:`homology_strength`."""
+    H = np.linalg.solve(A_omega, A_pi)
+    w = np.linalg.eigvals(H / np.cbrt(np.linalg.det(H)))
+    # the single eigenvalue is the one farthest from the other two
+    spread = [abs(w[k] - w[(k + 1) % 3]) + abs(w[k] - w[(k + 2) % 3]) for k in range(3)]
+    single = int(np.argmax(spread))
+    lam = np.delete(w, single).mean()
+    return float(abs(w[single] / lam - 1))

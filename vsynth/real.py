@@ -3,7 +3,7 @@
 1. Correspondences of the pair from the n-view tables; F robustly (MSAC + ML), once: the
    segmentation and every fit below share it (:func:`vsynth.estimates.estimate_epipolar`).
 2. Planes: from the 3D points (``3d``) or from the images alone (``auto``), see
-   :mod:`vsynth.planes`; parallel pairs by the homology test; the two pairs (``pln``) whose
+   :mod:`vsynth.planes`; parallel pairs by the homology test (:mod:`vsynth.parallel`); the two pairs (``pln``) whose
    pencils meet best, or the strongest pair plus the vanishing points of the matched
    segments (``plnvp``).
 3. The pipeline (refined by default) and, beside it, A∞ from the camera matrices (``ppm``,
@@ -29,20 +29,11 @@ from .datasets import VGGSet
 from .errors import DegenerateConfiguration, InvalidInput, NotParallel, VSynthError
 from .estimates import estimate_epipolar
 from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_planes, pencil_residual
+from .parallel import MAX_NORMAL_ANGLE_DEG, MAX_VANISHING_LINE_SINE, normal_angle_deg, parallel_pairs
 from .pipeline import ViewSynthesis
-from .planes import (
-    MAX_NORMAL_ANGLE_DEG,
-    MAX_VANISHING_LINE_SINE,
-    dominant_directions,
-    labels_of,
-    normal_angle_deg,
-    parallel_pairs,
-    planes_from_images,
-    planes_from_points3d,
-    vanishing_line_sine,
-    vanishing_point_pairs,
-)
+from .planes import dominant_directions, labels_of, planes_from_images, planes_from_points3d
 from .synthetic import ground_truth
+from .vanishing import vanishing_line_sine, vanishing_point_pairs
 
 #: Inlier threshold of the image-only plane segmentation, in multiples of the inlier
 #: threshold of F (3σ̂ of the Sampson distances): a plane's transfer error adds its own

@@ -47,8 +47,14 @@ class RobustFit:
     iterations: int  # hypotheses drawn
 
 
-def _required_iterations(inlier_ratio: float, sample_size: int, confidence: float) -> float:
-    good = inlier_ratio**sample_size
+def _cost(r: np.ndarray, threshold: float) -> np.ndarray:
+    """MSAC's truncated quadratic loss; a non-finite residual scores as an outlier."""
+    return np.where(np.isfinite(r), np.minimum(r**2, threshold**2), threshold**2)
+
+
+def _required_iterations(good: float, confidence: float) -> float:
+    """Hypotheses to draw for ``confidence`` of one all-inlier sample, each one with
+    probability ``good``."""
     if good <= 0:
         return np.inf
     if good >= 1:
@@ -61,30 +67,37 @@ def msac(
     sample_size: int,
     hypotheses: Callable[[np.ndarray], np.ndarray],
     residuals: Callable[[np.ndarray], np.ndarray],
-    refit: Callable[[np.ndarray], np.ndarray],
+    refit: Callable[[np.ndarray, np.ndarray], np.ndarray],
     threshold: float,
     rng: np.random.Generator,
     *,
     confidence: float = 0.999,
     max_iterations: int = 5000,
     min_iterations: int = 2 * _BATCH,
+    success: Callable[[float], float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Generic MSAC with local optimisation.
 
+    n : number of data; sample_size (< n or == n) : indices per hypothesis.
     hypotheses : (B, sample_size) index array → (B, …) models (NaN where degenerate).
     residuals : (B, …) models → (B, n) absolute residuals.
-    refit : (n,) bool inlier mask → one model (…), by least squares on the inliers.
+    refit : ((n,) bool inlier mask, the model it refines) → one model (…), by least squares
+        on the inliers.
+    success : inlier ratio w → probability that one hypothesis is all-inlier, which sets the
+        adaptive number of iterations; default ``w ** sample_size``.
 
     Returns (model, inliers, iterations).
     """
+    success = success or (lambda w: w**sample_size)
+    kth = sample_size if sample_size < n else n - 1  # the sample_size smallest keys either way
     best_score, best_model, drawn = np.inf, None, 0
     needed = float(min_iterations)
     while drawn < min(max(needed, min_iterations), max_iterations):
-        samples = np.argpartition(rng.random((_BATCH, n)), sample_size, axis=1)[:, :sample_size]
+        samples = np.argpartition(rng.random((_BATCH, n)), kth, axis=1)[:, :sample_size]
         models = hypotheses(samples)
         drawn += _BATCH
         r = residuals(models)  # (B,n)
-        scores = np.where(np.isfinite(r), np.minimum(r**2, threshold**2), threshold**2).sum(axis=1)
+        scores = _cost(r, threshold).sum(axis=1)
         k = int(np.argmin(scores))
         if scores[k] >= best_score:
             continue
@@ -94,17 +107,17 @@ def msac(
             if inliers.sum() <= sample_size:
                 break
             try:
-                candidate = refit(inliers)
+                candidate = refit(inliers, model)
             except (DegenerateConfiguration, np.linalg.LinAlgError):
                 break
             r_c = residuals(candidate[None])[0]
-            s_c = np.where(np.isfinite(r_c), np.minimum(r_c**2, threshold**2), threshold**2).sum()
+            s_c = _cost(r_c, threshold).sum()
             if s_c >= score:
                 break
             model, score = candidate, s_c
         best_score, best_model = score, model
         ratio = float(np.mean(residuals(best_model[None])[0] < threshold))
-        needed = _required_iterations(ratio, sample_size, confidence)
+        needed = _required_iterations(success(ratio), confidence)
     if best_model is None:
         raise DegenerateConfiguration("robust fit: every sample was degenerate")
     inliers = residuals(best_model[None])[0] < threshold
@@ -121,12 +134,12 @@ def _robust(n, sample_size, hypotheses, residuals, refit, threshold, rng, min_in
     median_factor, quantile = _RESIDUAL_LAW[dof]
     if threshold is None:
         _, inliers, _ = msac(n, sample_size, hypotheses, residuals, refit, initial, rng)
-        r = residuals(refit(inliers)[None])[0][inliers]
+        r = residuals(refit(inliers, None)[None])[0][inliers]
         threshold = float(np.clip(quantile * np.median(r) / median_factor, 1e-3 * initial, initial))
     model, inliers, drawn = msac(n, sample_size, hypotheses, residuals, refit, threshold, rng)
     if inliers.sum() < min_inliers:
         raise DegenerateConfiguration(f"{what}: only {int(inliers.sum())} inliers, at least {min_inliers} are needed")
-    model = refit(inliers)
+    model = refit(inliers, model)
     r = residuals(model[None])[0]
     inliers = r < threshold
     return RobustFit(model, inliers, threshold, float(np.median(r[inliers])) / median_factor, drawn)
@@ -191,7 +204,7 @@ def msac_fundamental(x_i, x_j, rng, *, threshold=None, initial_threshold: float 
         F = T_j.T @ F @ T_i
         return F / np.linalg.norm(F, axis=(1, 2), keepdims=True)
 
-    def refit(inliers):
+    def refit(inliers, model=None):
         return eight_point(x_i[inliers], x_j[inliers])
 
     residuals = lambda F: sampson_distances(F, p, q)  # noqa: E731
@@ -247,7 +260,7 @@ def msac_homography(F, e, x_i, x_j, rng, *, threshold=None, initial_threshold: f
         y = p @ A.transpose(0, 2, 1)  # (B,N,3)
         return np.linalg.norm(y[..., :2] / y[..., 2:] - x_j, axis=-1)
 
-    def refit(inliers):
+    def refit(inliers, model=None):
         return compatible_homography(F, e, x_i[inliers], x_j[inliers])
 
     return _robust(
