@@ -139,3 +139,57 @@ def test_transfer_arguments(paper):
         vs.transfer(0.5, obs.x_i)
     with pytest.raises(InvalidInput, match="t: contains NaN"):
         vs.transfer([0.5, np.nan])
+
+
+@pytest.mark.parametrize("refine", [False, True])
+@pytest.mark.parametrize("method", METHODS)
+def test_a_fit_validates_each_input_once(paper, rng, monkeypatch, method, refine):
+    """Validation at the public edge only: every array check of vsynth._checks converts through
+    as_float_array once, so its calls count the validation passes. A fit with every cue makes
+    12 (x_i, x_j, vp_i, vp_j, P_i, P_j and 3 + 3 segment sets), whatever the method or mode —
+    MSAC, the refits and the refinement call unchecked workers (before issue 11: 20 to 163)."""
+    import vsynth._checks
+
+    calls = []
+    original = vsynth._checks.as_float_array
+    monkeypatch.setattr(vsynth._checks, "as_float_array", lambda *a, **k: calls.append(a[1]) or original(*a, **k))
+    obs = paper.observe(1.0, rng)
+    ViewSynthesis.fit(obs.x_i, obs.x_j, method=method, refine=refine, **obs.fit_arguments())
+    assert len(calls) == 12, calls
+    assert sorted(set(calls)) == sorted(
+        ["x_i", "x_j", "vp_i", "vp_j", "P_i", "P_j"] + [f"vp_segments_{v}[{k}]" for v in "ij" for k in range(3)]
+    )
+
+
+def test_an_epipolar_fit_is_estimated_once_and_shared(paper, rng):
+    """vsynth real's route: F estimated first (to segment planes with it), then every fit
+    reuses it — the same result as a fit that estimates F itself."""
+    from vsynth.estimates import estimate_epipolar
+
+    obs = paper.observe(1.0, rng)
+    args = obs.fit_arguments()
+    for refine in (False, True):
+        epipolar = estimate_epipolar(obs.x_i, obs.x_j, refine=refine, seed=3)
+        shared = ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=refine, seed=3, epipolar=epipolar, **args)
+        alone = ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=refine, seed=3, **args)
+        assert np.array_equal(shared.M, alone.M) and np.array_equal(shared.inliers, alone.inliers)
+        assert np.array_equal(epipolar.F_pixels, alone.F)
+    with pytest.raises(InvalidInput, match="epipolar: a refined fit, but refine=False"):
+        ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", epipolar=epipolar, **args)
+    with pytest.raises(InvalidInput, match="epipolar: estimated from other correspondences"):
+        ViewSynthesis.fit(obs.x_i + 1.0, obs.x_j, method="pln", refine=True, epipolar=epipolar, **args)
+    with pytest.raises(InvalidInput, match="threshold: applies to the estimate of F"):
+        ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True, threshold=2.0, epipolar=epipolar, **args)
+
+
+def test_view_synthesis_declares_its_fields(paper):
+    import dataclasses
+
+    obs = paper.observe(0.0)
+    vs = ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", **obs.fit_arguments())
+    names = [f.name for f in dataclasses.fields(ViewSynthesis)]
+    assert names == ["F", "e_ij", "e_ji", "A_inf", "epipole", "beta", "D", "V", "M", "x_i", "x_j", "mu", "reference",
+                     "method", "motion", "refine", "frame", "inliers", "plane_inliers", "vanishing_points_used"]  # fmt: skip
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        vs.M = np.eye(4)
+    assert repr(vs).startswith("ViewSynthesis(method='pln'")

@@ -18,9 +18,11 @@ take any real square matrix.
 from __future__ import annotations
 
 import functools
+import warnings
 
 import numpy as np
 import scipy.linalg
+from threadpoolctl import ThreadpoolController
 
 from ._checks import as_float_array, check_matrix, check_times, require_finite
 from ._guards import nonsingular_determinant
@@ -29,6 +31,9 @@ from .errors import DegenerateConfiguration, InvalidInput, NoPrincipalLogarithm
 
 # |Im λ| / |λ| below which an eigenvalue with Re λ <= 0 counts as on the negative real axis.
 _NEGATIVE_AXIS_TOL = 1e-9
+# SciPy's logm and expm of 4×4 matrices run under one BLAS thread: OpenBLAS threads only cost
+# there (busy 2-core machine: logm 1.5 vs 84 ms, expm 0.011 vs 16 ms); the limit costs 13 µs.
+_BLAS = ThreadpoolController()
 
 
 def scale_epipole(A_inf, e_ji, x0_i, x0_j) -> tuple[np.ndarray, float]:
@@ -198,7 +203,11 @@ def principal_logarithm(M) -> np.ndarray:
 def _principal_logarithm(data: bytes, n: int) -> np.ndarray:
     M = np.frombuffer(data, dtype=np.float64).reshape(n, n)
     require_principal_logarithm(M)
-    L = scipy.linalg.logm(M)
+    with _BLAS.limit(limits=1, user_api="blas"), warnings.catch_warnings():
+        # its error estimate warns above 1000 ε (seen: 2.7e-13 on a 40 %-outlier fit); the
+        # residual ‖expm(L) − M‖/‖M‖ on this project's matrices stays below 3e-15
+        warnings.filterwarnings("ignore", "logm result may be inaccurate", RuntimeWarning)
+        L = scipy.linalg.logm(M)
     if np.iscomplexobj(L):  # older SciPy: no eigenvalue on the negative axis, so the log is real
         L = L.real
     L = np.array(L, dtype=np.float64)
@@ -231,7 +240,8 @@ def powers(M: np.ndarray, t: np.ndarray) -> np.ndarray:
     # evens out pixel-scale entries (10³) against projective ones (10⁻⁴).
     B, (d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
     L = principal_logarithm(B)
-    return d[:, None] * scipy.linalg.expm(t[:, None, None] * L) / d
+    with _BLAS.limit(limits=1, user_api="blas"):
+        return d[:, None] * scipy.linalg.expm(t[:, None, None] * L) / d
 
 
 def transfer_matrices(M, t) -> np.ndarray:

@@ -1,0 +1,85 @@
+"""The maximum-likelihood refinements on their own: exact without noise, better than their
+start with it, and their inputs checked."""
+
+import numpy as np
+import pytest
+from conftest import true_fundamental
+
+from vsynth import DegenerateConfiguration, InvalidInput
+from vsynth.conventions import skew
+from vsynth.fundamental import epipoles_from_fundamental
+from vsynth.homography import homography_from_fundamental
+from vsynth.infinite import infinite_homography_from_cameras
+from vsynth.refine import (
+    VanishingConstraint,
+    compatible_vector,
+    parallel_families,
+    plane_vector,
+    refine_fundamental,
+    refine_infinite_homography,
+)
+
+
+def _planes(obs):
+    return {k: (obs.x_i[obs.plane == k], obs.x_j[obs.plane == k]) for k in range(4)}
+
+
+def test_refined_infinite_homography_is_exact_without_noise(paper):
+    obs = paper.observe(0.0)
+    F = true_fundamental(paper)
+    _, e = epipoles_from_fundamental(F)
+    A = infinite_homography_from_cameras(paper.P_i, paper.P_j)
+    start = A + np.outer(e, [1e-4, -2e-4, 0.05])  # a compatible homography off A∞
+    for pairs, vanishing in (
+        ([(0, 1), (2, 3)], ()),
+        ([(0, 1)], [VanishingConstraint(vp_i=obs.vp_i[0], vp_j=obs.vp_j[0])]),
+    ):
+        got = refine_infinite_homography(F, e, start, _planes(obs), pairs, vanishing)
+        assert abs(np.linalg.det(got.A_inf) - 1) < 1e-12
+        assert np.abs(got.A_inf - A).max() < 1e-8 * np.abs(A).max()
+        assert all(rms < 1e-6 for rms in got.plane_rms.values())
+
+
+def test_plane_and_compatible_vectors_agree(paper):
+    obs = paper.observe(0.0)
+    F = true_fundamental(paper)
+    _, e = epipoles_from_fundamental(F)
+    A0 = skew(e) @ F
+    on = obs.plane == 2
+    H = homography_from_fundamental(F, e, obs.x_i[on], obs.x_j[on])
+    v = plane_vector(A0, e, obs.x_i[on], obs.x_j[on])
+    w = compatible_vector(A0, e, H)
+    B = A0 + np.outer(e, v)
+    assert np.abs(B / np.linalg.norm(B) - np.sign(B.ravel() @ H.ravel()) * H).max() < 1e-9
+    assert np.abs(v - w).max() < 1e-9 * np.abs(v).max()
+
+
+def test_refine_fundamental_lowers_the_sampson_cost_and_keeps_rank_two(paper, rng):
+    from vsynth.robust import sampson_distances
+
+    obs = paper.observe(1.0, rng)
+    F0 = true_fundamental(paper) + rng.normal(0, 1e-9, (3, 3))  # a start near the truth
+    F = refine_fundamental(F0, obs.x_i, obs.x_j)
+    p, q = (np.c_[x, np.ones(len(x))] for x in (obs.x_i, obs.x_j))
+    cost = lambda G: (sampson_distances(G[None] / np.linalg.norm(G), p, q) ** 2).sum()  # noqa: E731
+    assert cost(F) <= cost(F0) and np.linalg.matrix_rank(F, tol=1e-10) == 2
+
+
+def test_families_and_bad_input(paper):
+    assert parallel_families([(0, 1), (1, 2), (3, 4)]) == [(0, 1, 2), (3, 4)]
+    obs = paper.observe(0.0)
+    F = true_fundamental(paper)
+    _, e = epipoles_from_fundamental(F)
+    A = infinite_homography_from_cameras(paper.P_i, paper.P_j)
+    with pytest.raises(InvalidInput, match=r"pairs: \(0, 7\) is not two labels"):
+        refine_infinite_homography(F, e, A, _planes(obs), [(0, 7)])
+    with pytest.raises(InvalidInput, match=r"A_inf0: expected shape \(3, 3\)"):
+        refine_infinite_homography(F, e, A[:2], _planes(obs), [(0, 1)])
+    with pytest.raises(InvalidInput, match=r"vanishing\[0\].segments_i"):
+        refine_infinite_homography(
+            F, e, A, _planes(obs), [(0, 1)], [VanishingConstraint(np.zeros((1, 2, 2)), np.zeros((1, 2, 2)))]
+        )
+    with pytest.raises(InvalidInput, match="x_i: at least 8"):
+        refine_fundamental(F, obs.x_i[:7], obs.x_j[:7])
+    with pytest.raises(DegenerateConfiguration, match="fewer constraints"):
+        refine_infinite_homography(F, e, A, {}, [])
