@@ -12,6 +12,11 @@ Estimators:
 * :func:`fundamental_matrix_msac` — normalised 8-point hypotheses, Sampson distance;
 * :func:`homography_msac` — homographies compatible with F, ``[e_ji]× F + e_ji vᵀ``, from
   3-point hypotheses, transfer distance in image j.
+
+Public (validate, then call the worker) → worker (trusts its inputs; the pipeline calls
+these): :func:`fundamental_matrix_msac` → :func:`msac_fundamental`,
+:func:`homography_msac` → :func:`msac_homography`. Their refits call the estimators'
+workers, so a robust fit validates its inputs once, not once per refit.
 """
 
 from __future__ import annotations
@@ -21,9 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import check_correspondences, check_matrix
+from ._checks import check_correspondences, check_generator, check_matrix, check_positive
 from .conventions import homogeneous, normalizing_similarity, skew
-from .errors import DegenerateConfiguration
+from .errors import DegenerateConfiguration, InvalidInput
+from .fundamental import eight_point
+from .homography import compatible_homography
 from .twins import relative_affine_structure
 
 _BATCH = 64
@@ -40,8 +47,14 @@ class RobustFit:
     iterations: int  # hypotheses drawn
 
 
-def _required_iterations(inlier_ratio: float, sample_size: int, confidence: float) -> float:
-    good = inlier_ratio**sample_size
+def _cost(r: np.ndarray, threshold: float) -> np.ndarray:
+    """MSAC's truncated quadratic loss; a non-finite residual scores as an outlier."""
+    return np.where(np.isfinite(r), np.minimum(r**2, threshold**2), threshold**2)
+
+
+def _required_iterations(good: float, confidence: float) -> float:
+    """Hypotheses to draw for ``confidence`` of one all-inlier sample, each one with
+    probability ``good``."""
     if good <= 0:
         return np.inf
     if good >= 1:
@@ -54,30 +67,37 @@ def msac(
     sample_size: int,
     hypotheses: Callable[[np.ndarray], np.ndarray],
     residuals: Callable[[np.ndarray], np.ndarray],
-    refit: Callable[[np.ndarray], np.ndarray],
+    refit: Callable[[np.ndarray, np.ndarray], np.ndarray],
     threshold: float,
     rng: np.random.Generator,
     *,
     confidence: float = 0.999,
     max_iterations: int = 5000,
     min_iterations: int = 2 * _BATCH,
+    success: Callable[[float], float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Generic MSAC with local optimisation.
 
+    n : number of data; sample_size (< n or == n) : indices per hypothesis.
     hypotheses : (B, sample_size) index array → (B, …) models (NaN where degenerate).
     residuals : (B, …) models → (B, n) absolute residuals.
-    refit : (n,) bool inlier mask → one model (…), by least squares on the inliers.
+    refit : ((n,) bool inlier mask, the model it refines) → one model (…), by least squares
+        on the inliers.
+    success : inlier ratio w → probability that one hypothesis is all-inlier, which sets the
+        adaptive number of iterations; default ``w ** sample_size``.
 
     Returns (model, inliers, iterations).
     """
+    success = success or (lambda w: w**sample_size)
+    kth = sample_size if sample_size < n else n - 1  # the sample_size smallest keys either way
     best_score, best_model, drawn = np.inf, None, 0
     needed = float(min_iterations)
     while drawn < min(max(needed, min_iterations), max_iterations):
-        samples = np.argpartition(rng.random((_BATCH, n)), sample_size, axis=1)[:, :sample_size]
+        samples = np.argpartition(rng.random((_BATCH, n)), kth, axis=1)[:, :sample_size]
         models = hypotheses(samples)
         drawn += _BATCH
         r = residuals(models)  # (B,n)
-        scores = np.where(np.isfinite(r), np.minimum(r**2, threshold**2), threshold**2).sum(axis=1)
+        scores = _cost(r, threshold).sum(axis=1)
         k = int(np.argmin(scores))
         if scores[k] >= best_score:
             continue
@@ -87,17 +107,17 @@ def msac(
             if inliers.sum() <= sample_size:
                 break
             try:
-                candidate = refit(inliers)
+                candidate = refit(inliers, model)
             except (DegenerateConfiguration, np.linalg.LinAlgError):
                 break
             r_c = residuals(candidate[None])[0]
-            s_c = np.where(np.isfinite(r_c), np.minimum(r_c**2, threshold**2), threshold**2).sum()
+            s_c = _cost(r_c, threshold).sum()
             if s_c >= score:
                 break
             model, score = candidate, s_c
         best_score, best_model = score, model
         ratio = float(np.mean(residuals(best_model[None])[0] < threshold))
-        needed = _required_iterations(ratio, sample_size, confidence)
+        needed = _required_iterations(success(ratio), confidence)
     if best_model is None:
         raise DegenerateConfiguration("robust fit: every sample was degenerate")
     inliers = residuals(best_model[None])[0] < threshold
@@ -114,12 +134,12 @@ def _robust(n, sample_size, hypotheses, residuals, refit, threshold, rng, min_in
     median_factor, quantile = _RESIDUAL_LAW[dof]
     if threshold is None:
         _, inliers, _ = msac(n, sample_size, hypotheses, residuals, refit, initial, rng)
-        r = residuals(refit(inliers)[None])[0][inliers]
+        r = residuals(refit(inliers, None)[None])[0][inliers]
         threshold = float(np.clip(quantile * np.median(r) / median_factor, 1e-3 * initial, initial))
     model, inliers, drawn = msac(n, sample_size, hypotheses, residuals, refit, threshold, rng)
     if inliers.sum() < min_inliers:
         raise DegenerateConfiguration(f"{what}: only {int(inliers.sum())} inliers, at least {min_inliers} are needed")
-    model = refit(inliers)
+    model = refit(inliers, model)
     r = residuals(model[None])[0]
     inliers = r < threshold
     return RobustFit(model, inliers, threshold, float(np.median(r[inliers])) / median_factor, drawn)
@@ -164,9 +184,17 @@ def fundamental_matrix_msac(
     -------
     RobustFit with ``model`` the (3, 3) F (unit norm) refitted on the inliers.
     """
-    from .fundamental import fundamental_matrix_from_correspondences
-
     x_i, x_j = check_correspondences(x_i, x_j, min_n=8)
+    return msac_fundamental(x_i, x_j, check_generator(rng), threshold=_threshold(threshold),
+                            initial_threshold=check_positive(initial_threshold, "initial_threshold"))  # fmt: skip
+
+
+def _threshold(threshold):
+    return None if threshold is None else check_positive(threshold, "threshold")
+
+
+def msac_fundamental(x_i, x_j, rng, *, threshold=None, initial_threshold: float = 30.0) -> RobustFit:
+    """Worker of :func:`fundamental_matrix_msac`: x_i, x_j (N, 2) float64, N >= 8."""
     p, q = homogeneous(x_i), homogeneous(x_j)
     T_i, T_j = normalizing_similarity(x_i), normalizing_similarity(x_j)
     pn, qn = p @ T_i.T, q @ T_j.T
@@ -176,8 +204,8 @@ def fundamental_matrix_msac(
         F = T_j.T @ F @ T_i
         return F / np.linalg.norm(F, axis=(1, 2), keepdims=True)
 
-    def refit(inliers):
-        return fundamental_matrix_from_correspondences(x_i[inliers], x_j[inliers])
+    def refit(inliers, model=None):
+        return eight_point(x_i[inliers], x_j[inliers])
 
     residuals = lambda F: sampson_distances(F, p, q)  # noqa: E731
     return _robust(len(x_i), 8, hypotheses, residuals, refit, threshold, rng, 8, "F", 1, initial_threshold)
@@ -205,11 +233,17 @@ def homography_msac(
     -------
     RobustFit with ``model`` the (3, 3) homography refitted on the inliers.
     """
-    from .homography import homography_from_fundamental
-
     F = check_matrix(F, "F", (3, 3))
     e = check_matrix(e_ji, "e_ji", (3,))
     x_i, x_j = check_correspondences(x_i, x_j, min_n=4)
+    if dof not in _RESIDUAL_LAW:
+        raise InvalidInput(f"dof: expected 1 (corrected correspondences) or 2, got {dof!r}")
+    return msac_homography(F, e, x_i, x_j, check_generator(rng), threshold=_threshold(threshold),
+                           initial_threshold=check_positive(initial_threshold, "initial_threshold"), dof=dof)  # fmt: skip
+
+
+def msac_homography(F, e, x_i, x_j, rng, *, threshold=None, initial_threshold: float = 30.0, dof: int = 2) -> RobustFit:
+    """Worker of :func:`homography_msac`: F (3, 3), e (3,), x_i, x_j (N, 2) float64, N >= 4."""
     A0 = skew(e) @ F
     with np.errstate(divide="ignore", invalid="ignore"):
         mu0 = relative_affine_structure(A0, e, x_i, x_j)  # (N,) on the plane: vᵀ x_i = μ₀
@@ -226,8 +260,8 @@ def homography_msac(
         y = p @ A.transpose(0, 2, 1)  # (B,N,3)
         return np.linalg.norm(y[..., :2] / y[..., 2:] - x_j, axis=-1)
 
-    def refit(inliers):
-        return homography_from_fundamental(F, e, x_i[inliers], x_j[inliers])
+    def refit(inliers, model=None):
+        return compatible_homography(F, e, x_i[inliers], x_j[inliers])
 
     return _robust(
         len(x_i), 3, hypotheses, residuals, refit, threshold, rng, 4, "plane homography", dof, initial_threshold
