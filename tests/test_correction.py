@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 import warp as wp
-from test_fundamental import true_fundamental
+from conftest import true_fundamental
 
 import vsynth
 from vsynth import InvalidInput, twins
