@@ -55,7 +55,7 @@ def test_structure_matches_twin(rng, device, dtype, n):
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 @pytest.mark.parametrize("n", SIZES)
-@pytest.mark.parametrize("t", [[0.0, 0.3, 1.0, 1.7], [0.5]])  # the box bound (K >= 3) and the output test
+@pytest.mark.parametrize("t", [[0.0, 0.3, 1.0, 1.7], [0.5]])  # the box bound (K >= 2) and the output test
 def test_transfer_matches_twin(rng, device, dtype, n, t):
     x_i, *_, M, _ = random_problem(rng, n)
     x_i, mu = x_i.astype(dtype), rng.uniform(0.5, 1.5, n).astype(dtype)

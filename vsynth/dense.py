@@ -11,7 +11,7 @@ converted once), and writes straight into the NumPy array it returns, of ``dtype
 uploaded once and the result is downloaded once. Validation costs no pass over the inputs:
 a NaN or inf in any input makes its outputs non-finite (IEEE propagation through the
 kernel's float64 arithmetic), so a check of the outputs — or, for the transfer of
-``K >= 3`` views, a bound over the box of the inputs that proves every output finite —
+``K >= 2`` views, a bound over the box of the inputs that proves every output finite —
 finds it. Only then are the inputs scanned, to raise :class:`~vsynth.errors.InvalidInput`
 naming the argument and the first bad index, or
 :class:`~vsynth.errors.DegenerateConfiguration` for a point with no finite result. Below
@@ -131,10 +131,11 @@ def _download(host: np.ndarray, target: wp.array) -> np.ndarray:
 
 
 def _finite(a: np.ndarray) -> bool:
-    """Whether every value is finite, in one vectorised pass: NaN and inf propagate through
-    a dot product; an overflowing (finite) dot falls back to the exact test."""
+    """Whether every value is finite: NumPy's min and max propagate NaN and show ±inf, in two
+    vectorised read-only passes on this thread (no BLAS: its spinning threads halved the
+    kernels' own threads on a 2-core machine, measured)."""
     f = a.reshape(-1)
-    return bool(np.isfinite(np.dot(f, f))) or bool(np.isfinite(f).all())
+    return f.size == 0 or bool(np.isfinite(f.min()) and np.isfinite(f.max()))
 
 
 def _first_non_finite(a: np.ndarray) -> tuple:
@@ -201,13 +202,12 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
 def _transfer_finite(mats: np.ndarray, xi: np.ndarray, mu: np.ndarray, x_t: np.ndarray) -> bool:
     """Whether every transferred point is finite, by the cheaper of two sufficient tests.
 
-    Outputs: one pass over the K·N points. Inputs (for K >= 3, where they are fewer bytes):
+    Outputs: two passes over the K·N points. Inputs (for K >= 2, where they are fewer bytes):
     min and max over the flat x_i and over μ bound (u, v, μ) to a box; w = c·(u, v, 1, μ) is
     affine, so its extremes over the box lie at its corners; if w keeps one sign there with a
     margin over float64 rounding, and |y|/|w| stays in range, every output is finite. Inputs
     with a NaN or inf give a non-finite bound. Inconclusive bounds fall back to the outputs."""
-    k = len(mats)
-    if k >= 3:
+    if len(mats) >= 2:
         with np.errstate(all="ignore"):
             f = xi.reshape(-1)
             lo, hi = np.array([f.min(), mu.min()], np.float64), np.array([f.max(), mu.max()], np.float64)

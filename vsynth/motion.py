@@ -236,10 +236,21 @@ def matrix_power(M, t) -> np.ndarray:
 
 def powers(M: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Worker of :func:`matrix_power`: M (n, n) finite float64, t (K,) finite float64."""
-    # Balance first: a diagonal similarity commutes with powers, (D⁻¹MD)^t = D⁻¹M^tD, and
-    # evens out pixel-scale entries (10³) against projective ones (10⁻⁴).
+    return powers_of_logarithm(*balanced_logarithm(M), t)
+
+
+def balanced_logarithm(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(L, d)``: the principal logarithm of the balanced ``D⁻¹MD`` and the diagonal ``d`` of D.
+
+    Balancing first: a diagonal similarity commutes with powers, (D⁻¹MD)^t = D⁻¹M^tD, and
+    evens out pixel-scale entries (10³) against projective ones (10⁻⁴). Raises
+    NoPrincipalLogarithm."""
     B, (d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
-    L = principal_logarithm(B)
+    return principal_logarithm(B), d
+
+
+def powers_of_logarithm(L: np.ndarray, d: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``M^t = D expm(t L) D⁻¹`` for every t → (K, n, n), from :func:`balanced_logarithm`."""
     with _BLAS.limit(limits=1, user_api="blas"):
         return d[:, None] * scipy.linalg.expm(t[:, None, None] * L) / d
 

@@ -28,7 +28,6 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-import scipy.linalg
 import warp as wp
 
 from vsynth import kernels
@@ -36,7 +35,7 @@ from vsynth import kernels
 from ._checks import check_matrix, check_times
 from ._layout import points, same_device, scalar_column, views
 from .errors import InvalidInput
-from .motion import principal_logarithm
+from .motion import balanced_logarithm, powers_of_logarithm
 
 #: Fewest points for which a CPU launch is split over the cores by default (below it the
 #: pool's hand-off costs more than the second core gains: bench/RESULTS.md, API table).
@@ -178,8 +177,7 @@ class TransferPlan:
         except Exception as exc:  # Warp raises RuntimeError/ValueError for unknown devices
             raise InvalidInput(f"device: {device!r} is not available ({exc})") from None
         self.capacity = int(capacity)
-        balanced, (self._d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
-        self._log = principal_logarithm(balanced)  # raises NoPrincipalLogarithm once, here
+        self._log, self._d = balanced_logarithm(M)  # raises NoPrincipalLogarithm once, here
         mat34d = kernels.transfer.mat34d
         if self.device.is_cpu:  # the kernels read the host buffer itself
             self._host = [wp.zeros(self.capacity, dtype=mat34d, device="cpu")]
@@ -197,12 +195,12 @@ class TransferPlan:
         t = check_times(t)
         if t.size > self.capacity:
             raise InvalidInput(f"t: {t.size} values exceed the plan's capacity {self.capacity}")
-        powers = scipy.linalg.expm(t[:, None, None] * self._log)
+        powers = powers_of_logarithm(self._log, self._d, t)
         self._slot = (self._slot + 1) % len(self._host)
         if self._copied[self._slot] is not None:  # its previous copy must have read it
             wp.synchronize_event(self._copied[self._slot])
             self._copied[self._slot] = None
-        self._views[self._slot][: t.size] = (self._d[:, None] * powers / self._d)[:, :3, :]
+        self._views[self._slot][: t.size] = powers[:, :3, :]
         self.count = t.size
 
     def upload(self, stream=None) -> None:
