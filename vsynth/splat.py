@@ -1,0 +1,336 @@
+"""Dense view synthesis of whole images: forward splatting of one or two views to x(t).
+
+:func:`render_view` is the one-call form (NumPy in, NumPy out); :class:`RenderPlan` the
+render loop: images and μ fields uploaded (or aliased) once, every buffer preallocated, one
+:meth:`RenderPlan.launch` per frame that allocates nothing and, on a GPU, does not
+synchronise the host, so a frame can be captured in a CUDA graph and replayed for any t
+(:meth:`RenderPlan.set_time` writes the frame's matrices between replays).
+
+Method (``kernels/splatting.py``): every pixel x of view i goes to ``x(t) ≅ [I|0] M^t [x; μ]``
+and every pixel of view j to ``[I|0] M^(t−1) [x_j; μ_j]`` (Eq. 29) and lands as a bilinear
+footprint on the 4 target pixels around it. One z-buffer over both views keeps, per target
+pixel, the nearest inverse depth μ/w in the virtual view of the sources that land in it
+(w the third coordinate of M^t [x; μ]; larger = nearer); a second pass accumulates colour ×
+bilinear weight × view weight (1 − t, t) × confidence of the contributions within a
+relative tolerance of it (the soft z-buffer), and normalises. Pixels no source reached are
+filled by a push–pull pyramid; reached pixels keep their normalised colour exactly.
+
+Tolerances, measured on the ray-cast corridor of ``bench/splat_quality.py``:
+
+* ``z_tolerance`` (default :data:`Z_TOLERANCE` = 0.05): a contribution counts where its
+  inverse depth is at least ``1/(1 + z_tolerance)`` of the nearest. The contributions to a
+  target pixel come from sources up to ~2 px from the one that set its depth, so one
+  slanted surface must pass: 5 % admits a relative inverse-depth gradient up to 2.4 %/px
+  (a plane whose vanishing line is ≥ 40 px away), and keeps apart occluders ≥ 5 % nearer.
+  Measured PSNR at t = 0.5: 0.01 → 37.3 dB, 0.02 → 38.6, 0.05 → 38.9, 0.1 → 38.9.
+* Which sources set the depth: each sets only the target pixel it lands in (the nearest).
+  Claiming more (all 4 bilinear targets within 0.6, 0.75 or 1 px; or the pixel square
+  mapped by the local Jacobian) grows foreground edges into the background: measured
+  −0.4 to −4 dB at depth edges; the gaps it would close (magnified or rotated foreground
+  over hidden background) did not show, also with view j rolled by 15°.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import scipy.linalg
+import warp as wp
+
+from vsynth import kernels
+
+from ._checks import check_matrix, check_times
+from ._images import IMAGE_DTYPES, device_of, field_input, image_input, output_array
+from .errors import InvalidInput
+from .motion import principal_logarithm
+from .splat_twins import pyramid_shapes
+
+Z_TOLERANCE = 0.05
+
+_POOL = ThreadPoolExecutor(2, thread_name_prefix="vsynth-splat")
+
+
+def _motion_matrix(model) -> np.ndarray:
+    M = getattr(model, "M", model)
+    return check_matrix(M, "model", (4, 4))
+
+
+class RenderPlan:
+    """Everything a frame of the virtual view needs, allocated once.
+
+    Parameters
+    ----------
+    model : a fitted :class:`vsynth.ViewSynthesis` (its ``M``) or a (4, 4) motion matrix M.
+    image_i : (H, W) or (H, W, C) uint8 | float32, view i (NumPy, Warp, PyTorch, DLPack).
+    mu_i : (H, W) float32, μ of every pixel of view i (Eq. 11; >= 0, larger = nearer).
+    conf_i : (H, W) float32 in [0, 1] or None (all 1).
+    image_j, mu_j, conf_j : view j (its own size H_j × W_j, the same C and dtype), with
+        view j's own μ_j (``[x_j; μ_j] ≅ M [x_i; μ_i]``), or None for one view.
+    shape : (height, width) of the output; default view i's.
+    fill : fill the pixels no source reached (push–pull); else they are 0.
+    device : Warp device; default that of array inputs, else Warp's default.
+    threads : CPU threads (1 or 2; default: 2 where the CPU has them): view i and view j (or
+        the two halves of view i) scatter into separate buffers, merged by gathers.
+    z_tolerance : the soft z-buffer's relative tolerance (see the module docstring).
+
+    The output, ``output``: (out_h, out_w) or (out_h, out_w, C) of image_i's dtype.
+    """
+
+    def __init__(
+        self, model, image_i, mu_i, *, conf_i=None, image_j=None, mu_j=None, conf_j=None, shape=None,
+        fill: bool = True, device=None, threads: int | None = None, z_tolerance: float = Z_TOLERANCE,
+    ):  # fmt: skip
+        M = _motion_matrix(model)
+        self.device = device_of(device, image_i, mu_i, image_j, mu_j)
+        balanced, (self._d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+        self._log = principal_logarithm(balanced)  # raises NoPrincipalLogarithm once, here
+        if (image_j is None) != (mu_j is None):
+            raise InvalidInput("image_j, mu_j: give both for a second view, or neither")
+        if conf_j is not None and image_j is None:
+            raise InvalidInput("conf_j: given without image_j")
+        if not (np.isfinite(z_tolerance) and 0 <= z_tolerance < 1):
+            raise InvalidInput(f"z_tolerance: expected a fraction in [0, 1), got {z_tolerance!r}")
+        self._views = [self._view(image_i, mu_i, conf_i, "i")]
+        if image_j is not None:
+            self._views.append(self._view(image_j, mu_j, conf_j, "j"))
+            (_, _, c_i, t_i), (_, _, c_j, t_j) = (v["image"] for v in self._views)
+            if (c_j, t_j) != (c_i, t_i):
+                raise InvalidInput(f"image_j: expected {c_i} channel(s) of {t_i} like image_i, got {c_j} of {t_j}")
+        _, shape_i, self.channels, self.dtype = self._views[0]["image"]
+        self.shape = self._shape(shape, shape_i)
+        self.fill, self.z_tolerance = bool(fill), float(z_tolerance)
+        self._allocate(threads)
+        self.set_time(0.0)
+        self._warm = True  # one thread of each launch on this thread: Warp builds overloads
+        self.launch()  # and loads modules at the first launch, which threads must not race
+        self._warm = False
+
+    # ------------------------------------------------------------------ set-up
+
+    def _view(self, image, mu, conf, which):
+        img = image_input(image, f"image_{which}", self.device)
+        hw = img[1]
+        mu = field_input(mu, f"mu_{which}", hw, self.device, "mu")
+        conf = self._empty if conf is None else field_input(conf, f"conf_{which}", hw, self.device, "conf")
+        n = hw[0] * hw[1]
+        xyz = [wp.empty(n, dtype=wp.float32, device=self.device) for _ in range(3)]
+        return dict(image=img, mu=mu, conf=conf, n=n, width=hw[1], xyz=xyz)
+
+    @property
+    def _empty(self):
+        if not hasattr(self, "_none"):
+            self._none = wp.empty(0, dtype=wp.float32, device=self.device)
+        return self._none
+
+    @staticmethod
+    def _shape(shape, default):
+        if shape is None:
+            return tuple(default)
+        try:
+            h, w = (int(s) for s in shape)
+        except (TypeError, ValueError):
+            raise InvalidInput(f"shape: expected (height, width), got {shape!r}") from None
+        if h < 1 or w < 1 or (h, w) != tuple(shape):
+            raise InvalidInput(f"shape: expected two positive integers (height, width), got {shape!r}")
+        return (h, w)
+
+    def _allocate(self, threads):
+        dev, (h, w) = self.device, self.shape
+        if threads is None:
+            threads = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+        if threads not in (1, 2):
+            raise InvalidInput(f"threads: expected 1 or 2, got {threads!r}")
+        self.lanes = 2 if dev.is_cpu and threads == 2 else 1
+        self.pixels = h * w
+        kern = kernels.colour_kernels(self.channels)
+        self._k = kern
+        self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
+        self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(self.lanes)]
+        # segments (view, first pixel, count) per lane: view i | view j, or halves of view i
+        views = [(k, 0, v["n"]) for k, v in enumerate(self._views)]
+        if self.lanes == 1:
+            self._segments = [views]
+        elif len(views) == 2:
+            self._segments = [[views[0]], [views[1]]]
+        else:
+            half = views[0][2] // 2
+            self._segments = [[(0, 0, half)], [(0, half, views[0][2] - half)]]
+        self._levels = pyramid_shapes(self.shape)[1:]
+        self._pyramid = [wp.zeros(a * b, dtype=kern.vec, device=dev) for a, b in self._levels]
+        if not self._pyramid:  # a 1 × 1 output: resolve still takes a level
+            self._levels, self._pyramid = [(1, 1)], [wp.zeros(1, dtype=kern.vec, device=dev)]
+        out_shape = self.shape if self.channels == 1 else (*self.shape, self.channels)
+        self.output = wp.zeros(out_shape, dtype=IMAGE_DTYPES[self.dtype], device=dev)
+        self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
+        quantised = self.dtype == np.uint8
+        self._range = (0.5, 0.0, 255.0) if quantised else (0.0, -3.0e38, 3.0e38)
+        mat34d = kernels.transfer.mat34d
+        if dev.is_cpu:  # the kernels read the host buffers themselves
+            self._host = [(wp.zeros(2, dtype=mat34d, device="cpu"), wp.zeros(2, dtype=wp.float32, device="cpu"))]
+            self._mats, self._weights = self._host[0]
+        else:
+            self._host = [
+                (
+                    wp.zeros(2, dtype=mat34d, device="cpu", pinned=True),
+                    wp.zeros(2, dtype=wp.float32, device="cpu", pinned=True),
+                )
+                for _ in range(2)
+            ]
+            self._mats = wp.zeros(2, dtype=mat34d, device=dev)
+            self._weights = wp.zeros(2, dtype=wp.float32, device=dev)
+        self._host_views = [(m.numpy(), wt.numpy()) for m, wt in self._host]
+        self._copied = [None] * len(self._host)
+        self._slot = 0
+
+    # ------------------------------------------------------------------ per frame
+
+    def set_time(self, t, stream=None) -> None:
+        """Write the matrices and view weights of one t (host work; on a GPU an
+        asynchronous copy from one of two pinned slots, waiting only if the device is two
+        frames behind). Views are weighted (1 − t, t), clipped to [0, 1]; one view: 1."""
+        if np.ndim(t) != 0:
+            raise InvalidInput(f"t: expected one value for one frame, got shape {np.shape(t)}")
+        t = float(check_times(t)[0])
+        powers = scipy.linalg.expm(np.array([t, t - 1.0])[:, None, None] * self._log)
+        mats = (self._d[:, None] * powers / self._d)[:, :3, :]  # M^t, M^(t−1): [A | b]
+        weights = [1.0, 0.0] if len(self._views) == 1 else [min(max(1.0 - t, 0.0), 1.0), min(max(t, 0.0), 1.0)]
+        self._slot = (self._slot + 1) % len(self._host)
+        if self._copied[self._slot] is not None:  # its previous copy must have read it
+            wp.synchronize_event(self._copied[self._slot])
+            self._copied[self._slot] = None
+        m_host, w_host = self._host_views[self._slot]
+        m_host[:] = mats
+        w_host[:] = weights
+        self.t = float(t)
+        if self.device.is_cpu:
+            return
+        m, wt = self._host[self._slot]
+        wp.copy(self._mats, m, stream=stream)
+        wp.copy(self._weights, wt, stream=stream)
+        if not self.device.is_capturing:
+            self._copied[self._slot] = (stream or wp.get_stream(self.device)).record_event()
+
+    def render(self, t, out=None, *, stream=None):
+        """:meth:`set_time` then :meth:`launch`; returns the output array."""
+        self.set_time(t, stream)
+        return self.launch(out, stream=stream)
+
+    def launch(self, out=None, *, stream=None):
+        """Enqueue one frame of the written t into ``out`` (an array of ``output``'s shape
+        and dtype on the plan's device: Warp, PyTorch or DLPack, zero-copy) or ``output``.
+        Returns ``out`` (or ``output``)."""
+        flat = (
+            self._out if out is None else output_array(out, "out", self.shape, self.channels, self.dtype, self.device)
+        )
+        if self.device.is_cpu:
+            self._frame(flat)
+        else:
+            with wp.ScopedStream(stream) if stream is not None else _Nothing():
+                self._frame(flat)
+        return self.output if out is None else out
+
+    def _launch(self, kernel, dim, inputs):
+        wp.launch(kernel, dim=min(dim, 1) if self._warm else dim, inputs=inputs, device=self.device)
+
+    def _parallel(self, work, items) -> None:
+        """``work(item)`` for each item: on two threads on the CPU unless capturing or warming."""
+        if len(items) == 1 or self._warm or not self.device.is_cpu or self.device.is_capturing:
+            for item in items:
+                work(item)
+            return
+        for f in [_POOL.submit(work, item) for item in items]:
+            f.result()
+
+    def _ranges(self, n):
+        """Halves of ``n`` target pixels, one per lane."""
+        if self.lanes == 1:
+            return [(0, n)]
+        return [(0, n // 2), (n // 2, n - n // 2)]
+
+    def _frame(self, out) -> None:
+        (h, w), k = self.shape, self._k
+        tol = self.z_tolerance
+
+        def depth(lane):
+            self._zbuf[lane].zero_()
+            self._acc[lane].zero_()
+            for view, first, count in self._segments[lane]:
+                v = self._views[view]
+                u_, v_, z_ = v["xyz"]
+                inputs = [v["mu"], v["conf"], self._mats, self._weights, view, first, float(v["width"])]
+                self._launch(kernels.transform_pixels, count, [*inputs, float(w), float(h), u_, v_, z_])
+                self._launch(kernels.splat_depth, count, [u_, v_, z_, first, w, h, self._zbuf[lane]])
+
+        def colour(lane):
+            for view, first, count in self._segments[lane]:
+                v = self._views[view]
+                inputs = [*v["xyz"], v["image"][0], v["conf"], self._weights, view, first, w, h, tol]
+                self._launch(k.splat_colour, count, [*inputs, self._zbuf[0], self._acc[lane]])
+
+        lanes = list(range(self.lanes))
+        self._parallel(depth, lanes)
+        if self.lanes == 2:
+            self._parallel(
+                lambda r: self._launch(kernels.merge_depth, r[1], [self._zbuf[0], self._zbuf[1], r[0]]),
+                self._ranges(self.pixels),
+            )
+        self._parallel(colour, lanes)
+        acc_b = self._acc[-1]
+        if self.fill:
+            self._fill(acc_b)
+        (h1, w1), level1 = self._levels[0], self._pyramid[0]
+        offset, lo, hi = self._range
+
+        def resolve(r):
+            inputs = [self._acc[0], acc_b, self.lanes, level1, w1, h1, int(self.fill), r[0], w, offset, lo, hi, out]
+            self._launch(k.resolve, r[1], inputs)
+
+        self._parallel(resolve, self._ranges(self.pixels))
+
+    def _fill(self, acc_b) -> None:
+        """Push–pull: pull the reached pixels up the pyramid, push the filled levels down."""
+        k, shapes, levels = self._k, [self.shape, *self._levels], self._pyramid
+        if len(shapes) < 2 or shapes[1] == shapes[0]:
+            return
+        (h0, w0), (h1, w1) = shapes[0], shapes[1]
+        self._launch(k.pull_accumulated, h1 * w1, [self._acc[0], acc_b, self.lanes, w0, h0, w1, levels[0]])
+        for i in range(1, len(levels)):
+            (hf, wf), (hc, wc) = shapes[i], shapes[i + 1]
+            self._launch(k.pull, hc * wc, [levels[i - 1], wf, hf, wc, levels[i]])
+        for i in range(len(levels) - 1, 0, -1):
+            (hf, wf), (hc, wc) = shapes[i], shapes[i + 1]
+            self._launch(k.push, hf * wf, [levels[i], wc, hc, wf, levels[i - 1]])
+
+
+class _Nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def render_view(
+    model, image_i, mu_i, t, *, image_j=None, mu_j=None, conf_i=None, conf_j=None, shape=None, fill: bool = True,
+    device=None,
+) -> np.ndarray:  # fmt: skip
+    """The virtual view at t (or at each of K values of t) as NumPy image(s).
+
+    Arguments as :class:`RenderPlan`; t : scalar or (K,) sequence. Returns an array of
+    image_i's dtype, (out_h, out_w[, C]) for a scalar t, (K, out_h, out_w[, C]) for a
+    sequence; grey images stay (H, W).
+    """
+    times = check_times(t)
+    plan = RenderPlan(
+        model, image_i, mu_i, conf_i=conf_i, image_j=image_j, mu_j=mu_j, conf_j=conf_j, shape=shape, fill=fill,
+        device=device,
+    )  # fmt: skip
+    frames = np.stack([plan.render(tk).numpy().copy() for tk in times])  # .numpy() aliases the CPU output
+    if np.ndim(t) == 0:
+        return frames[0]
+    return frames
+
+
+__all__ = ["RenderPlan", "Z_TOLERANCE", "render_view"]
