@@ -60,7 +60,7 @@ def linear_morph(scene, t, views, tolerance):
         other = project(P_other, X)
         x = (1 - t) * grid + t * other if P_other is scene.P_j else t * grid + (1 - t) * other
         z = 1.0 / (np.concatenate([X.reshape(-1, 3), np.ones((h * w, 1))], 1) @ P_t[2])
-        sources.append((x[:, 0], x[:, 1], z, image.reshape(h * w, -1), None, weight))
+        sources.append((x[:, 0], x[:, 1], z, np.full(h * w, weight), image.reshape(h * w, -1)))
     return splat_twins.render(sources, scene.shape, tolerance, True, np.float64)
 
 

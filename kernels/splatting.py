@@ -6,7 +6,7 @@ row-major, pixel n = r·W + c, channels interleaved (n·C + k). One frame is
 
 1. :func:`transform_pixels` per view (a vectorisable 1-D loop): ``y = [A | b] [c; r; 1; μ]``,
    the target position ``dehom(y)`` and the inverse depth ``μ / y₃`` in the virtual view
-   (Eq. 29; larger = nearer), 0 marking a pixel that does not take part.
+   (Eq. 29; larger = nearer; negative marks a pixel that takes no part), and its weight.
 2. :func:`splat_depth` per view: the nearest inverse depth of each target pixel, over the
    sources that land in it (a z-buffer of the nearest target pixel of each source).
 3. ``splat_colour`` per view (from :func:`colour_kernels`): colour × bilinear weight ×
@@ -19,28 +19,31 @@ row-major, pixel n = r·W + c, channels interleaved (n·C + k). One frame is
 
 Steps 2-3 scatter: on a GPU they use atomics; on Warp's CPU backend atomics are plain
 read-modify-writes, so CPU threads must scatter into disjoint buffers ("lanes"), merged by
-:func:`merge_depth` and by ``resolve`` / ``pull_accumulated`` reading both lanes.
+:func:`merge_depth` and by ``normalise`` reading both lanes. The accumulators are zero
+between frames: allocated zero and cleared by ``normalise``, their last reader.
 
-Bytes per pixel and step (float32 buffers; C channels; image bytes B = C for uint8,
-4C for float32; S = 4(C + 1) the accumulator of one target pixel; per source pixel unless
-"per target"):
+Bytes per pixel and step (float32 buffers; C channels; B = C bytes per pixel for uint8
+images, 4C for float32; S = 4(C + 1) the accumulator of one target pixel; "source": per
+pixel of each view, "target": per output pixel and lane):
 
-============================  ====================================  ==================
-step                          reads                                 writes
-============================  ====================================  ==================
-transform_pixels              μ 4 (+ confidence 4)                  u, v, z 12
-splat_depth                   u, v, z 12; z-buffer 4 per target     z-buffer 4 per target
-merge_depth (2 lanes)         2 × 4 per target                      4 per target
-splat_colour                  u, v, z 12, image B (+ conf. 4),      accumulator S
-                              z-buffer 4 and accumulator S per      per target
-                              target
-pull_accumulated + resolve    accumulator S per lane, twice,        output B per target
-                              per target
-============================  ====================================  ==================
+=====================  ===========================================  =========================
+step                   reads                                        writes
+=====================  ===========================================  =========================
+clear z-buffer                                                      4 per target
+transform_pixels       μ, confidence 8 per source                   u, v, z, q 16 per source
+splat_depth            u, v, z 12 per source; z-buffer 4 per target  z-buffer 4 per target
+merge_depth (2 lanes)  2 × 4 per output pixel                       4 per output pixel
+splat_colour           u, v, z, q 16 + image B per source;          accumulator S per target
+                       z-buffer 4 + accumulator S per target
+normalise              accumulator S per target                     accumulator S (clearing)
+                                                                    per target; output B and
+                                                                    level 1 (S + 1)/4 per
+                                                                    output pixel
+push–pull, fill_holes  levels ≥ 1 (a third of the output pixels),   the same; B per hole
+                       S each, twice; 1/4 per output pixel
+=====================  ===========================================  =========================
 
-plus clearing the z-buffer (4) and accumulator (S) per target and lane, and the pyramid
-(levels ≥ 1, a third of the pixels, S per pixel). Each kernel has a float64 NumPy twin of
-the same name in :mod:`vsynth.splat_twins`.
+Each kernel has a float64 NumPy twin of the same name in :mod:`vsynth.splat_twins`.
 """
 
 import functools
@@ -52,46 +55,43 @@ from .transfer import mat34d
 
 wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
 
-# Positions are clamped to this margin outside the output: still off it, and within int32;
-# a pixel that takes no part is put at _NONE, further out.
+# Positions are clamped to this margin outside the output: still off it, and within int32.
 _MARGIN = 4.0
-_NONE = -8.0
 
 
 @wp.kernel
 def transform_pixels(
     mu: wp.array(dtype=wp.float32),  # (N,) μ of each source pixel (Eq. 11), row-major
-    conf: wp.array(dtype=wp.float32),  # (N,) confidence in [0, 1], or (0,): all 1
+    conf: wp.array(dtype=wp.float32),  # (N,) confidence in [0, 1]
     mats: wp.array(dtype=mat34d),  # (V,) [A | b] of each view (top rows of M^t or M^(t−1))
     weights: wp.array(dtype=wp.float32),  # (V,) view weights (1 − t, t)
     view: int,
-    first: int,  # pixel index of thread 0
+    index0: wp.float64,  # pixel index of mu[0] in its image (a launch over a slice)
     width: wp.float64,  # source width
+    inv_width: wp.float64,  # 1 / width
     out_w: wp.float32,  # output width and height
     out_h: wp.float32,
     u: wp.array(dtype=wp.float32),  # (N,) out: target column
     v: wp.array(dtype=wp.float32),  # (N,) out: target row
     z: wp.array(dtype=wp.float32),  # (N,) out: inverse depth μ/w in the virtual view
+    q: wp.array(dtype=wp.float32),  # (N,) out: view weight × confidence
 ):
-    n = first + wp.tid()
-    fn = wp.float64(n)
-    r = wp.floor((fn + wp.float64(0.5)) / width)  # exact for any n < 2^52
+    # Branch-free and indexed by tid alone: an offset index, an `and` or the validity tests
+    # as selects made Warp's CPU loop scalar or 2× slower (measured); launched on slices.
+    n = wp.tid()
+    fn = wp.float64(n) + index0
+    r = wp.floor((fn + wp.float64(0.5)) * inv_width)  # exact: (n + ½)/W is ≥ ½/W off an integer
     c = fn - r * width
-    m = mats[view]
     mun = mu[n]
-    y = m * wp.vec4d(c, r, wp.float64(1.0), wp.float64(mun))  # Eq. 29: [A_t | b_t] [x; μ]
+    y = mats[view] * wp.vec4d(c, r, wp.float64(1.0), wp.float64(mun))  # Eq. 29: [A_t | b_t] [x; μ]
     iw = wp.float64(1.0) / y[2]
-    x_t = wp.float32(y[0] * iw)
-    y_t = wp.float32(y[1] * iw)
-    zt = wp.float32(wp.float64(mun) * iw)  # μ/w ∝ inverse depth in the virtual view
-    k = wp.float32(1.0)
-    if conf.shape[0] > 0:
-        k = conf[n]
-    ok = (zt >= 0.0) and (y[2] > wp.float64(0.0)) and (k > 0.0) and (weights[view] > 0.0)
-    ok = ok and wp.isfinite(x_t) and wp.isfinite(y_t) and wp.isfinite(zt)
-    u[n] = wp.where(ok, wp.clamp(x_t, -_MARGIN, out_w + _MARGIN), _NONE)
-    v[n] = wp.where(ok, wp.clamp(y_t, -_MARGIN, out_h + _MARGIN), _NONE)
-    z[n] = wp.where(ok, zt, 0.0)
+    k = weights[view] * conf[n]
+    u[n] = wp.clamp(wp.float32(y[0] * iw), -_MARGIN, out_w + _MARGIN)
+    v[n] = wp.clamp(wp.float32(y[1] * iw), -_MARGIN, out_h + _MARGIN)
+    # μ/w ∝ inverse depth in the virtual view; < 0 (or NaN): takes no part (behind the
+    # virtual camera, μ < 0, no weight)
+    z[n] = wp.where(wp.min(wp.float32(y[2]), k) > 0.0, wp.float32(wp.float64(mun) * iw), -1.0)
+    q[n] = k
 
 
 @wp.kernel
@@ -99,26 +99,26 @@ def splat_depth(
     u: wp.array(dtype=wp.float32),  # (N,) from transform_pixels
     v: wp.array(dtype=wp.float32),
     z: wp.array(dtype=wp.float32),
-    first: int,
     out_w: int,
     out_h: int,
     zbuf: wp.array(dtype=wp.float32),  # (out_h·out_w,) in/out: nearest inverse depth, 0: none
 ):
     """Each source claims the target pixel it lands in (the nearest, ``round(x(t))``)."""
-    n = first + wp.tid()
-    x = int(wp.floor(u[n] + 0.5))
-    y = int(wp.floor(v[n] + 0.5))
-    if x >= 0 and x < out_w and y >= 0 and y < out_h:
-        wp.atomic_max(zbuf, y * out_w + x, z[n])
+    n = wp.tid()
+    d = z[n]
+    if d >= 0.0 and u[n] >= -_MARGIN and v[n] >= -_MARGIN:  # (false for NaN)
+        x = int(u[n] + (_MARGIN + 0.5)) - int(_MARGIN)  # round: the truncation of a positive
+        y = int(v[n] + (_MARGIN + 0.5)) - int(_MARGIN)
+        if x >= 0 and x < out_w and y >= 0 and y < out_h:
+            wp.atomic_max(zbuf, y * out_w + x, d)
 
 
 @wp.kernel
 def merge_depth(
     zbuf: wp.array(dtype=wp.float32),  # (P,) in/out: the nearest of both lanes
     other: wp.array(dtype=wp.float32),  # (P,) the other lane's z-buffer
-    first: int,
 ):
-    n = first + wp.tid()
+    n = wp.tid()
     zbuf[n] = wp.max(zbuf[n], other[n])
 
 
@@ -149,88 +149,118 @@ def colour_kernels(channels: int):
         bottom = (1.0 - ax) * level[y1 * w + x0] + ax * level[y1 * w + x1]
         return (1.0 - ay) * top + ay * bottom
 
-    @wp.kernel(module="unique")
+    @wp.func
+    def add(acc: wp.array(dtype=vec), zbuf: wp.array(dtype=wp.float32), i: int, near: float, w: float, col: vec):
+        if near >= zbuf[i]:  # within the tolerance of the nearest (the soft z-buffer)
+            wp.atomic_add(acc, i, w * col)
+
+    @wp.kernel(module="unique", enable_backward=False)
     def splat_colour(
         u: wp.array(dtype=wp.float32),  # (N,) from transform_pixels
         v: wp.array(dtype=wp.float32),
         z: wp.array(dtype=wp.float32),
+        q: wp.array(dtype=wp.float32),
         image: wp.array(dtype=Any),  # (N·C,) uint8 | float32, interleaved channels
-        conf: wp.array(dtype=wp.float32),  # (N,) or (0,): all 1
-        weights: wp.array(dtype=wp.float32),  # (V,) view weights
-        view: int,
-        first: int,
         out_w: int,
         out_h: int,
         tolerance: float,  # relative: a contribution counts if z·(1 + tolerance) >= nearest
         zbuf: wp.array(dtype=wp.float32),  # (P,) merged z-buffer
         acc: wp.array(dtype=vec),  # (P,) in/out accumulator
     ):
-        n = first + wp.tid()
-        fx = wp.floor(u[n])
-        fy = wp.floor(v[n])
-        ax = u[n] - fx
-        ay = v[n] - fy
-        x0 = int(fx)
-        y0 = int(fy)
+        n = wp.tid()
+        if not (z[n] >= 0.0 and u[n] >= -_MARGIN and v[n] >= -_MARGIN):  # (NaN included)
+            return
+        x = u[n] + _MARGIN  # >= 0: the truncation is a floor
+        y = v[n] + _MARGIN
+        x0 = int(x) - int(_MARGIN)
+        y0 = int(y) - int(_MARGIN)
         if x0 < -1 or y0 < -1 or x0 >= out_w or y0 >= out_h:
             return
-        q = weights[view]
-        if conf.shape[0] > 0:
-            q = q * conf[n]
+        ax = x - float(x0 + int(_MARGIN))
+        ay = y - float(y0 + int(_MARGIN))
         col = vec()
+        qn = q[n]
         for k in range(C):
-            col[k] = q * wp.float32(image[C * n + k])
-        col[C] = q
+            col[k] = qn * wp.float32(image[C * n + k])
+        col[C] = qn
         near = z[n] * (1.0 + tolerance)
         bx = 1.0 - ax
         by = 1.0 - ay
-        left = x0 >= 0 and bx > 0.0
-        right = x0 + 1 < out_w and ax > 0.0
         i = y0 * out_w + x0
-        if y0 >= 0 and by > 0.0:
-            if left and near >= zbuf[i]:
-                wp.atomic_add(acc, i, (bx * by) * col)
-            if right and near >= zbuf[i + 1]:
-                wp.atomic_add(acc, i + 1, (ax * by) * col)
-        if y0 + 1 < out_h and ay > 0.0:
-            j = i + out_w
-            if left and near >= zbuf[j]:
-                wp.atomic_add(acc, j, (bx * ay) * col)
-            if right and near >= zbuf[j + 1]:
-                wp.atomic_add(acc, j + 1, (ax * ay) * col)
+        if x0 >= 0 and y0 >= 0 and x0 + 1 < out_w and y0 + 1 < out_h:  # the usual case
+            add(acc, zbuf, i, near, bx * by, col)
+            add(acc, zbuf, i + 1, near, ax * by, col)
+            add(acc, zbuf, i + out_w, near, bx * ay, col)
+            add(acc, zbuf, i + out_w + 1, near, ax * ay, col)
+            return
+        left = x0 >= 0
+        right = x0 + 1 < out_w
+        if y0 >= 0:
+            if left:
+                add(acc, zbuf, i, near, bx * by, col)
+            if right:
+                add(acc, zbuf, i + 1, near, ax * by, col)
+        if y0 + 1 < out_h:
+            if left:
+                add(acc, zbuf, i + out_w, near, bx * ay, col)
+            if right:
+                add(acc, zbuf, i + out_w + 1, near, ax * ay, col)
 
-    @wp.kernel(module="unique")
-    def pull_accumulated(
-        acc_a: wp.array(dtype=vec),  # (h0·w0,) accumulator of lane A
-        acc_b: wp.array(dtype=vec),  # (h0·w0,) of lane B (read only if lanes == 2)
+    @wp.kernel(module="unique", enable_backward=False)
+    def normalise(
+        acc_a: wp.array(dtype=vec),  # (h0·w0,) in/out: accumulator of lane A, cleared after reading
+        acc_b: wp.array(dtype=vec),  # (h0·w0,) of lane B (read and cleared if lanes == 2)
         lanes: int,
-        w0: int,
+        w0: int,  # output width and height (pyramid level 0)
         h0: int,
-        w1: int,
-        level1: wp.array(dtype=vec),  # (h1·w1,) out: mean colour of the reached children, weight
+        w1: int,  # level 1 width
+        first: int,  # level-1 pixel of thread 0
+        offset: float,  # 0.5 for integer outputs (rounding), 0 for float
+        lo: float,  # output range
+        hi: float,
+        out: wp.array(dtype=Any),  # (h0·w0·C,) out: the normalised colour, 0 where not reached
+        level1: wp.array(dtype=vec),  # (h1·w1,) out: mean colour of the reached children, min(1, their count)
+        reached: wp.array(
+            dtype=wp.uint8
+        ),  # (h1·w1,) out: bit 2·dy + dx set if child (dx, dy) was reached or does not exist
     ):
-        n = wp.tid()
+        """Per pixel of level 1, its 2×2 children of the output: normalise, write, pull."""
+        n = first + wp.tid()
         r = n / w1
         c = n - r * w1
         total = vec()
+        mask = 0
+        bit = 1
         for dy in range(2):
             for dx in range(2):
                 x = 2 * c + dx
                 y = 2 * r + dy
                 if x < w0 and y < h0:
-                    a = acc_a[y * w0 + x]
+                    i = y * w0 + x
+                    a = acc_a[i]
+                    acc_a[i] = vec()
                     if lanes > 1:
-                        a = a + acc_b[y * w0 + x]
-                    if a[C] > 0.0:  # reached: its normalised colour, weight 1
-                        a = a / a[C]
+                        a = a + acc_b[i]
+                        acc_b[i] = vec()
+                    if a[C] > 0.0:
+                        a = a * (1.0 / a[C])
                         total = total + a
-        out = vec()
+                        mask = mask + bit
+                    else:
+                        a = vec()
+                    for k in range(C):
+                        out[C * i + k] = out.dtype(wp.clamp(a[k] + offset, lo, hi))
+                else:
+                    mask = mask + bit
+                bit = bit * 2
+        mean = vec()
         if total[C] > 0.0:
-            out = total / total[C]
-        out[C] = wp.min(total[C], 1.0)
-        level1[n] = out
+            mean = total * (1.0 / total[C])
+        mean[C] = wp.min(total[C], 1.0)
+        level1[n] = mean
+        reached[n] = wp.uint8(mask)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def pull(
         fine: wp.array(dtype=vec),  # (hf·wf,) colour, weight in [0, 1]
         wf: int,
@@ -257,7 +287,7 @@ def colour_kernels(channels: int):
         out[C] = wp.min(total[C], 1.0)
         coarse[n] = out
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def push(
         coarse: wp.array(dtype=vec),  # (hc·wc,) filled
         wc: int,
@@ -266,48 +296,46 @@ def colour_kernels(channels: int):
         fine: wp.array(dtype=vec),  # (hf·wf,) in/out: w·colour + (1 − w)·coarse, weight 1
     ):
         n = wp.tid()
-        r = n / wf
-        c = n - r * wf
-        up = sample(coarse, wc, hc, 0.5 * float(c) - 0.25, 0.5 * float(r) - 0.25)
         a = fine[n]
         w = a[C]
-        a = w * a + (1.0 - w) * up
-        a[C] = 1.0
-        fine[n] = a
+        if w < 1.0:  # (most pixels of level 1 and below have weight 1: nothing to do)
+            r = n / wf
+            c = n - r * wf
+            up = sample(coarse, wc, hc, 0.5 * float(c) - 0.25, 0.5 * float(r) - 0.25)
+            a = w * a + (1.0 - w) * up
+            a[C] = 1.0
+            fine[n] = a
 
-    @wp.kernel(module="unique")
-    def resolve(
-        acc_a: wp.array(dtype=vec),  # (P,) accumulators, as in pull_accumulated
-        acc_b: wp.array(dtype=vec),
-        lanes: int,
-        level1: wp.array(dtype=vec),  # (h1·w1,) filled pyramid level 1 (read if fill)
+    @wp.kernel(module="unique", enable_backward=False)
+    def fill_holes(
+        reached: wp.array(dtype=wp.uint8),  # (h1·w1,) from normalise
+        level1: wp.array(dtype=vec),  # (h1·w1,) filled by push–pull
         w1: int,
         h1: int,
-        fill: int,
+        w0: int,
         first: int,
-        out_w: int,
-        offset: float,  # 0.5 for integer outputs (rounding), 0 for float
-        lo: float,  # output range
+        offset: float,
+        lo: float,
         hi: float,
-        out: wp.array(dtype=Any),  # (P·C,) out, interleaved channels, the input's dtype
+        out: wp.array(dtype=Any),  # (h0·w0·C,) in/out: its holes get the pyramid's value
     ):
         n = first + wp.tid()
-        a = acc_a[n]
-        if lanes > 1:
-            a = a + acc_b[n]
-        if a[C] > 0.0:
-            a = a / a[C]
-        elif fill != 0:
-            r = n / out_w
-            c = n - r * out_w
-            a = sample(level1, w1, h1, 0.5 * float(c) - 0.25, 0.5 * float(r) - 0.25)
-        for k in range(C):
-            out[C * n + k] = out.dtype(wp.clamp(a[k] + offset, lo, hi))
+        mask = int(reached[n])
+        if mask == 15:
+            return
+        r = n / w1
+        c = n - r * w1
+        for dy in range(2):
+            for dx in range(2):
+                if (mask / ((1 + dx) * (1 + 3 * dy))) % 2 == 0:  # bit 2·dy + dx (1, 2, 4, 8) clear
+                    x = 2 * c + dx
+                    y = 2 * r + dy
+                    a = sample(level1, w1, h1, 0.5 * float(x) - 0.25, 0.5 * float(y) - 0.25)
+                    for k in range(C):
+                        out[C * (y * w0 + x) + k] = out.dtype(wp.clamp(a[k] + offset, lo, hi))
 
     return type(
         f"ColourKernels{C}",
         (),
-        dict(
-            vec=vec, splat_colour=splat_colour, pull_accumulated=pull_accumulated, pull=pull, push=push, resolve=resolve
-        ),
+        dict(vec=vec, splat_colour=splat_colour, normalise=normalise, pull=pull, push=push, fill_holes=fill_holes),
     )

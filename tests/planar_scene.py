@@ -23,6 +23,7 @@ class Rect:
     half_u: np.ndarray  # (3,) half-edge vectors
     half_v: np.ndarray
     seed: int  # texture
+    scale: float = 1.0  # of the texture's periods
 
     def colour(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
         """(N, 3) in [0, 1] at rectangle coordinates s, t ∈ [−1, 1] (scaled by the edges)."""
@@ -32,7 +33,7 @@ class Rect:
         for k in range(3):
             value = 0.5 * np.ones(s.size)
             for _ in range(3):
-                period = rng.uniform(0.15, 0.6)  # scene units
+                period = self.scale * rng.uniform(0.15, 0.6)  # scene units
                 a, b = rng.normal(size=2)
                 phase = rng.uniform(0, 2 * np.pi)
                 value += rng.uniform(0.08, 0.15) * np.sin(2 * np.pi * (a * s * lu + b * t * lv) / period + phase)
@@ -40,7 +41,7 @@ class Rect:
         return np.clip(out, 0, 1)
 
 
-def box(centre, half, seed, faces=range(6)) -> list[Rect]:
+def box(centre, half, seed, faces=range(6), scale=1.0) -> list[Rect]:
     """Faces of an axis-aligned box (half sizes ``half``)."""
     c, h = np.asarray(centre, float), np.asarray(half, float)
     e = np.eye(3) * h
@@ -48,7 +49,7 @@ def box(centre, half, seed, faces=range(6)) -> list[Rect]:
     for f in faces:
         axis, sign = divmod(f, 2)
         others = [a for a in range(3) if a != axis]
-        rects.append(Rect(c + (1 - 2 * sign) * e[axis], e[others[0]], e[others[1]], seed + f))
+        rects.append(Rect(c + (1 - 2 * sign) * e[axis], e[others[0]], e[others[1]], seed + f, scale))
     return rects
 
 
@@ -134,15 +135,18 @@ class PlanarScene:
         return mu.reshape(h, w).astype(np.float32)
 
 
-def corridor(shape=(384, 512), degrees: float = 3.7, forward: float = 0.35, roll: float = 0.0) -> PlanarScene:
+def corridor(
+    shape=(384, 512), degrees: float = 3.7, forward: float = 0.35, roll: float = 0.0, texture: float = 1.0
+) -> PlanarScene:
     """A corridor (floor, ceiling, walls, end wall) with two pillars; view j stepped forward
-    and sideways, turned by ``degrees`` and rolled by ``roll`` degrees about its axis."""
+    and sideways, turned by ``degrees`` and rolled by ``roll`` degrees about its axis;
+    texture periods scaled by ``texture``."""
     h, w = shape
     f = 0.8 * w
     K = np.array([[f, 0, w / 2 - 0.5], [0, f, h / 2 - 0.5], [0, 0, 1.0]])
-    rects = box((0, 0, 4.5), (1.0, 0.8, 4.5), 10, faces=[0, 1, 2, 3, 4])  # open at z = 0
-    rects += box((-0.45, 0, 3.0), (0.12, 0.8, 0.12), 30, faces=[0, 1, 4, 5])
-    rects += box((0.5, 0, 5.0), (0.15, 0.8, 0.15), 40, faces=[0, 1, 4, 5])
+    rects = box((0, 0, 4.5), (1.0, 0.8, 4.5), 10, [0, 1, 2, 3, 4], texture)  # open at z = 0
+    rects += box((-0.45, 0, 3.0), (0.12, 0.8, 0.12), 30, [0, 1, 4, 5], texture)
+    rects += box((0.5, 0, 5.0), (0.15, 0.8, 0.15), 40, [0, 1, 4, 5], texture)
     a = np.deg2rad(degrees)
     c_j = np.array([0.25 * forward, 0.05 * forward, forward])
     target_j = c_j + np.array([np.sin(a), 0, np.cos(a)]) * 9.0

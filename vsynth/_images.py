@@ -53,8 +53,8 @@ def _to_device(a: np.ndarray, device) -> wp.array:
     return wp.array(a, device=device, copy=not device.is_cpu)
 
 
-def image_input(value, name: str, device) -> tuple[wp.array, tuple[int, int], int, np.dtype]:
-    """→ (flat array, (H, W), C, dtype)."""
+def image_input(value, name: str, device) -> tuple[wp.array, tuple[int, int], int, np.dtype, int]:
+    """→ (flat array, (H, W), C, dtype, ndim) — ndim 2 for (H, W), 3 for (H, W, C)."""
     if value is None:
         raise InvalidInput(f"{name}: expected an image, got None")
     host = _host(value, name)
@@ -62,7 +62,8 @@ def image_input(value, name: str, device) -> tuple[wp.array, tuple[int, int], in
         shape, dtype = host.shape, host.dtype
     else:
         a = as_warp(value, name)
-        shape, dtype = a.shape, np.dtype(wp.types.warp_type_to_np_dtype.get(a.dtype, np.void))
+        shape = a.shape
+        dtype = next((np_t for np_t, wp_t in IMAGE_DTYPES.items() if wp_t == a.dtype), a.dtype.__name__)
     if len(shape) not in (2, 3) or min(shape) < 1 or (len(shape) == 3 and shape[2] > 16):
         raise InvalidInput(f"{name}: expected an (H, W) or (H, W, C) image with C <= 16, got shape {tuple(shape)}")
     if dtype not in IMAGE_DTYPES:
@@ -72,8 +73,8 @@ def image_input(value, name: str, device) -> tuple[wp.array, tuple[int, int], in
         if dtype == np.float32 and not np.isfinite(host).all():
             where = np.argwhere(~np.isfinite(host))[0]
             raise InvalidInput(f"{name}: contains NaN or inf (first at index {tuple(int(i) for i in where)})")
-        return _to_device(host, device), (int(shape[0]), int(shape[1])), channels, dtype
-    return _flat(a, name, device), (int(shape[0]), int(shape[1])), channels, dtype
+        return _to_device(host, device), (int(shape[0]), int(shape[1])), channels, dtype, len(shape)
+    return _flat(a, name, device), (int(shape[0]), int(shape[1])), channels, dtype, len(shape)
 
 
 def field_input(value, name: str, shape: tuple[int, int], device, kind: str) -> wp.array:

@@ -99,6 +99,7 @@ class RenderPlan:
             if (c_j, t_j) != (c_i, t_i):
                 raise InvalidInput(f"image_j: expected {c_i} channel(s) of {t_i} like image_i, got {c_j} of {t_j}")
         _, shape_i, self.channels, self.dtype = self._views[0]["image"]
+        self._channel_axis = self._views[0]["ndim"] == 3  # (H, W, 1) in, (H, W, 1) out
         self.shape = self._shape(shape, shape_i)
         self.fill, self.z_tolerance = bool(fill), float(z_tolerance)
         self._allocate(threads)
@@ -106,23 +107,22 @@ class RenderPlan:
         self._warm = True  # one thread of each launch on this thread: Warp builds overloads
         self.launch()  # and loads modules at the first launch, which threads must not race
         self._warm = False
+        for acc in self._acc:  # what the partial launches left
+            acc.zero_()
 
     # ------------------------------------------------------------------ set-up
 
     def _view(self, image, mu, conf, which):
-        img = image_input(image, f"image_{which}", self.device)
+        *img, ndim = image_input(image, f"image_{which}", self.device)
         hw = img[1]
-        mu = field_input(mu, f"mu_{which}", hw, self.device, "mu")
-        conf = self._empty if conf is None else field_input(conf, f"conf_{which}", hw, self.device, "conf")
         n = hw[0] * hw[1]
-        xyz = [wp.empty(n, dtype=wp.float32, device=self.device) for _ in range(3)]
-        return dict(image=img, mu=mu, conf=conf, n=n, width=hw[1], xyz=xyz)
-
-    @property
-    def _empty(self):
-        if not hasattr(self, "_none"):
-            self._none = wp.empty(0, dtype=wp.float32, device=self.device)
-        return self._none
+        mu = field_input(mu, f"mu_{which}", hw, self.device, "mu")
+        if conf is None:
+            conf = wp.full(n, 1.0, dtype=wp.float32, device=self.device)
+        else:
+            conf = field_input(conf, f"conf_{which}", hw, self.device, "conf")
+        uvzq = [wp.empty(n, dtype=wp.float32, device=self.device) for _ in range(4)]
+        return dict(image=img, mu=mu, conf=conf, n=n, width=hw[1], uvzq=uvzq, ndim=ndim)
 
     @staticmethod
     def _shape(shape, default):
@@ -144,28 +144,7 @@ class RenderPlan:
             raise InvalidInput(f"threads: expected 1 or 2, got {threads!r}")
         self.lanes = 2 if dev.is_cpu and threads == 2 else 1
         self.pixels = h * w
-        kern = kernels.colour_kernels(self.channels)
-        self._k = kern
-        self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
-        self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(self.lanes)]
-        # segments (view, first pixel, count) per lane: view i | view j, or halves of view i
-        views = [(k, 0, v["n"]) for k, v in enumerate(self._views)]
-        if self.lanes == 1:
-            self._segments = [views]
-        elif len(views) == 2:
-            self._segments = [[views[0]], [views[1]]]
-        else:
-            half = views[0][2] // 2
-            self._segments = [[(0, 0, half)], [(0, half, views[0][2] - half)]]
-        self._levels = pyramid_shapes(self.shape)[1:]
-        self._pyramid = [wp.zeros(a * b, dtype=kern.vec, device=dev) for a, b in self._levels]
-        if not self._pyramid:  # a 1 × 1 output: resolve still takes a level
-            self._levels, self._pyramid = [(1, 1)], [wp.zeros(1, dtype=kern.vec, device=dev)]
-        out_shape = self.shape if self.channels == 1 else (*self.shape, self.channels)
-        self.output = wp.zeros(out_shape, dtype=IMAGE_DTYPES[self.dtype], device=dev)
-        self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
-        quantised = self.dtype == np.uint8
-        self._range = (0.5, 0.0, 255.0) if quantised else (0.0, -3.0e38, 3.0e38)
+        self._k = kern = kernels.colour_kernels(self.channels)
         mat34d = kernels.transfer.mat34d
         if dev.is_cpu:  # the kernels read the host buffers themselves
             self._host = [(wp.zeros(2, dtype=mat34d, device="cpu"), wp.zeros(2, dtype=wp.float32, device="cpu"))]
@@ -183,6 +162,41 @@ class RenderPlan:
         self._host_views = [(m.numpy(), wt.numpy()) for m, wt in self._host]
         self._copied = [None] * len(self._host)
         self._slot = 0
+        self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
+        self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(self.lanes)]
+        # the sources of each lane: view i | view j, or the halves of view i, or all
+        parts = [(k, 0, v["n"]) for k, v in enumerate(self._views)]
+        if self.lanes == 1:
+            lanes = [parts]
+        elif len(parts) == 2:
+            lanes = [[parts[0]], [parts[1]]]
+        else:
+            half = parts[0][2] // 2
+            lanes = [[(0, 0, half)], [(0, half, parts[0][2])]]
+        self._lanes = [[self._segment(lane, *part) for part in parts] for lane, parts in enumerate(lanes)]
+        shapes = pyramid_shapes(self.shape)
+        self._levels = shapes[1:] if len(shapes) > 1 else [(1, 1)]  # level 1 … 1 × 1
+        self._pyramid = [wp.zeros(a * b, dtype=kern.vec, device=dev) for a, b in self._levels]
+        self._reached = wp.zeros(len(self._pyramid[0]), dtype=wp.uint8, device=dev)
+        out_shape = (*self.shape, self.channels) if self._channel_axis else self.shape
+        self.output = wp.zeros(out_shape, dtype=IMAGE_DTYPES[self.dtype], device=dev)
+        self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
+        self._range = (0.5, 0.0, 255.0) if self.dtype == np.uint8 else (0.0, -3.0e38, 3.0e38)
+        halve = lambda n: [(0, n)] if self.lanes == 1 else [(0, n // 2), (n // 2, n)]  # noqa: E731
+        self._halves, self._halves1 = halve(self.pixels), halve(len(self._pyramid[0]))
+
+    def _segment(self, lane, view, a, b):
+        """The launch inputs of pixels a … b − 1 of one view, on slices of its arrays."""
+        (h, w), v, C = self.shape, self._views[view], self.channels
+        u, v_, z, q = (x[a:b] for x in v["uvzq"])
+        width = float(v["width"])
+        transform = [v["mu"][a:b], v["conf"][a:b], self._mats, self._weights, view, float(a), width, 1.0 / width]
+        return dict(
+            count=b - a,
+            transform=[*transform, float(w), float(h), u, v_, z, q],
+            depth=[u, v_, z, w, h, self._zbuf[lane]],
+            colour=[u, v_, z, q, v["image"][0][C * a : C * b], w, h, self.z_tolerance, self._zbuf[0], self._acc[lane]],
+        )
 
     # ------------------------------------------------------------------ per frame
 
@@ -243,65 +257,49 @@ class RenderPlan:
         for f in [_POOL.submit(work, item) for item in items]:
             f.result()
 
-    def _ranges(self, n):
-        """Halves of ``n`` target pixels, one per lane."""
-        if self.lanes == 1:
-            return [(0, n)]
-        return [(0, n // 2), (n // 2, n - n // 2)]
-
     def _frame(self, out) -> None:
-        (h, w), k = self.shape, self._k
-        tol = self.z_tolerance
+        k = self._k
 
         def depth(lane):
-            self._zbuf[lane].zero_()
-            self._acc[lane].zero_()
-            for view, first, count in self._segments[lane]:
-                v = self._views[view]
-                u_, v_, z_ = v["xyz"]
-                inputs = [v["mu"], v["conf"], self._mats, self._weights, view, first, float(v["width"])]
-                self._launch(kernels.transform_pixels, count, [*inputs, float(w), float(h), u_, v_, z_])
-                self._launch(kernels.splat_depth, count, [u_, v_, z_, first, w, h, self._zbuf[lane]])
+            self._zbuf[lane].zero_()  # (the accumulators are cleared by normalise, their last reader)
+            for seg in self._lanes[lane]:
+                self._launch(kernels.transform_pixels, seg["count"], seg["transform"])
+                self._launch(kernels.splat_depth, seg["count"], seg["depth"])
 
         def colour(lane):
-            for view, first, count in self._segments[lane]:
-                v = self._views[view]
-                inputs = [*v["xyz"], v["image"][0], v["conf"], self._weights, view, first, w, h, tol]
-                self._launch(k.splat_colour, count, [*inputs, self._zbuf[0], self._acc[lane]])
+            for seg in self._lanes[lane]:
+                self._launch(k.splat_colour, seg["count"], seg["colour"])
 
         lanes = list(range(self.lanes))
         self._parallel(depth, lanes)
         if self.lanes == 2:
+            z0, z1 = self._zbuf
             self._parallel(
-                lambda r: self._launch(kernels.merge_depth, r[1], [self._zbuf[0], self._zbuf[1], r[0]]),
-                self._ranges(self.pixels),
+                lambda r: self._launch(kernels.merge_depth, r[1] - r[0], [z0[r[0] : r[1]], z1[r[0] : r[1]]]),
+                self._halves,
             )
         self._parallel(colour, lanes)
-        acc_b = self._acc[-1]
-        if self.fill:
-            self._fill(acc_b)
-        (h1, w1), level1 = self._levels[0], self._pyramid[0]
+        (h, w), (h1, w1), level1 = self.shape, self._levels[0], self._pyramid[0]
         offset, lo, hi = self._range
-
-        def resolve(r):
-            inputs = [self._acc[0], acc_b, self.lanes, level1, w1, h1, int(self.fill), r[0], w, offset, lo, hi, out]
-            self._launch(k.resolve, r[1], inputs)
-
-        self._parallel(resolve, self._ranges(self.pixels))
-
-    def _fill(self, acc_b) -> None:
-        """Push–pull: pull the reached pixels up the pyramid, push the filled levels down."""
-        k, shapes, levels = self._k, [self.shape, *self._levels], self._pyramid
-        if len(shapes) < 2 or shapes[1] == shapes[0]:
+        acc = [self._acc[0], self._acc[-1], self.lanes, w, h, w1]
+        self._parallel(
+            lambda r: self._launch(k.normalise, r[1] - r[0], [*acc, r[0], offset, lo, hi, out, level1, self._reached]),
+            self._halves1,
+        )
+        if not self.fill:
             return
-        (h0, w0), (h1, w1) = shapes[0], shapes[1]
-        self._launch(k.pull_accumulated, h1 * w1, [self._acc[0], acc_b, self.lanes, w0, h0, w1, levels[0]])
+        # push–pull: pull the reached pixels up the pyramid, push the filled levels down
+        shapes, levels = self._levels, self._pyramid
         for i in range(1, len(levels)):
-            (hf, wf), (hc, wc) = shapes[i], shapes[i + 1]
+            (hf, wf), (hc, wc) = shapes[i - 1], shapes[i]
             self._launch(k.pull, hc * wc, [levels[i - 1], wf, hf, wc, levels[i]])
         for i in range(len(levels) - 1, 0, -1):
-            (hf, wf), (hc, wc) = shapes[i], shapes[i + 1]
+            (hf, wf), (hc, wc) = shapes[i - 1], shapes[i]
             self._launch(k.push, hf * wf, [levels[i], wc, hc, wf, levels[i - 1]])
+        fixed = [self._reached, level1, w1, h1, w]
+        self._parallel(
+            lambda r: self._launch(k.fill_holes, r[1] - r[0], [*fixed, r[0], offset, lo, hi, out]), self._halves1
+        )
 
 
 class _Nothing:

@@ -9,43 +9,49 @@ from __future__ import annotations
 
 import numpy as np
 
-MARGIN = 4.0  # kernels/splatting.py _MARGIN, _NONE
-NONE = -8.0
+MARGIN = 4.0  # kernels/splatting.py _MARGIN
 
 
-def transform_pixels(mu, conf, m, weight, width: int, out_shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Target positions and inverse depths of every source pixel → u, v, z (N,) each.
+def transform_pixels(mu, conf, m, weight, width: int, out_shape):
+    """Target positions, inverse depths and weights of every source pixel → u, v, z, q (N,).
 
-    mu : (N,) μ; conf : (N,) or None; m : (3, 4) ``[A | b]``; weight : the view's weight;
-    width : source width; out_shape : (out_h, out_w). Positions are clipped to MARGIN px
-    outside the output; u = v = NONE (and z = 0) marks a pixel that takes no part: μ < 0
-    or not finite, behind the virtual camera, zero confidence or view weight.
+    mu : (N,) μ; conf : (N,) or None (all 1); m : (3, 4) ``[A | b]``; weight : the view's
+    weight; width : source width; out_shape : (out_h, out_w). Positions are clipped to
+    MARGIN px outside the output; z < 0 (or NaN) marks a pixel that takes no part: μ < 0,
+    behind the virtual camera, zero confidence or view weight. q = weight × confidence.
     """
     mu = np.asarray(mu, np.float64)
     n = np.arange(mu.size)
     X = np.stack([n % width, n // width, np.ones(mu.size), mu])  # (4, N)
     y = np.asarray(m, np.float64) @ X  # Eq. 29
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_t, y_t, z = y[0] / y[2], y[1] / y[2], mu / y[2]
-    k = np.ones(mu.size) if conf is None or len(conf) == 0 else np.asarray(conf, np.float64)
-    ok = (z >= 0) & (y[2] > 0) & (k > 0) & (weight > 0) & np.isfinite(x_t) & np.isfinite(y_t) & np.isfinite(z)
+    k = weight * (np.ones(mu.size) if conf is None else np.asarray(conf, np.float64))
     h, w = out_shape
-    u = np.where(ok, np.clip(x_t, -MARGIN, w + MARGIN), NONE)
-    v = np.where(ok, np.clip(y_t, -MARGIN, h + MARGIN), NONE)
-    return u, v, np.where(ok, z, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.clip(y[0] / y[2], -MARGIN, w + MARGIN)
+        v = np.clip(y[1] / y[2], -MARGIN, h + MARGIN)
+        z = np.where(np.minimum(y[2], k) > 0, mu / y[2], -1.0)
+    return u, v, z, k
+
+
+def _valid(u, v, z) -> np.ndarray:
+    """Sources that take part: z >= 0 and positions not NaN."""
+    with np.errstate(invalid="ignore"):
+        return (np.asarray(z) >= 0) & (np.asarray(u) >= -MARGIN) & (np.asarray(v) >= -MARGIN)
 
 
 def _corners(u, v, z, out_shape):
     """The 4 target pixels around each source: (index, in-bounds, distance x, distance y)
     for the corners (0, 0), (1, 0), (0, 1), (1, 1)."""
     h, w = out_shape
+    valid = _valid(u, v, z)
+    u, v = np.where(valid, u, -MARGIN), np.where(valid, v, -MARGIN)
     x0, y0 = np.floor(u), np.floor(v)
     ax, ay = u - x0, v - y0
     x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
     for dy in (0, 1):
         for dx in (0, 1):
             x, y = x0 + dx, y0 + dy
-            inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
+            inside = valid & (x >= 0) & (x < w) & (y >= 0) & (y < h)
             yield np.where(inside, y * w + x, 0), inside, np.abs(ax - dx), np.abs(ay - dy)
 
 
@@ -53,8 +59,10 @@ def splat_depth(u, v, z, out_shape) -> np.ndarray:
     """Nearest inverse depth per target pixel over the sources that land in it (whose
     nearest target pixel it is) → (P,), 0 where none."""
     h, w = out_shape
-    x, y = np.floor(np.asarray(u) + 0.5).astype(np.int64), np.floor(np.asarray(v) + 0.5).astype(np.int64)
-    inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
+    valid = _valid(u, v, z)
+    x = np.floor(np.where(valid, u, -MARGIN) + 0.5).astype(np.int64)
+    y = np.floor(np.where(valid, v, -MARGIN) + 0.5).astype(np.int64)
+    inside = valid & (x >= 0) & (x < w) & (y >= 0) & (y < h)
     zbuf = np.zeros(h * w)
     np.maximum.at(zbuf, (y * w + x)[inside], np.asarray(z, np.float64)[inside])
     return zbuf
@@ -64,19 +72,19 @@ def merge_depth(zbuf, other) -> np.ndarray:
     return np.maximum(zbuf, other)
 
 
-def splat_colour(u, v, z, image, conf, weight, out_shape, tolerance: float, zbuf) -> np.ndarray:
+def splat_colour(u, v, z, q, image, out_shape, tolerance: float, zbuf) -> np.ndarray:
     """Bilinear, weighted colour of the contributions within the soft z-buffer's tolerance
-    → (P, C + 1): Σ q·colour and Σ q, q = bilinear weight × view weight × confidence.
+    → (P, C + 1): Σ w·q·colour and Σ w·q, w the bilinear weight, q the source's weight.
 
-    image : (N, C) source colours.
+    image : (N, C) source colours; zbuf : (P,) the merged z-buffer.
     """
+    z = np.asarray(z, np.float64)
     image = np.asarray(image, np.float64).reshape(len(z), -1)
-    k = np.ones(len(z)) if conf is None or len(conf) == 0 else np.asarray(conf, np.float64)
-    col = np.column_stack([image, np.ones(len(z))]) * (weight * k)[:, None]
+    col = np.column_stack([image, np.ones(len(z))]) * np.asarray(q, np.float64)[:, None]
     acc = np.zeros((out_shape[0] * out_shape[1], col.shape[1]))
     for i, inside, ex, ey in _corners(u, v, z, out_shape):
         bilinear = (1 - ex) * (1 - ey)
-        keep = inside & (bilinear > 0) & (z * (1 + tolerance) >= zbuf[i])
+        keep = inside & (z * (1 + tolerance) >= zbuf[i])
         np.add.at(acc, i[keep], bilinear[keep, None] * col[keep])
     return acc
 
@@ -100,14 +108,28 @@ def _mean(colour, weight):
     return np.concatenate([mean, np.minimum(total, 1.0)[..., None]], -1).reshape(-1, colour.shape[-1] + 1)
 
 
-def pull_accumulated(acc, shape) -> np.ndarray:
-    """Level 1 of the pyramid from the (summed) accumulators of level ``shape`` (h0, w0):
-    mean normalised colour of the reached children (weight 1 each)."""
-    blocks, present = _children(np.asarray(acc, np.float64), shape)
-    reached = present & (blocks[..., -1] > 0)
+def _to_pixels(colour, dtype):
+    if np.dtype(dtype) == np.uint8:
+        return np.floor(np.clip(colour + 0.5, 0, 255)).astype(np.uint8)
+    return colour.astype(dtype)
+
+
+def normalise(acc, shape, dtype):
+    """The output's reached pixels and level 1 of the pyramid from the (summed)
+    accumulators of the output ``shape`` (h0, w0) → (image (h0, w0, C) of ``dtype``, 0 where
+    not reached; level 1 (h1·w1, C + 1): mean colour of the reached children, min(1, their
+    count); reached (h1·w1,) uint8: bit 2·dy + dx set if child (dx, dy) was reached or is
+    outside the output)."""
+    acc = np.asarray(acc, np.float64)
+    reached = acc[:, -1] > 0
     with np.errstate(invalid="ignore", divide="ignore"):
-        colour = np.where(reached[..., None], blocks[..., :-1] / blocks[..., -1:], 0.0)
-    return _mean(colour, reached.astype(np.float64))
+        colour = np.where(reached[:, None], acc[:, :-1] / acc[:, -1:], 0.0)
+    image = _to_pixels(colour, dtype).reshape(*shape, -1)
+    blocks, present = _children(np.column_stack([colour, reached]), shape)
+    got = blocks[..., -1] > 0
+    level1 = _mean(blocks[..., :-1], got.astype(np.float64))
+    bits = ((got | ~present) * np.array([1, 2, 4, 8])).sum(-1).ravel().astype(np.uint8)
+    return image, level1, bits
 
 
 def pull(fine, shape) -> np.ndarray:
@@ -144,18 +166,17 @@ def push(coarse, coarse_shape, fine, shape) -> np.ndarray:
     return out
 
 
-def resolve(acc, level1, level1_shape, fill: bool, out_shape, dtype) -> np.ndarray:
-    """The output image (out_h, out_w, C): normalised colour where reached, else the filled
-    level 1 sampled there (or 0 without fill); rounded and clipped to [0, 255] for uint8."""
-    acc = np.asarray(acc, np.float64)
-    reached = acc[:, -1] > 0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        colour = np.where(reached[:, None], acc[:, :-1] / acc[:, -1:], 0.0)
-    if fill:
-        colour[~reached] = _up(level1, level1_shape, out_shape)[~reached, :-1]
-    if np.dtype(dtype) == np.uint8:
-        colour = np.floor(np.clip(colour + 0.5, 0, 255))
-    return colour.reshape(*out_shape, -1).astype(dtype)
+def fill_holes(reached, level1, level1_shape, image):
+    """``image`` (h0, w0, C) with every pixel whose bit in ``reached`` is clear set to the
+    filled ``level1`` sampled at its centre."""
+    h0, w0 = image.shape[:2]
+    bits = np.asarray(reached).reshape(level1_shape)
+    r, c = np.divmod(np.arange(h0 * w0), w0)
+    hole = (bits[r // 2, c // 2] >> (2 * (r % 2) + c % 2)) & 1 == 0
+    out = image.reshape(h0 * w0, -1).copy()
+    value = sample(np.asarray(level1, np.float64), level1_shape, 0.5 * c[hole] - 0.25, 0.5 * r[hole] - 0.25)
+    out[hole] = _to_pixels(value[:, :-1], image.dtype)
+    return out.reshape(image.shape)
 
 
 def pyramid_shapes(shape) -> list[tuple[int, int]]:
@@ -167,28 +188,26 @@ def pyramid_shapes(shape) -> list[tuple[int, int]]:
     return shapes
 
 
-def fill_pyramid(acc, shape) -> np.ndarray:
-    """Push–pull over the pyramid of accumulators ``acc`` (level 0 of ``shape``) → the
-    filled level 1 (h1·w1, S), what :func:`resolve` samples."""
-    shapes = pyramid_shapes(shape)
-    if len(shapes) == 1:
-        return np.zeros((1, np.asarray(acc).shape[1]))
-    levels = [pull_accumulated(acc, shapes[0])]
-    for k in range(1, len(shapes) - 1):
-        levels.append(pull(levels[-1], shapes[k]))
+def push_pull(level1, shapes) -> np.ndarray:
+    """Level 1 filled: pulled up to 1 × 1, pushed back down (``shapes`` of levels 1, 2, …)."""
+    levels = [np.asarray(level1, np.float64)]
+    for k in range(1, len(shapes)):
+        levels.append(pull(levels[-1], shapes[k - 1]))
     for k in range(len(levels) - 2, -1, -1):
-        levels[k] = push(levels[k + 1], shapes[k + 2], levels[k], shapes[k + 1])
+        levels[k] = push(levels[k + 1], shapes[k + 1], levels[k], shapes[k])
     return levels[0]
 
 
 def render(sources, out_shape, tolerance: float, fill: bool, dtype) -> np.ndarray:
-    """The whole frame from splat positions: ``sources`` a list of (u, v, z, image (N, C),
-    conf or None, weight) per view, as :func:`transform_pixels` gives them → the image
-    (out_h, out_w, C) of ``dtype`` (what ``RenderPlan`` computes, in float64)."""
+    """The whole frame from splat positions: ``sources`` a list of (u, v, z, q, image (N, C))
+    per view, as :func:`transform_pixels` gives them → the image (out_h, out_w, C) of
+    ``dtype`` (what ``RenderPlan`` computes, in float64)."""
     zbuf = np.zeros(out_shape[0] * out_shape[1])
     for u, v, z, *_ in sources:
         zbuf = merge_depth(zbuf, splat_depth(u, v, z, out_shape))
-    acc = sum(splat_colour(u, v, z, img, conf, wt, out_shape, tolerance, zbuf) for u, v, z, img, conf, wt in sources)
-    shapes = pyramid_shapes(out_shape)
-    level1 = fill_pyramid(acc, out_shape) if fill else np.zeros((1, acc.shape[1]))
-    return resolve(acc, level1, shapes[1] if len(shapes) > 1 else (1, 1), fill, out_shape, dtype)
+    acc = sum(splat_colour(u, v, z, q, img, out_shape, tolerance, zbuf) for u, v, z, q, img in sources)
+    image, level1, reached = normalise(acc, out_shape, dtype)
+    if not fill:
+        return image
+    shapes = pyramid_shapes(out_shape)[1:] or [(1, 1)]
+    return fill_holes(reached, push_pull(level1, shapes), shapes[0], image)

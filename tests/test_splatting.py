@@ -1,0 +1,364 @@
+"""The image renderer: splatting kernels against their float64 twins, exact renders of
+planar scenes, the render-loop API."""
+
+import numpy as np
+import pytest
+import warp as wp
+from planar_scene import corridor, raycast
+
+import vsynth
+from vsynth import InvalidInput, kernels
+from vsynth import splat_twins as twins
+from vsynth.motion import transfer_matrices
+from vsynth.splat import RenderPlan, render_view
+
+# ------------------------------------------------------------------ scenes
+
+
+def translation(shift_u: float, shift_v: float = 0.0) -> np.ndarray:
+    """M of a camera translated parallel to its image plane: x(t) = x + t·μ·(shift_u, shift_v)."""
+    M = np.eye(4)
+    M[:2, 3] = shift_u, shift_v
+    return M
+
+
+def texture(rng, shape, channels=3, dtype=np.float32):
+    """A smooth random image in [0.1, 0.9] (uint8: 25 … 230)."""
+    h, w = shape
+    c, r = np.meshgrid(np.arange(w), np.arange(h))
+    out = np.empty((h, w, channels))
+    for k in range(channels):
+        a, b, p = rng.uniform(0.1, 0.5, 3)
+        out[..., k] = 0.5 + 0.2 * np.sin(a * c + p) + 0.2 * np.cos(b * r - p)
+    out = out[..., 0] if channels == 1 else out
+    return (out * 255).round().astype(np.uint8) if dtype == np.uint8 else out.astype(np.float32)
+
+
+def near_square(shape=(40, 60), box=(12, 28, 18, 38), mu_near=2.0):
+    """A far plane (μ = 1, blue) and a nearer square (μ = mu_near, red): images and μ."""
+    h, w = shape
+    image = np.zeros((h, w, 3), np.float32)
+    image[..., 2] = 0.8
+    mu = np.ones(shape, np.float32)
+    r0, r1, c0, c1 = box
+    image[r0:r1, c0:c1] = (0.9, 0.1, 0.0)
+    mu[r0:r1, c0:c1] = mu_near
+    return image, mu
+
+
+@pytest.fixture(scope="module")
+def small_corridor():
+    """A 128×96 ray-cast corridor (2×2 super-sampled, textures coarse for the size) with its
+    exact model and μ fields."""
+    scene = corridor((96, 128), texture=2.0)
+    model = scene.fit(np.random.default_rng(1))
+    (img_i, X_i), (img_j, X_j) = (raycast(P, scene.shape, scene.rects, 2) for P in (scene.P_i, scene.P_j))
+    return scene, model, img_i, img_j, scene.mu(model, X_i, "i"), scene.mu(model, X_j, "j")
+
+
+# ------------------------------------------------------------------ kernels against twins
+
+
+def _launch(kernel, dim, inputs):
+    wp.launch(kernel, dim=dim, inputs=inputs, device="cpu")
+
+
+def test_transform_matches_twin(rng, small_corridor):
+    _, model, *_ = small_corridor
+    h, w, out = 30, 41, (33, 37)
+    mu = rng.uniform(0.2, 2.0, h * w).astype(np.float32)
+    mu[::17] = -0.5  # behind view i: takes no part
+    mu[5] = 0.0  # at infinity: takes part
+    conf = rng.uniform(0, 1, h * w).astype(np.float32)
+    conf[::13] = 0.0
+    for t in (0.0, 0.4, 1.3):
+        m = transfer_matrices(model.M, t)[0]
+        mats = wp.array(np.stack([m, m]), dtype=kernels.transfer.mat34d)
+        weights = wp.array([0.7, 0.3], dtype=wp.float32)
+        uvzq = [wp.empty(h * w, dtype=wp.float32) for _ in range(4)]
+        first = 41  # a launch over a slice: its pixels know their index
+        inputs = [wp.array(mu[first:]), wp.array(conf[first:]), mats, weights, 1, float(first), float(w), 1 / w]
+        _launch(kernels.transform_pixels, h * w - first, [*inputs, float(out[1]), float(out[0]), *uvzq])
+        got = [a.numpy()[: h * w - first] for a in uvzq]
+        want = [a[first:] for a in twins.transform_pixels(mu, conf, m, 0.3, w, out)]
+        valid = want[2] >= 0
+        np.testing.assert_array_equal(got[2] >= 0, valid)
+        # float32 storage of pixel positions up to ~2e3 px: worst seen 6e-5 px
+        np.testing.assert_allclose(got[0], want[0], atol=1e-3)
+        np.testing.assert_allclose(got[1], want[1], atol=1e-3)
+        np.testing.assert_allclose(got[2][valid], want[2][valid], rtol=1e-6)  # float32 rounding
+        np.testing.assert_allclose(got[3], want[3], rtol=1e-6)
+
+
+def _random_splats(rng, n, out_shape):
+    h, w = out_shape
+    u = rng.uniform(-3, w + 3, n).astype(np.float32)
+    v = rng.uniform(-3, h + 3, n).astype(np.float32)
+    z = rng.uniform(0.5, 2.0, n).astype(np.float32)
+    z[::11] = -1.0  # takes no part
+    u[::29] = np.nan
+    q = rng.uniform(0.1, 1.0, n).astype(np.float32)
+    return u, v, z, q
+
+
+def test_depth_matches_twin(rng):
+    out = (23, 31)
+    u, v, z, _ = _random_splats(rng, 3000, out)
+    zbuf = wp.zeros(out[0] * out[1], dtype=wp.float32)
+    _launch(kernels.splat_depth, len(u), [wp.array(u), wp.array(v), wp.array(z), out[1], out[0], zbuf])
+    expected = twins.splat_depth(u, v, z, out)
+    np.testing.assert_array_equal(zbuf.numpy(), expected)  # the max of float32 values: exact
+    other = wp.array(rng.uniform(0, 2, zbuf.shape[0]).astype(np.float32))
+    want = twins.merge_depth(zbuf.numpy(), other.numpy())
+    _launch(kernels.merge_depth, zbuf.shape[0], [zbuf, other])
+    np.testing.assert_array_equal(zbuf.numpy(), want)
+
+
+@pytest.mark.parametrize("channels", [1, 3, 4])
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32])
+def test_colour_and_normalise_match_twins(rng, channels, dtype):
+    out = (21, 26)
+    n = 2500
+    u, v, z, q = _random_splats(rng, n, out)
+    image = (rng.integers(0, 256, (n, channels)) if dtype == np.uint8 else rng.random((n, channels))).astype(dtype)
+    zbuf = twins.splat_depth(u, v, z, out).astype(np.float32)
+    k = kernels.colour_kernels(channels)
+    acc = wp.zeros(out[0] * out[1], dtype=k.vec)
+    inputs = [wp.array(a) for a in (u, v, z, q)] + [wp.array(image.ravel())]
+    _launch(k.splat_colour, n, [*inputs, out[1], out[0], 0.05, wp.array(zbuf), acc])
+    want = twins.splat_colour(u, v, z, q, image, out, 0.05, zbuf)
+    np.testing.assert_allclose(acc.numpy(), want, rtol=1e-5, atol=1e-4)  # float32 sums of <= ~40 terms
+    # normalise, over both lanes (the second lane: the same accumulator again)
+    shapes = twins.pyramid_shapes(out)
+    (h1, w1), P1 = shapes[1], shapes[1][0] * shapes[1][1]
+    acc_b = wp.array(acc.numpy(), dtype=k.vec)
+    img_out = wp.zeros(out[0] * out[1] * channels, dtype=wp.uint8 if dtype == np.uint8 else wp.float32)
+    level1, reached = wp.zeros(P1, dtype=k.vec), wp.zeros(P1, dtype=wp.uint8)
+    offset, lo, hi = (0.5, 0.0, 255.0) if dtype == np.uint8 else (0.0, -3e38, 3e38)
+    for first, count in ((0, P1 // 2), (P1 // 2, P1 - P1 // 2)):  # two launches over halves
+        inputs = [acc, acc_b, 2, out[1], out[0], w1, first, offset, lo, hi, img_out, level1, reached]
+        _launch(k.normalise, count, inputs)
+    image0, want1, want_bits = twins.normalise(2.0 * want, out, dtype)
+    tol = 1 if dtype == np.uint8 else 1e-5  # float32 normalisation: rounding may go either way
+    np.testing.assert_allclose(img_out.numpy().reshape(image0.shape).astype(float), image0, atol=tol)
+    np.testing.assert_allclose(level1.numpy(), want1, rtol=1e-5, atol=1e-4)
+    np.testing.assert_array_equal(reached.numpy(), want_bits)
+    assert not acc.numpy().any() and not acc_b.numpy().any()  # cleared for the next frame
+    # push–pull and the hole fill
+    levels = [level1] + [wp.zeros(a * b, dtype=k.vec) for a, b in shapes[2:]]
+    for i in range(1, len(levels)):
+        (hf, wf), (hc, wc) = shapes[i], shapes[i + 1]
+        _launch(k.pull, hc * wc, [levels[i - 1], wf, hf, wc, levels[i]])
+    for i in range(len(levels) - 1, 0, -1):
+        (hf, wf), (hc, wc) = shapes[i], shapes[i + 1]
+        _launch(k.push, hf * wf, [levels[i], wc, hc, wf, levels[i - 1]])
+    filled = twins.push_pull(want1, shapes[1:])
+    np.testing.assert_allclose(level1.numpy(), filled, rtol=1e-5, atol=1e-4)
+    _launch(k.fill_holes, P1, [reached, level1, w1, h1, out[1], 0, offset, lo, hi, img_out])
+    want_img = twins.fill_holes(want_bits, filled, (h1, w1), image0)
+    np.testing.assert_allclose(img_out.numpy().reshape(image0.shape).astype(float), want_img, atol=tol)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_plan_matches_the_twin_pipeline(rng, threads):
+    h, w = 29, 35
+    image = rng.integers(0, 256, (h, w, 3)).astype(np.uint8)
+    mu = rng.uniform(0.5, 1.5, (h, w)).astype(np.float32)
+    M = translation(3.0, 1.0)
+    M[2, 3], M[0, 1] = 0.01, 0.02  # a little perspective and shear
+    conf = rng.uniform(0, 1, (h, w)).astype(np.float32)
+    plan = RenderPlan(M, image, mu, conf_i=conf, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(), threads=threads)
+    for t in (0.0, 0.3, 0.7, 1.0):
+        got = plan.render(t).numpy()
+        sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3)] for v in plan._views]
+        want = twins.render(sources, (h, w), plan.z_tolerance, True, np.uint8)
+        np.testing.assert_array_equal(got, want)  # worst seen: 0 grey levels apart
+
+
+# ------------------------------------------------------------------ exact renders
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32])
+def test_t0_is_view_i_and_t1_is_view_j(small_corridor, dtype):
+    _, model, img_i, img_j, mu_i, mu_j = small_corridor
+    if dtype == np.uint8:
+        img_i, img_j = ((a * 255).round().astype(np.uint8) for a in (img_i, img_j))
+    conf = np.random.default_rng(0).uniform(0.2, 1.0, mu_i.shape).astype(np.float32)
+    frames = render_view(model, img_i, mu_i, [0.0, 1.0], image_j=img_j, mu_j=mu_j, conf_i=conf)
+    # M^0 = I exactly: every pixel lands on itself with bilinear weight 1; float32 colour
+    # sums divided by their weight may be 1 ulp off
+    np.testing.assert_allclose(frames[0], img_i, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(frames[1], img_j, rtol=0, atol=1e-6)
+    assert frames.dtype == dtype and frames.shape == (2, *img_i.shape)
+
+
+def test_fronto_parallel_plane_under_translation_shifts_exactly(rng):
+    image = texture(rng, (30, 40))
+    mu = np.full((30, 40), 1.0, np.float32)
+    M = translation(10.0, -5.0)  # x(t) = x + t·(10, −5)
+    whole = render_view(M, image, mu, 0.3)  # (3, −1.5) px
+    np.testing.assert_allclose(whole[:-2, 3:], 0.5 * (image[1:-1, :-3] + image[2:, :-3]), atol=1e-6)
+    shifted = render_view(M, image, mu, 0.4)  # (4, −2): integer
+    np.testing.assert_array_equal(shifted[:-2, 4:], image[2:, :-4])
+    # the uncovered border is filled, the rest untouched
+    free = render_view(M, image, mu, 0.4, fill=False)
+    assert (free[:, :4] == 0).all() and (free[-2:] == 0).all()
+    np.testing.assert_array_equal(free[:-2, 4:], shifted[:-2, 4:])
+
+
+def test_near_square_stays_in_front():
+    image, mu = near_square()
+    M = translation(4.0)  # far plane moves 4 px, the square 8 px from view i to view j
+    image_j, mu_j = near_square(box=(12, 28, 26, 46))
+    image_j[mu_j == 1, 1] = 0.3  # view j's far plane a little different: still never inside the square
+    for t in (0.25, 0.5, 0.75):
+        out = render_view(M, image, mu, t, image_j=image_j, mu_j=mu_j)
+        c0 = 18 + int(np.floor(8 * t))
+        inside = out[13:27, c0 + 2 : c0 + 9]  # the square's interior at t (≥ 1 px from its edges)
+        np.testing.assert_allclose(inside, np.broadcast_to((0.9, 0.1, 0.0), inside.shape), atol=1e-6)
+
+
+def test_exact_mu_render_against_ray_cast_truth(small_corridor):
+    """The exact-μ render of the ray-cast corridor against the ray-cast view of the path."""
+    scene, model, img_i, img_j, mu_i, mu_j = small_corridor
+    truth = raycast(scene.camera(0.5), scene.shape, scene.rects, 2)[0]
+    out = render_view(model, img_i, mu_i, 0.5, image_j=img_j, mu_j=mu_j)
+    psnr = 10 * np.log10(1 / np.mean((out - truth) ** 2))
+    # measured 31.9 dB; at this size a 2 px band around depth edges is a tenth of the image
+    # (512×384, finer textures: 38.9 dB, bench/splat_quality.py)
+    assert psnr > 30
+
+
+# ------------------------------------------------------------------ dtypes, holes
+
+
+@pytest.mark.parametrize("channels", [1, 3, 4])
+def test_dtypes_and_channels(rng, channels):
+    image = texture(rng, (20, 24), channels)
+    mu = np.ones((20, 24), np.float32)
+    as_u8 = (image * 255).round().astype(np.uint8)
+    f = render_view(translation(2.5), image, mu, 0.5)
+    g = render_view(translation(2.5), as_u8, mu, 0.5)
+    assert f.dtype == np.float32 and g.dtype == np.uint8 and f.shape == g.shape == image.shape
+    np.testing.assert_allclose(g, f * 255, atol=1.0)  # rounding of the uint8 inputs and output
+    if channels == 1:  # (H, W, 1) stays (H, W, 1)
+        single = render_view(translation(2.5), image[..., None], mu, 0.5)
+        assert single.shape == (20, 24, 1)
+        np.testing.assert_array_equal(single[..., 0], f)
+
+
+def test_hole_filling_fills_holes_and_leaves_reached_pixels(rng):
+    image = texture(rng, (32, 32))
+    mu = np.ones((32, 32), np.float32)
+    conf = np.ones((32, 32), np.float32)
+    conf[8:20, 10:25] = 0.0  # a hole at t = 0
+    filled = render_view(np.eye(4), image, mu, 0.0, conf_i=conf)
+    free = render_view(np.eye(4), image, mu, 0.0, conf_i=conf, fill=False)
+    hole = conf == 0
+    np.testing.assert_array_equal(filled[~hole], image[~hole])
+    np.testing.assert_array_equal(free[~hole], image[~hole])
+    assert (free[hole] == 0).all()
+    assert (filled[hole] >= image.min() - 1e-6).all() and (filled[hole] <= image.max() + 1e-6).all()
+    # an image no source reaches: push–pull has nothing, the output is 0
+    empty = render_view(np.eye(4), image, mu, 0.0, conf_i=np.zeros_like(conf))
+    assert not empty.any()
+
+
+def test_output_shape_and_odd_sizes(rng):
+    image = texture(rng, (17, 23))
+    mu = np.ones((17, 23), np.float32)
+    out = render_view(np.eye(4), image, mu, 0.0, shape=(19, 21))
+    np.testing.assert_array_equal(out[:17, :21], image[:, :21])
+    assert out.shape == (19, 21, 3) and np.isfinite(out).all() and (out[17:] > 0).all()
+    tiny = render_view(np.eye(4), image[:1, :1], mu[:1, :1], 0.0)
+    np.testing.assert_array_equal(tiny, image[:1, :1])
+
+
+# ------------------------------------------------------------------ render loop
+
+
+def test_render_view_frames_are_distinct(rng):
+    image = texture(rng, (16, 20))
+    frames = render_view(translation(8.0), image, np.ones((16, 20), np.float32), [0.0, 0.5])
+    np.testing.assert_array_equal(frames[0], image)
+    np.testing.assert_array_equal(frames[1][:, 4:], image[:, :-4])
+
+
+def test_launch_allocates_nothing_and_replays_captured(rng, monkeypatch):
+    image = texture(rng, (24, 30))
+    mu = rng.uniform(0.8, 1.2, (24, 30)).astype(np.float32)
+    plan = RenderPlan(translation(6.0), image, mu, image_j=image, mu_j=mu)
+    expected = {t: plan.render(t).numpy().copy() for t in (0.2, 0.6)}
+    allocator = wp.get_device("cpu").default_allocator
+    calls = []
+    original = allocator.allocate
+    monkeypatch.setattr(allocator, "allocate", lambda size: calls.append(size) or original(size))
+    for t in (0.2, 0.6, 0.2):
+        plan.render(t)
+    assert calls == []  # no buffer allocated per frame
+    monkeypatch.undo()
+    plan.set_time(0.2)
+    with wp.ScopedCapture(device="cpu") as capture:  # one frame, any t: matrices read at replay
+        plan.launch()
+    for t in (0.6, 0.2):
+        plan.set_time(t)
+        plan.output.zero_()
+        wp.capture_launch(capture.graph)
+        np.testing.assert_array_equal(plan.output.numpy(), expected[t])
+
+
+def test_torch_tensors_in_and_out_zero_copy(rng):
+    torch = pytest.importorskip("torch")
+    image = torch.from_numpy(texture(rng, (18, 22), 3, np.uint8))
+    mu = torch.ones(18, 22)
+    plan = RenderPlan(translation(4.0), image, mu, device="cpu")
+    assert plan._views[0]["image"][0].ptr == image.data_ptr() and plan._views[0]["mu"].ptr == mu.data_ptr()
+    out = torch.empty(18, 22, 3, dtype=torch.uint8)
+    plan.set_time(0.5)
+    assert plan.launch(out) is out
+    np.testing.assert_array_equal(out.numpy()[:, 2:], image.numpy()[:, :-2])
+    mu.mul_(2.0)  # the plan aliases the tensor: a new μ, no new plan
+    plan.render(0.5, out)
+    np.testing.assert_array_equal(out.numpy()[:, 4:], image.numpy()[:, :-4])
+    assert wp.to_torch(plan.output).data_ptr() == plan.output.ptr  # and Warp's output as a tensor
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def test_bad_input(rng):
+    image = texture(rng, (10, 12))
+    mu = np.ones((10, 12), np.float32)
+    M = np.eye(4)
+    cases = [
+        (dict(image_i=image[None]), "image_i: expected an \\(H, W\\) or \\(H, W, C\\) image"),
+        (dict(image_i=image.astype(np.float64)), "image_i: expected uint8 or float32"),
+        (dict(image_i=np.where(image > 0.5, np.nan, image)), "image_i: contains NaN"),
+        (dict(mu_i=mu[:9]), "mu_i: expected shape"),
+        (dict(mu_i=-mu), "mu_i: expected values finite and >= 0"),
+        (dict(mu_i=mu * np.nan), "mu_i"),
+        (dict(conf_i=mu * 2), "conf_i: expected values in"),
+        (dict(image_j=image), "image_j, mu_j"),
+        (dict(conf_j=mu), "conf_j"),
+        (dict(image_j=image[..., :2], mu_j=mu), "image_j: expected 3 channel"),
+        (dict(shape=(0, 5)), "shape"),
+        (dict(shape="big"), "shape"),
+        (dict(model=np.eye(3)), "model"),
+        (dict(model=np.where(M == 1, np.inf, M)), "model"),
+        (dict(device="cuda:7"), "device"),
+        (dict(threads=3), "threads"),
+        (dict(z_tolerance=-0.1), "z_tolerance"),
+    ]
+    for change, message in cases:
+        args = dict(model=M, image_i=image, mu_i=mu) | change
+        with pytest.raises(InvalidInput, match=message):
+            RenderPlan(args.pop("model"), args.pop("image_i"), args.pop("mu_i"), **args)
+    with pytest.raises(vsynth.NoPrincipalLogarithm):
+        RenderPlan(np.diag([-1.0, -1.0, 1.0, 1.0]), image, mu)
+    plan = RenderPlan(M, image, mu)
+    with pytest.raises(InvalidInput, match="t: expected one value"):
+        plan.set_time([0.1, 0.2])
+    with pytest.raises(InvalidInput, match="t"):
+        render_view(M, image, mu, [])
+    with pytest.raises(InvalidInput, match="out: expected"):
+        plan.launch(np.zeros((10, 12, 3), np.uint8))
