@@ -15,19 +15,22 @@ bilinear weight × view weight (1 − t, t) × confidence of the contributions w
 relative tolerance of it (the soft z-buffer), and normalises. Pixels no source reached are
 filled by a push–pull pyramid; reached pixels keep their normalised colour exactly.
 
-Tolerances, measured on the ray-cast corridor of ``bench/splat_quality.py``:
+Design choices, measured on the ray-cast corridor (512×384, 3.7°, flows to 149 px) of
+``python -m bench.splat_quality``:
 
 * ``z_tolerance`` (default :data:`Z_TOLERANCE` = 0.05): a contribution counts where its
   inverse depth is at least ``1/(1 + z_tolerance)`` of the nearest. The contributions to a
   target pixel come from sources up to ~2 px from the one that set its depth, so one
   slanted surface must pass: 5 % admits a relative inverse-depth gradient up to 2.4 %/px
-  (a plane whose vanishing line is ≥ 40 px away), and keeps apart occluders ≥ 5 % nearer.
-  Measured PSNR at t = 0.5: 0.01 → 37.3 dB, 0.02 → 38.6, 0.05 → 38.9, 0.1 → 38.9.
-* Which sources set the depth: each sets only the target pixel it lands in (the nearest).
-  Claiming more (all 4 bilinear targets within 0.6, 0.75 or 1 px; or the pixel square
-  mapped by the local Jacobian) grows foreground edges into the background: measured
-  −0.4 to −4 dB at depth edges; the gaps it would close (magnified or rotated foreground
-  over hidden background) did not show, also with view j rolled by 15°.
+  (a plane whose vanishing line is ≥ 40 px away) and keeps apart occluders ≥ 5 % nearer.
+  PSNR at t = 0.5: 0.01 → 37.3 dB, 0.02 → 38.6, 0.05 → 38.9, 0.1 → 38.9 (the slanted
+  floor and walls need ≥ 2 %; nothing in this scene needs < 10 %).
+* Which sources set a pixel's depth: only those that land in it (its nearest sources).
+  Variants tried during development and dropped: every bilinear target within 0.6, 0.75 or
+  1 px, and the source's pixel square mapped by the local Jacobian (so that magnified or
+  rotated foreground leaves no unclaimed gaps). They grow foreground edges into the
+  background and cost up to 2 dB (0.6, the Jacobian) or 4 dB (0.75, 1) on the 2 px band
+  around depth edges, with no gain elsewhere, also with view j rolled by 15°.
 """
 
 from __future__ import annotations
