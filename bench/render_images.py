@@ -83,11 +83,12 @@ class Clock:
             (wp.Event(self.device, enable_timing=True), wp.Event(self.device, enable_timing=True))
             for _ in range(repeats)
         ]
+        stream = wp.get_stream(self.device)  # the plan's launches and copies go to it
         wp.synchronize_device(self.device)
         for k, (a, b) in enumerate(events):
-            wp.record_event(a)
+            stream.record_event(a)
             run(k)
-            wp.record_event(b)
+            stream.record_event(b)
         wp.synchronize_device(self.device)
         return [wp.get_event_elapsed_time(a, b) / 1e3 for a, b in events]
 

@@ -23,3 +23,29 @@ def test_bench_writes_json(tmp_path):
     for r in rows:
         assert r["seconds"] > 0 and r["GBps"] > 0 and r["bytes_per_point"] in (20, 20, 36)
     assert result["device"] == "cpu" and "warp" in result["versions"]
+
+
+def test_render_images_bench_runs(tmp_path):
+    sys.path.insert(0, ROOT)
+    try:
+        from bench.render_images import main
+    finally:
+        sys.path.remove(ROOT)
+    out = tmp_path / "r.json"
+    main(["--device", "cpu", "--sizes", "32x24", "--frames", "3", "--json", str(out)])
+    rows = json.loads(out.read_text())["rows"]
+    assert {(r["channels"], r["views"], r["threads"]) for r in rows} == {
+        (c, v, k) for c in (1, 3) for v in (1, 2) for k in (1, 2)
+    }
+    assert all(r["fps"] > 0 and r["bytes"] > 0 and r["copy_ms"] > 0 for r in rows)
+
+
+def test_splat_quality_bench_runs(capsys):
+    sys.path.insert(0, ROOT)
+    try:
+        from bench.splat_quality import main
+    finally:
+        sys.path.remove(ROOT)
+    main(["--size", "64x48", "--tolerances", "0.05"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("corridor 64×48") and len(lines) == 5 and all(line.endswith("dB") for line in lines[2:])
