@@ -266,9 +266,10 @@ def colour_kernels(channels: int):
         wf: int,
         hf: int,
         wc: int,
+        first: int,  # coarse pixel of thread 0
         coarse: wp.array(dtype=vec),  # (hc·wc,) out: weighted mean colour, min(1, Σ weight)
     ):
-        n = wp.tid()
+        n = first + wp.tid()
         r = n / wc
         c = n - r * wc
         total = vec()
@@ -293,9 +294,10 @@ def colour_kernels(channels: int):
         wc: int,
         hc: int,
         wf: int,
+        first: int,  # fine pixel of thread 0
         fine: wp.array(dtype=vec),  # (hf·wf,) in/out: w·colour + (1 − w)·coarse, weight 1
     ):
-        n = wp.tid()
+        n = first + wp.tid()
         a = fine[n]
         w = a[C]
         if w < 1.0:  # (most pixels of level 1 and below have weight 1: nothing to do)

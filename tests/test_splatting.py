@@ -148,10 +148,12 @@ def test_colour_and_normalise_match_twins(rng, channels, dtype):
     levels = [level1] + [wp.zeros(a * b, dtype=k.vec) for a, b in shapes[2:]]
     for i in range(1, len(levels)):
         (hf, wf), (hc, wc) = shapes[i], shapes[i + 1]
-        _launch(k.pull, hc * wc, [levels[i - 1], wf, hf, wc, levels[i]])
+        _launch(k.pull, hc * wc, [levels[i - 1], wf, hf, wc, 0, levels[i]])
     for i in range(len(levels) - 1, 0, -1):
         (hf, wf), (hc, wc) = shapes[i], shapes[i + 1]
-        _launch(k.push, hf * wf, [levels[i], wc, hc, wf, levels[i - 1]])
+        half = hf * wf // 2  # two launches over halves
+        _launch(k.push, half, [levels[i], wc, hc, wf, 0, levels[i - 1]])
+        _launch(k.push, hf * wf - half, [levels[i], wc, hc, wf, half, levels[i - 1]])
     filled = twins.push_pull(want1, shapes[1:])
     np.testing.assert_allclose(level1.numpy(), filled, rtol=1e-5, atol=1e-4)
     _launch(k.fill_holes, P1, [reached, level1, w1, h1, out[1], 0, offset, lo, hi, img_out])

@@ -185,8 +185,10 @@ class RenderPlan:
         self.output = wp.zeros(out_shape, dtype=IMAGE_DTYPES[self.dtype], device=dev)
         self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
         self._range = (0.5, 0.0, 255.0) if self.dtype == np.uint8 else (0.0, -3.0e38, 3.0e38)
-        halve = lambda n: [(0, n)] if self.lanes == 1 else [(0, n // 2), (n // 2, n)]  # noqa: E731
-        self._halves, self._halves1 = halve(self.pixels), halve(len(self._pyramid[0]))
+
+    def _split(self, n):
+        """Pixel ranges for a gather: halves on two CPU lanes (if worth a thread), else all."""
+        return [(0, n)] if self.lanes == 1 or n < 4096 else [(0, n // 2), (n // 2, n)]
 
     def _segment(self, lane, view, a, b):
         """The launch inputs of pixels a … b − 1 of one view, on slices of its arrays."""
@@ -277,32 +279,29 @@ class RenderPlan:
         self._parallel(depth, lanes)
         if self.lanes == 2:
             z0, z1 = self._zbuf
-            self._parallel(
-                lambda r: self._launch(kernels.merge_depth, r[1] - r[0], [z0[r[0] : r[1]], z1[r[0] : r[1]]]),
-                self._halves,
-            )
+            merge = lambda r: self._launch(kernels.merge_depth, r[1] - r[0], [z0[r[0] : r[1]], z1[r[0] : r[1]]])  # noqa: E731
+            self._parallel(merge, self._split(self.pixels))
         self._parallel(colour, lanes)
         (h, w), (h1, w1), level1 = self.shape, self._levels[0], self._pyramid[0]
         offset, lo, hi = self._range
         acc = [self._acc[0], self._acc[-1], self.lanes, w, h, w1]
-        self._parallel(
-            lambda r: self._launch(k.normalise, r[1] - r[0], [*acc, r[0], offset, lo, hi, out, level1, self._reached]),
-            self._halves1,
-        )
+        self._gather(k.normalise, len(level1), acc, [offset, lo, hi, out, level1, self._reached])
         if not self.fill:
             return
         # push–pull: pull the reached pixels up the pyramid, push the filled levels down
         shapes, levels = self._levels, self._pyramid
         for i in range(1, len(levels)):
             (hf, wf), (hc, wc) = shapes[i - 1], shapes[i]
-            self._launch(k.pull, hc * wc, [levels[i - 1], wf, hf, wc, levels[i]])
+            self._gather(k.pull, hc * wc, [levels[i - 1], wf, hf, wc], [levels[i]])
         for i in range(len(levels) - 1, 0, -1):
             (hf, wf), (hc, wc) = shapes[i - 1], shapes[i]
-            self._launch(k.push, hf * wf, [levels[i], wc, hc, wf, levels[i - 1]])
-        fixed = [self._reached, level1, w1, h1, w]
-        self._parallel(
-            lambda r: self._launch(k.fill_holes, r[1] - r[0], [*fixed, r[0], offset, lo, hi, out]), self._halves1
-        )
+            self._gather(k.push, hf * wf, [levels[i], wc, hc, wf], [levels[i - 1]])
+        self._gather(k.fill_holes, len(level1), [self._reached, level1, w1, h1, w], [offset, lo, hi, out])
+
+    def _gather(self, kernel, n, before, after) -> None:
+        """A gather over n pixels, split over the lanes' threads: inputs [*before, first, *after]."""
+        ranges = self._split(n)
+        self._parallel(lambda r: self._launch(kernel, r[1] - r[0], [*before, r[0], *after]), ranges)
 
 
 class _Nothing:
