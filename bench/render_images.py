@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 
@@ -70,14 +71,16 @@ class Clock:
 
     def __init__(self, device):
         self.device = device
+        self.cpu = []  # CPU: process CPU seconds (all threads) of each run of the last time()
 
     def time(self, run, repeats: int) -> list[float]:
         if self.device.is_cpu:
-            out = []
+            out, self.cpu = [], []
             for k in range(repeats):
-                t0 = time.perf_counter()
+                c0, t0 = time.process_time(), time.perf_counter()
                 run(k)
                 out.append(time.perf_counter() - t0)
+                self.cpu.append(time.process_time() - c0)
             return out
         events = [
             (wp.Event(self.device, enable_timing=True), wp.Event(self.device, enable_timing=True))
@@ -105,6 +108,7 @@ def measure(device, width, height, channels, views, dtype, frames, threads, rng)
 
     def row(mode, seconds):
         med = statistics.median(seconds)
+        cpu = statistics.median(clock.cpu) if device.is_cpu else None
         copy_s = statistics.median(clock.time(lambda k: copy(), max(5, frames // 2)))
         rows.append(
             dict(
@@ -117,6 +121,7 @@ def measure(device, width, height, channels, views, dtype, frames, threads, rng)
                 threads=plan.lanes if device.is_cpu else None,
                 mode=mode,
                 ms=med * 1e3,
+                cpu_ms=cpu * 1e3 if cpu is not None else None,
                 fps=1.0 / med,
                 bytes=nbytes,
                 GBps=nbytes / med / 1e9,
@@ -152,9 +157,13 @@ def main(argv=None) -> None:
     device = wp.get_device(args.device)
     rng = np.random.default_rng(0)
     rows = []
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
     print(f"image renderer on {device} ({device.name}), {args.dtype} pixels, median of {args.frames} frames")
+    if device.is_cpu and load:  # other processes on the machine slow every row alike
+        print(f"  load average at the start: {load[0]:.2f} on {os.cpu_count()} CPUs")
     print(
-        f"  {'size':>9s} {'C':>2s} {'views':>5s} {'mode':>10s} {'ms':>8s} {'frames/s':>9s} {'MB':>7s} {'GB/s':>6s} {'copy ms':>8s} {'× copy':>6s}"
+        f"  {'size':>9s} {'C':>2s} {'views':>5s} {'mode':>10s} {'ms':>8s} {'frames/s':>9s} {'MB':>7s} {'GB/s':>6s} "
+        f"{'copy ms':>8s} {'× copy':>6s}" + (f" {'CPU ms':>7s}" if device.is_cpu else "")
     )
     for size in args.sizes:
         width, height = (int(s) for s in size.lower().split("x"))
@@ -169,7 +178,10 @@ def main(argv=None) -> None:
                         print(
                             f"  {r['size']:>9s} {channels:2d} {views:5d} {mode:>10s} {r['ms']:8.2f} {r['fps']:9.1f} "
                             f"{r['bytes'] / 1e6:7.1f} {r['GBps']:6.1f} {r['copy_ms']:8.2f} {r['x_copy']:6.1f}"
+                            + (f" {r['cpu_ms']:7.1f}" if device.is_cpu else "")
                         )
+    if device.is_cpu and load:
+        print(f"  load average at the end: {os.getloadavg()[0]:.2f}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(dict(device=str(device), name=device.name, warp=wp.__version__, rows=rows), f, indent=1)

@@ -55,6 +55,23 @@ Z_TOLERANCE = 0.05
 _POOL = ThreadPoolExecutor(2, thread_name_prefix="vsynth-splat")
 
 
+def _expm(A: np.ndarray) -> np.ndarray:
+    """``expm`` of a stack (K, n, n) of small matrices without BLAS: scaling and squaring
+    with a degree-18 Taylor polynomial on ‖A/2^s‖₁ ≤ 1/4 (remainder < 1e-28), products by
+    einsum. scipy.linalg.expm calls OpenBLAS, whose worker threads took 5-10 ms to wake
+    after a frame's Warp launches on the loaded 2-core machine (measured), for a 4×4."""
+    norm = np.abs(A).sum(axis=-2).max()
+    s = int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0
+    X = A / 2.0**s
+    eye = np.broadcast_to(np.eye(A.shape[-1]), A.shape)
+    E = eye.copy()
+    for k in range(18, 0, -1):  # Horner: I + X (I + X/2 (I + …))
+        E = eye + np.einsum("kij,kjl->kil", X, E) / k
+    for _ in range(s):
+        E = np.einsum("kij,kjl->kil", E, E)
+    return E
+
+
 def _motion_matrix(model) -> np.ndarray:
     M = getattr(model, "M", model)
     return check_matrix(M, "model", (4, 4))
@@ -212,7 +229,7 @@ class RenderPlan:
         if np.ndim(t) != 0:
             raise InvalidInput(f"t: expected one value for one frame, got shape {np.shape(t)}")
         t = float(check_times(t)[0])
-        powers = scipy.linalg.expm(np.array([t, t - 1.0])[:, None, None] * self._log)
+        powers = _expm(np.array([t, t - 1.0])[:, None, None] * self._log)
         mats = (self._d[:, None] * powers / self._d)[:, :3, :]  # M^t, M^(t−1): [A | b]
         weights = [1.0, 0.0] if len(self._views) == 1 else [min(max(1.0 - t, 0.0), 1.0), min(max(t, 0.0), 1.0)]
         self._slot = (self._slot + 1) % len(self._host)
