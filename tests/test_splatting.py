@@ -377,3 +377,25 @@ def test_small_expm_matches_scipy(rng, small_corridor):
         t = np.array([0.0, 0.37, -0.63, 1.5])[:, None, None]
         want = np.stack([scipy.linalg.expm(tk * A) for tk in t])
         np.testing.assert_allclose(_expm(t * A), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_views_of_different_sizes(rng):
+    big = texture(rng, (26, 36))
+    image_i, mu = big[:20, :30].copy(), np.ones((20, 30), np.float32)
+    # t = 1: view j (26 × 36) lands on itself; the output keeps view i's size
+    out = render_view(np.eye(4), image_i, mu, 1.0, image_j=big, mu_j=np.ones((26, 36), np.float32))
+    np.testing.assert_array_equal(out, big[:20, :30])
+    out = render_view(np.eye(4), image_i, mu, 1.0, image_j=big, mu_j=np.ones((26, 36), np.float32), shape=(26, 36))
+    np.testing.assert_array_equal(out, big)
+
+
+def test_a_plan_keeps_aliased_inputs_alive(rng):
+    torch = pytest.importorskip("torch")
+    import gc
+
+    image = torch.from_numpy(texture(rng, (12, 14)))
+    plan = RenderPlan(np.eye(4), image, torch.ones(12, 14))
+    expected = image.numpy().copy()
+    del image
+    gc.collect()
+    np.testing.assert_array_equal(plan.render(0.0).numpy(), expected)

@@ -39,7 +39,9 @@ def _flat(a: wp.array, name: str, device) -> wp.array:
         raise InvalidInput(f"{name}: on {a.device}, expected the plan's device {device}")
     if not a.is_contiguous:
         raise InvalidInput(f"{name}: expected a contiguous array, got strides {a.strides}")
-    return wp.array(ptr=a.ptr, dtype=a.dtype, shape=(a.size,), device=device, copy=False, deleter=None)
+    flat = wp.array(ptr=a.ptr, dtype=a.dtype, shape=(a.size,), device=device, copy=False, deleter=None)
+    flat._ref = a  # keeps the caller's memory (Warp array, tensor…) alive as long as the view
+    return flat
 
 
 def _host(value, name: str) -> np.ndarray | None:
