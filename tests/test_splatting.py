@@ -4,6 +4,7 @@ planar scenes, the render-loop API."""
 import numpy as np
 import pytest
 import warp as wp
+from conftest import DEVICES
 from planar_scene import corridor, raycast
 
 import vsynth
@@ -169,7 +170,8 @@ def test_plan_matches_the_twin_pipeline(rng, threads):
     M = translation(3.0, 1.0)
     M[2, 3], M[0, 1] = 0.01, 0.02  # a little perspective and shear
     conf = rng.uniform(0, 1, (h, w)).astype(np.float32)
-    plan = RenderPlan(M, image, mu, conf_i=conf, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(), threads=threads)
+    second = dict(image_j=image[::-1].copy(), mu_j=mu[::-1].copy())
+    plan = RenderPlan(M, image, mu, conf_i=conf, threads=threads, device="cpu", **second)
     for t in (0.0, 0.3, 0.7, 1.0):
         got = plan.render(t).numpy()
         sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3)] for v in plan._views]
@@ -279,6 +281,25 @@ def test_output_shape_and_odd_sizes(rng):
 # ------------------------------------------------------------------ render loop
 
 
+@pytest.mark.parametrize("device", DEVICES)
+def test_every_device_renders_and_replays_a_graph(rng, device):
+    image = texture(rng, (40, 52), 3, np.uint8)
+    mu = np.ones((40, 52), np.float32)
+    image_j = image[:, ::-1].copy()  # view j: view i moved 10 px (its first 10 columns unseen in i)
+    image_j[:, 10:] = image[:, :-10]
+    plan = RenderPlan(translation(10.0), image, mu, image_j=image_j, mu_j=mu, device=device)
+    np.testing.assert_array_equal(plan.render(0.0).numpy(), image)
+    np.testing.assert_array_equal(plan.render(1.0).numpy(), image_j)
+    plan.set_time(0.4)  # a frame captured at one t, replayed at others
+    with wp.ScopedCapture(device=device) as capture:
+        plan.launch()
+    for t in (0.4, 0.8):
+        plan.set_time(t)
+        wp.capture_launch(capture.graph)
+        shift = int(round(10 * t))
+        np.testing.assert_array_equal(plan.output.numpy()[:, shift:], image[:, :-shift])
+
+
 def test_render_view_frames_are_distinct(rng):
     image = texture(rng, (16, 20))
     frames = render_view(translation(8.0), image, np.ones((16, 20), np.float32), [0.0, 0.5])
@@ -289,7 +310,7 @@ def test_render_view_frames_are_distinct(rng):
 def test_launch_allocates_nothing_and_replays_captured(rng, monkeypatch):
     image = texture(rng, (24, 30))
     mu = rng.uniform(0.8, 1.2, (24, 30)).astype(np.float32)
-    plan = RenderPlan(translation(6.0), image, mu, image_j=image, mu_j=mu)
+    plan = RenderPlan(translation(6.0), image, mu, image_j=image, mu_j=mu, device="cpu")
     expected = {t: plan.render(t).numpy().copy() for t in (0.2, 0.6)}
     allocator = wp.get_device("cpu").default_allocator
     calls = []
@@ -357,7 +378,7 @@ def test_bad_input(rng):
             RenderPlan(args.pop("model"), args.pop("image_i"), args.pop("mu_i"), **args)
     with pytest.raises(vsynth.NoPrincipalLogarithm):
         RenderPlan(np.diag([-1.0, -1.0, 1.0, 1.0]), image, mu)
-    plan = RenderPlan(M, image, mu)
+    plan = RenderPlan(M, image, mu, device="cpu")
     with pytest.raises(InvalidInput, match="t: expected one value"):
         plan.set_time([0.1, 0.2])
     with pytest.raises(InvalidInput, match="t"):
