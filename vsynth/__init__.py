@@ -13,5 +13,7 @@ from .errors import NoPrincipalLogarithm as NoPrincipalLogarithm
 from .errors import NotParallel as NotParallel
 from .errors import VSynthError as VSynthError
 from .pipeline import ViewSynthesis as ViewSynthesis
+from .splat import RenderPlan as RenderPlan
+from .splat import render_view as render_view
 
 __version__ = "0.1.0"
