@@ -13,9 +13,13 @@ row-major, pixel n = r·W + c, channels interleaved (n·C + k). One frame is
    view weight × confidence into each of the 4 target pixels around the source, for the
    contributions within the relative tolerance ``tolerance`` of that pixel's nearest
    inverse depth (the soft z-buffer).
-4. ``pull_accumulated``, ``pull``, ``push``: a push–pull pyramid over the pixels no
-   contribution reached; ``resolve``: the normalised colour of every reached pixel, the
-   pyramid's value in every other one, written in the output's dtype.
+4. ``normalise``: per 2×2 block of output pixels, the normalised colour of each reached
+   pixel written in the output's dtype (0 elsewhere), the block's mean into level 1 of a
+   pyramid and a bit per pixel saying which were reached; ``pull`` and ``push``: push–pull
+   over the pyramid (Gortler et al. 1996: weights min(1, Σ), filled coarse levels
+   bilinearly interpolated into the pixels of weight < 1); ``fill_holes``: the filled
+   level 1, bilinearly, into every output pixel no contribution reached. Reached pixels
+   keep their normalised colour exactly.
 
 Steps 2-3 scatter: on a GPU they use atomics; on Warp's CPU backend atomics are plain
 read-modify-writes, so CPU threads must scatter into disjoint buffers ("lanes"), merged by
@@ -26,22 +30,26 @@ Bytes per pixel and step (float32 buffers; C channels; B = C bytes per pixel for
 images, 4C for float32; S = 4(C + 1) the accumulator of one target pixel; "source": per
 pixel of each view, "target": per output pixel and lane):
 
-=====================  ===========================================  =========================
-step                   reads                                        writes
-=====================  ===========================================  =========================
-clear z-buffer                                                      4 per target
-transform_pixels       μ, confidence 8 per source                   u, v, z, q 16 per source
-splat_depth            u, v, z 12 per source; z-buffer 4 per target  z-buffer 4 per target
-merge_depth (2 lanes)  2 × 4 per output pixel                       4 per output pixel
-splat_colour           u, v, z, q 16 + image B per source;          accumulator S per target
-                       z-buffer 4 + accumulator S per target
-normalise              accumulator S per target                     accumulator S (clearing)
-                                                                    per target; output B and
-                                                                    level 1 (S + 1)/4 per
-                                                                    output pixel
-push–pull, fill_holes  levels ≥ 1 (a third of the output pixels),   the same; B per hole
-                       S each, twice; 1/4 per output pixel
-=====================  ===========================================  =========================
+======================  ============================================  ============================
+step                    reads                                         writes
+======================  ============================================  ============================
+clear z-buffer                                                        4 per target
+transform_pixels        μ, confidence 8 per source                    u, v, z, q 16 per source
+splat_depth             u, v, z 12 per source; z-buffer 4 per target  z-buffer 4 per target
+merge_depth (2 lanes)   2 × 4 per output pixel                        4 per output pixel
+splat_colour            u, v, z, q 16 + image B per source;           accumulator S per target
+                        z-buffer 4 + accumulator S per target
+normalise               accumulator S per target                      accumulator S per target
+                                                                      (clearing); output B and
+                                                                      level 1 (S + 1)/4 per
+                                                                      output pixel
+push–pull, fill_holes   levels ≥ 1 (a third of the output pixels),    the same; B per hole
+                        S each, twice; 1/4 per output pixel
+======================  ============================================  ============================
+
+In all (``bench/render_images.py`` ``frame_bytes``): two 1920×1080 uint8 colour views on
+two CPU lanes move 55 B per source pixel and 190 B per output pixel, 622 MB a frame; one
+lane (a GPU), 432 MB.
 
 Each kernel has a float64 NumPy twin of the same name in :mod:`vsynth.splat_twins`.
 """
