@@ -1,7 +1,7 @@
 """Frames per second of the image renderer (``vsynth.splat.RenderPlan``) from precomputed μ.
 
 ``python -m bench.render_images [--device cpu|cuda] [--sizes 512x384 1920x1080] [--frames 30]
-[--dtype uint8|float32] [--json FILE]``
+[--dtype uint8|float32] [--channels 1 3] [--views 1 2] [--json FILE]``
 
 Per size, grey and colour, one and two views: a plan over synthetic images and smooth μ
 fields (a camera turned by 3° and stepped sideways, so nearly every pixel lands in the
@@ -151,6 +151,8 @@ def main(argv=None) -> None:
     parser.add_argument("--sizes", nargs="+", default=["512x384", "1920x1080"])
     parser.add_argument("--frames", type=int, default=30)
     parser.add_argument("--dtype", choices=["uint8", "float32"], default="uint8")
+    parser.add_argument("--channels", type=int, nargs="+", default=[1, 3])
+    parser.add_argument("--views", type=int, nargs="+", default=[1, 2], choices=[1, 2])
     parser.add_argument("--json", help="also write the rows as JSON")
     args = parser.parse_args(argv)
     wp.config.quiet = True
@@ -167,8 +169,8 @@ def main(argv=None) -> None:
     )
     for size in args.sizes:
         width, height = (int(s) for s in size.lower().split("x"))
-        for channels in (1, 3):
-            for views in (1, 2):
+        for channels in args.channels:
+            for views in args.views:
                 for threads in (1, 2) if device.is_cpu else (1,):
                     for r in measure(
                         device, width, height, channels, views, np.dtype(args.dtype), args.frames, threads, rng
