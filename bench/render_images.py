@@ -145,6 +145,26 @@ def measure(device, width, height, channels, views, dtype, frames, threads, rng)
     return rows
 
 
+def profile(width, height, channels, views, dtype, frames, rng) -> dict:
+    """CPU milliseconds per frame of each kernel (one lane; each launch timed on its thread)."""
+    image, mu = scene(width, height, channels, dtype, rng)
+    second = dict(image_j=image[::-1].copy(), mu_j=mu[::-1].copy()) if views == 2 else {}
+    plan = RenderPlan(synthetic_model(width, height), image, mu, device="cpu", threads=1, **second)
+    spent: dict[str, float] = {}
+    launch = plan._launch
+
+    def timed(kernel, dim, inputs):
+        t0 = time.thread_time()
+        launch(kernel, dim, inputs)
+        name = kernel.key.split("__locals__")[-1]
+        spent[name] = spent.get(name, 0.0) + time.thread_time() - t0
+
+    plan._launch = timed
+    for t in np.linspace(0.2, 0.8, frames):
+        plan.render(t)
+    return {name: 1e3 * s / frames for name, s in spent.items()}
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.render_images", description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cuda" if wp.is_cuda_available() else "cpu")
@@ -153,6 +173,7 @@ def main(argv=None) -> None:
     parser.add_argument("--dtype", choices=["uint8", "float32"], default="uint8")
     parser.add_argument("--channels", type=int, nargs="+", default=[1, 3])
     parser.add_argument("--views", type=int, nargs="+", default=[1, 2], choices=[1, 2])
+    parser.add_argument("--profile", action="store_true", help="CPU: per-kernel CPU time per frame, one lane")
     parser.add_argument("--json", help="also write the rows as JSON")
     args = parser.parse_args(argv)
     wp.config.quiet = True
@@ -182,6 +203,14 @@ def main(argv=None) -> None:
                             f"{r['bytes'] / 1e6:7.1f} {r['GBps']:6.1f} {r['copy_ms']:8.2f} {r['x_copy']:6.1f}"
                             + (f" {r['cpu_ms']:7.1f}" if device.is_cpu else "")
                         )
+    if device.is_cpu and args.profile:
+        for size in args.sizes:
+            width, height = (int(s) for s in size.lower().split("x"))
+            for channels in args.channels:
+                for views in args.views:
+                    ms = profile(width, height, channels, views, np.dtype(args.dtype), args.frames, rng)
+                    cells = ", ".join(f"{name} {v:.1f}" for name, v in ms.items())
+                    print(f"  CPU ms per frame by kernel, {size} C={channels} views={views}: {cells}")
     if device.is_cpu and load:
         print(f"  load average at the end: {os.getloadavg()[0]:.2f}")
     if args.json:
