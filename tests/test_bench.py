@@ -60,6 +60,7 @@ def test_splat_quality_bench_runs(capsys):
         from bench.splat_quality import main
     finally:
         sys.path.remove(ROOT)
-    main(["--size", "64x48", "--tolerances", "0.05"])
+    main(["--size", "64", "48", "--setups", "corridor_3.7", "--tolerances", "0.02"])
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].startswith("corridor 64×48") and len(lines) == 5 and all(line.endswith("dB") for line in lines[2:])
+    assert lines[0].startswith("corridor_3.7 64×48") and len(lines) == 5
+    assert all(len(line.split("/")) == 4 for line in lines[2:])  # three times, whole / seen

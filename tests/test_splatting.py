@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import warp as wp
 from conftest import DEVICES
-from planar_scene import corridor, raycast
 
 import vsynth
 from vsynth import InvalidInput, kernels
 from vsynth import splat_twins as twins
+from vsynth.groundtruth import corridor_pair
 from vsynth.motion import transfer_matrices
 from vsynth.splat import RenderPlan, render_view
 
@@ -49,12 +49,11 @@ def near_square(shape=(40, 60), box=(12, 28, 18, 38), mu_near=2.0):
 
 @pytest.fixture(scope="module")
 def small_corridor():
-    """A 128×96 ray-cast corridor (2×2 super-sampled, textures coarse for the size) with its
-    exact model and μ fields."""
-    scene = corridor((96, 128), texture=2.0)
-    model = scene.fit(np.random.default_rng(1))
-    (img_i, X_i), (img_j, X_j) = (raycast(P, scene.shape, scene.rects, 2) for P in (scene.P_i, scene.P_j))
-    return scene, model, img_i, img_j, scene.mu(model, X_i, "i"), scene.mu(model, X_j, "j")
+    """The ray-cast corridor (vsynth.groundtruth) at 128×96, its exact fit and μ fields."""
+    pair = corridor_pair(3.7, size=(128, 96))
+    exact = pair.view_synthesis()
+    mu_i, mu_j = exact.mu_i.astype(np.float32), exact.mu_j.astype(np.float32)
+    return pair, exact.fit, pair.view_i.image, pair.view_j.image, mu_i, mu_j
 
 
 # ------------------------------------------------------------------ kernels against twins
@@ -224,13 +223,13 @@ def test_near_square_stays_in_front():
 
 def test_exact_mu_render_against_ray_cast_truth(small_corridor):
     """The exact-μ render of the ray-cast corridor against the ray-cast view of the path."""
-    scene, model, img_i, img_j, mu_i, mu_j = small_corridor
-    truth = raycast(scene.camera(0.5), scene.shape, scene.rects, 2)[0]
+    pair, model, img_i, img_j, mu_i, mu_j = small_corridor
+    truth = pair.render_at(0.5).image
     out = render_view(model, img_i, mu_i, 0.5, image_j=img_j, mu_j=mu_j)
     psnr = 10 * np.log10(1 / np.mean((out - truth) ** 2))
-    # measured 31.9 dB; at this size a 2 px band around depth edges is a tenth of the image
-    # (512×384, finer textures: 38.9 dB, bench/splat_quality.py)
-    assert psnr > 30
+    # measured 32.7 dB at 128×96, where depth edges are a larger share of the pixels
+    # (512×384: 38.0 dB, python -m bench.splat_quality)
+    assert psnr > 31
 
 
 # ------------------------------------------------------------------ dtypes, holes

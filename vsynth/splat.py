@@ -15,22 +15,25 @@ bilinear weight × view weight (1 − t, t) × confidence of the contributions w
 relative tolerance of it (the soft z-buffer), and normalises. Pixels no source reached are
 filled by a push–pull pyramid; reached pixels keep their normalised colour exactly.
 
-Design choices, measured on the ray-cast corridor (512×384, 3.7°, flows to 149 px) of
-``python -m bench.splat_quality``:
+Design choices, measured against the ray-cast ground truth of :mod:`vsynth.groundtruth`
+with exact μ (``python -m bench.splat_quality``, 512×384):
 
-* ``z_tolerance`` (default :data:`Z_TOLERANCE` = 0.05): a contribution counts where its
+* ``z_tolerance`` (default :data:`Z_TOLERANCE` = 0.02): a contribution counts where its
   inverse depth is at least ``1/(1 + z_tolerance)`` of the nearest. The contributions to a
   target pixel come from sources up to ~2 px from the one that set its depth, so one
-  slanted surface must pass: 5 % admits a relative inverse-depth gradient up to 2.4 %/px
-  (a plane whose vanishing line is ≥ 40 px away) and keeps apart occluders ≥ 5 % nearer.
-  PSNR at t = 0.5: 0.01 → 37.3 dB, 0.02 → 38.6, 0.05 → 38.9, 0.1 → 38.9 (the slanted
-  floor and walls need ≥ 2 %; nothing in this scene needs < 10 %).
+  slanted surface must pass: 2 % admits a relative inverse-depth gradient up to 1 %/px (a
+  plane whose vanishing line is ≥ 100 px away) and keeps apart surfaces ≥ 2 % nearer. PSNR
+  at t = 0.5 for tolerances 0.01 / 0.02 / 0.05 / 0.1: corridor 3.7° 37.45 / 37.96 / 38.00 /
+  38.01 dB (its floor and walls are slanted); cube, over the pixels both views see,
+  35.27 / 34.29 / 32.61 / 31.07 dB (a side face seen at a grazing angle by one view passes
+  behind the front face near their shared edge).
 * Which sources set a pixel's depth: only those that land in it (its nearest sources).
-  Variants tried during development and dropped: every bilinear target within 0.6, 0.75 or
-  1 px, and the source's pixel square mapped by the local Jacobian (so that magnified or
-  rotated foreground leaves no unclaimed gaps). They grow foreground edges into the
-  background and cost up to 2 dB (0.6, the Jacobian) or 4 dB (0.75, 1) on the 2 px band
-  around depth edges, with no gain elsewhere, also with view j rolled by 15°.
+  Variants tried during development on a NumPy-ray-cast corridor and dropped: every
+  bilinear target within 0.6, 0.75 or 1 px, and the source's pixel square mapped by the
+  local Jacobian (so that magnified or rotated foreground leaves no unclaimed gaps). They
+  grow foreground edges into the background and cost up to 2 dB (0.6, the Jacobian) or
+  4 dB (0.75, 1) on the 2 px band around depth edges, with no gain elsewhere, also with
+  view j rolled by 15°.
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ from .errors import InvalidInput
 from .motion import principal_logarithm
 from .splat_twins import pyramid_shapes
 
-Z_TOLERANCE = 0.05
+Z_TOLERANCE = 0.02
 
 _POOL = ThreadPoolExecutor(2, thread_name_prefix="vsynth-splat")
 
