@@ -227,10 +227,8 @@ def colour_kernels(channels: int):
         lo: float,  # output range
         hi: float,
         out: wp.array(dtype=Any),  # (h0·w0·C,) out: the normalised colour, 0 where not reached
-        level1: wp.array(dtype=vec),  # (h1·w1,) out: mean colour of the reached children, min(1, their count)
-        reached: wp.array(
-            dtype=wp.uint8
-        ),  # (h1·w1,) out: bit 2·dy + dx set if child (dx, dy) was reached or does not exist
+        level1: wp.array(dtype=vec),  # (h1·w1,) out: mean colour of the reached children, min(1, count)
+        reached: wp.array(dtype=wp.uint8),  # (h1·w1,) out: bit 2·dy + dx: child reached or absent
     ):
         """Per pixel of level 1, its 2×2 children of the output: normalise, write, pull."""
         n = first + wp.tid()
