@@ -386,19 +386,6 @@ def test_bad_input(rng):
         plan.launch(np.zeros((10, 12, 3), np.uint8))
 
 
-def test_small_expm_matches_scipy(rng, small_corridor):
-    import scipy.linalg
-
-    from vsynth.splat import _expm
-
-    _, model, *_ = small_corridor
-    plan = RenderPlan(model, np.zeros((4, 4), np.float32), np.ones((4, 4), np.float32))
-    for A in (plan._log, rng.normal(size=(4, 4)), 30 * rng.normal(size=(4, 4)), np.zeros((4, 4))):
-        t = np.array([0.0, 0.37, -0.63, 1.5])[:, None, None]
-        want = np.stack([scipy.linalg.expm(tk * A) for tk in t])
-        np.testing.assert_allclose(_expm(t * A), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
-
-
 def test_views_of_different_sizes(rng):
     big = texture(rng, (26, 36))
     image_i, mu = big[:20, :30].copy(), np.ones((20, 30), np.float32)

@@ -42,7 +42,6 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-import scipy.linalg
 import warp as wp
 
 from vsynth import kernels
@@ -50,29 +49,12 @@ from vsynth import kernels
 from ._checks import check_matrix, check_times
 from ._images import IMAGE_DTYPES, device_of, field_input, image_input, output_array
 from .errors import InvalidInput
-from .motion import principal_logarithm
+from .motion import balanced_logarithm, powers_of_logarithm
 from .splat_twins import pyramid_shapes
 
 Z_TOLERANCE = 0.02
 
 _POOL = ThreadPoolExecutor(2, thread_name_prefix="vsynth-splat")
-
-
-def _expm(A: np.ndarray) -> np.ndarray:
-    """``expm`` of a stack (K, n, n) of small matrices without BLAS: scaling and squaring
-    with a degree-18 Taylor polynomial on ‖A/2^s‖₁ ≤ 1/4 (remainder < 1e-28), products by
-    einsum. scipy.linalg.expm calls OpenBLAS, whose worker threads took 5-10 ms to wake
-    after a frame's Warp launches on the loaded 2-core machine (measured), for a 4×4."""
-    norm = np.abs(A).sum(axis=-2).max()
-    s = int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0
-    X = A / 2.0**s
-    eye = np.broadcast_to(np.eye(A.shape[-1]), A.shape)
-    E = eye.copy()
-    for k in range(18, 0, -1):  # Horner: I + X (I + X/2 (I + …))
-        E = eye + np.einsum("kij,kjl->kil", X, E) / k
-    for _ in range(s):
-        E = np.einsum("kij,kjl->kil", E, E)
-    return E
 
 
 def _motion_matrix(model) -> np.ndarray:
@@ -107,8 +89,7 @@ class RenderPlan:
     ):  # fmt: skip
         M = _motion_matrix(model)
         self.device = device_of(device, image_i, mu_i, image_j, mu_j)
-        balanced, (self._d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
-        self._log = principal_logarithm(balanced)  # raises NoPrincipalLogarithm once, here
+        self._log, self._d = balanced_logarithm(M)  # raises NoPrincipalLogarithm once, here
         if (image_j is None) != (mu_j is None):
             raise InvalidInput("image_j, mu_j: give both for a second view, or neither")
         if conf_j is not None and image_j is None:
@@ -232,8 +213,7 @@ class RenderPlan:
         if np.ndim(t) != 0:
             raise InvalidInput(f"t: expected one value for one frame, got shape {np.shape(t)}")
         t = float(check_times(t)[0])
-        powers = _expm(np.array([t, t - 1.0])[:, None, None] * self._log)
-        mats = (self._d[:, None] * powers / self._d)[:, :3, :]  # M^t, M^(t−1): [A | b]
+        mats = powers_of_logarithm(self._log, self._d, np.array([t, t - 1.0]))[:, :3, :]  # M^t, M^(t−1): [A | b]
         weights = [1.0, 0.0] if len(self._views) == 1 else [min(max(1.0 - t, 0.0), 1.0), min(max(t, 0.0), 1.0)]
         self._slot = (self._slot + 1) % len(self._host)
         if self._copied[self._slot] is not None:  # its previous copy must have read it
