@@ -1,0 +1,300 @@
+"""The sweep matcher: every kernel against its float64 NumPy twin on fresh random inputs,
+the aggregation as orchestrated against the plain SGM twin, and exactness on a textured
+piecewise-planar scene with known μ."""
+
+import cv2
+import numpy as np
+import pytest
+import warp as wp
+from vsynth.kernels import matching as mk
+from vsynth.kernels import pyramid as pk
+
+from vsynth import InvalidInput
+from vsynth import matching_twins as tw
+from vsynth.matching import DIRECTIONS, SweepMatcher, SweepParameters, _ViewSweep, candidate_step, load_kernels
+from vsynth.planar_scene import planar_pair
+
+DEV = "cpu"
+
+
+def _f32(a):
+    return wp.array(np.ascontiguousarray(a, dtype=np.float32).ravel(), device=DEV)
+
+
+def _run(kernel, dim, inputs, outputs):
+    wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=DEV)
+    return [o.numpy() for o in outputs]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return planar_pair((96, 128), seed=3)
+
+
+@pytest.fixture(scope="module")
+def matched(scene):
+    m = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, device=DEV)
+    return m, m.match(scene.image_i, scene.image_j)
+
+
+def _transfer(A, e, mu):
+    H, W = mu.shape
+    v, u = np.mgrid[0:H, 0:W].astype(float)
+    q = np.stack([u, v, np.ones_like(u)], -1) @ np.asarray(A).T + mu[..., None] * np.asarray(e)
+    return q[..., :2] / q[..., 2:]
+
+
+# ------------------------------------------------------------------ kernels against twins
+
+
+def test_sweep_origin_and_sample_match_twins():
+    rng = np.random.default_rng(0)
+    H, W, R, Hb, Wb = 9, 13, 2, 11, 12
+    prior = rng.uniform(0.5, 2.0, H * W)
+    A = np.eye(3) + rng.normal(0, 0.01, (3, 3))
+    A[2] = [1e-4, -2e-4, 1.0]
+    e = np.array([3.0, 0.5, 0.01])
+    n = (H + 2 * R) * (W + 2 * R)
+    y = [wp.empty(n, dtype=wp.float32, device=DEV) for _ in range(3)]
+    got = _run(mk.sweep_origin, n, [_f32(prior), W, H, R, wp.mat33d(*A.ravel()), wp.vec3d(*e)], y)
+    want = tw.sweep_origin(prior.astype(np.float32), W, H, R, A, e)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=1e-6, atol=1e-5)  # float32 storage of float64 values
+    image = rng.random(Hb * Wb)
+    out = wp.empty(n, dtype=wp.float32, device=DEV)
+    for delta in (-0.7, 0.0, 1.3):
+        (g,) = _run(mk.sweep_sample, n, [*y, wp.vec3(*e), delta, _f32(image), Wb, Hb, float(R)], [out])
+        w = tw.sweep_sample(*(a.astype(np.float64) for a in got), e, delta, image.astype(np.float32), Wb, Hb, R)
+        np.testing.assert_array_equal(g < 0, w < 0)
+        np.testing.assert_allclose(g, w, atol=2e-4)  # float32 candidate positions: worst seen 3e-5
+
+
+def test_box_sums_stats_and_zncc_match_twins():
+    rng = np.random.default_rng(1)
+    H, W, R = 7, 10, 2
+    Wp, Hp = W + 2 * R, H + 2 * R
+    npad, nrow = Wp * Hp, Wp * H
+    warped = rng.random(npad).astype(np.float32)
+    warped[rng.random(npad) < 0.05] = -1.0  # outside view b
+    image = rng.random(npad).astype(np.float32)
+    sums = [wp.zeros(npad, dtype=wp.float32, device=DEV) for _ in range(4)]
+    got = _run(mk.box_rows(R), npad - 2 * R, [_f32(warped), _f32(image)], sums)
+    want = tw.box_rows(R, warped, image)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, atol=1e-5)
+    stats = [wp.empty(nrow, dtype=wp.float32, device=DEV) for _ in range(2)]
+    i_sums = [wp.zeros(npad, dtype=wp.float32, device=DEV) for _ in range(4)]
+    wp.launch(mk.box_rows(R), dim=npad - 2 * R, inputs=[_f32(image), _f32(image)], outputs=i_sums, device=DEV)
+    mean, var = _run(mk.window_stats(R, Wp), nrow, [i_sums[0], i_sums[1]], stats)
+    w_mean, w_var = tw.window_stats(R, *tw.box_rows(R, image, image)[:2], Wp, H)
+    np.testing.assert_allclose(mean, w_mean, atol=1e-6)
+    np.testing.assert_allclose(var, w_var, atol=1e-6)
+    block = wp.zeros(mk.BLOCK * nrow, dtype=wp.uint16, device=DEV)
+    t = 3
+    (g,) = _run(mk.zncc_cost(R, Wp), nrow, [*sums, stats[0], stats[1], t * nrow, 1e-4], [block])
+    w = tw.zncc_cost(R, *want, mean, var, Wp, 1e-4)
+    assert np.abs(g[t * nrow : (t + 1) * nrow].astype(int) - w).max() <= 1  # float32 vs float64 rounding: 1 unit
+    assert np.all(w[tw._vertical(R, want[3], Wp, H) > 0] == mk.COST_SCALE)
+
+
+def test_pack_block_matches_twin():
+    rng = np.random.default_rng(2)
+    N, D = 37, 3 * mk.BLOCK
+    block = rng.integers(0, 1000, mk.BLOCK * N).astype(np.uint16)
+    cost = rng.integers(0, 1000, N * D).astype(np.uint16)
+    d_cost = wp.array(cost, device=DEV)
+    wp.launch(mk.pack_block, dim=N, inputs=[wp.array(block, device=DEV), N, mk.BLOCK, D], outputs=[d_cost], device=DEV)
+    np.testing.assert_array_equal(d_cost.numpy(), tw.pack_block(block, N, mk.BLOCK, D, cost))
+
+
+def test_sgm_step_and_front_min_match_twins():
+    rng = np.random.default_rng(3)
+    H, W, R, D = 6, 9, 1, 2 * mk.BLOCK
+    Wp = W + 2 * R
+    cost = rng.integers(0, 1001, H * Wp * D).astype(np.uint16)
+    image = rng.random((H + 2 * R) * Wp).astype(np.float32)
+    for rows, K in ((True, W), (False, H)):
+        L_prev = rng.integers(0, 3000, (max(H, W) + 2) * D).astype(np.int32)
+        m_prev = rng.integers(0, 500, K + 2).astype(np.int32)
+        for dc in (-1, 0, 1) if rows else (1, -1):
+            base, stride = (2 * Wp + R, 1) if rows else (R + 4, Wp)
+            prev, shift = (-(Wp + dc), -dc) if rows else (-dc, 0)
+            S0 = rng.integers(0, 20000, H * Wp * D).astype(np.uint16)
+            S = wp.array(S0, device=DEV)
+            L_cur = wp.zeros_like(wp.array(L_prev, device=DEV))
+            inputs = [wp.array(cost, device=DEV), _f32(image), base, stride, prev, shift, R * Wp, 40, 500, 0.05,
+                      wp.array(L_prev, device=DEV), wp.array(m_prev, device=DEV)]  # fmt: skip
+            wp.launch(mk.sgm_step(D, rows), dim=K * D, inputs=inputs, outputs=[L_cur, S], device=DEV)
+            L, p = tw.sgm_step(cost, image, base, stride, prev, shift, R * Wp, D, 40, 500, 0.05, L_prev[: (K + 2) * D],
+                               m_prev)  # fmt: skip
+            np.testing.assert_array_equal(L_cur.numpy()[D : (K + 1) * D].reshape(K, D), L)
+            want_S = S0.astype(np.int64)
+            want_S[(p[:, None] * D + np.arange(D)).ravel()] += L.ravel()
+            np.testing.assert_array_equal(S.numpy(), want_S.astype(np.uint16))
+            m = wp.zeros(K + 2, dtype=wp.int32, device=DEV)
+            wp.launch(mk.sgm_front_min(D), dim=K, inputs=[L_cur], outputs=[m], device=DEV)
+            np.testing.assert_array_equal(m.numpy()[1:-1], tw.sgm_front_min(L_cur.numpy(), D, K))
+
+
+@pytest.mark.parametrize("directions", [4, 8])
+def test_aggregation_fronts_match_plain_sgm(directions):
+    rng = np.random.default_rng(4 + directions)
+    H, W, R, D = 7, 11, 2, mk.BLOCK
+    load_kernels(R, DEV, [(H, W, D)])
+    sw = _ViewSweep(H, W, D, R, wp.get_device(DEV))
+    cost = rng.integers(0, 1001, (H, W, D))
+    image = rng.random((H, W)).astype(np.float32)
+    padded = np.zeros((H, W + 2 * R, D), np.uint16)
+    padded[:, R : R + W] = cost
+    sw.cost.assign(padded.ravel())
+    sw.grey.assign(np.pad(image, R, mode="edge").ravel())
+    params = SweepParameters(directions=directions, p1=40, p2=400, tau=0.05)
+    sw._aggregate(params)
+    got = sw.S.numpy().reshape(H, W + 2 * R, D)[:, R : R + W]
+    want = tw.sgm_aggregate(cost, image, DIRECTIONS[:directions], 40, 400, 0.05)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_select_winner_and_structure_match_twins():
+    rng = np.random.default_rng(5)
+    H, W, R, D = 5, 8, 1, 2 * mk.BLOCK
+    N = H * (W + 2 * R)
+    S = rng.integers(0, 30000, N * D).astype(np.uint16)
+    S.reshape(N, D)[0, :] = 7  # ties: the first index wins
+    cost = rng.integers(0, 1001, N * D).astype(np.uint16)
+    outs = [wp.empty(N, dtype=wp.float32, device=DEV) for _ in range(4)]
+    got = _run(mk.select_winner(D), N, [wp.array(S, device=DEV), wp.array(cost, device=DEV)], outs)
+    for g, w in zip(got, tw.select_winner(S, cost, D)):
+        np.testing.assert_allclose(g, w, rtol=1e-6)
+    var = rng.random(N) * 1e-3
+    prior = rng.uniform(0.5, 1.0, H * W)
+    outs2 = [wp.empty(H * W, dtype=wp.float32, device=DEV) for _ in range(2)]
+    inputs = [*outs[:3], _f32(var), _f32(prior), W, R, 0.01, D, 1e-4, 0.15]
+    got = _run(mk.winner_structure, H * W, inputs, outs2)
+    want = tw.winner_structure(*(o.numpy() for o in outs[:3]), var.astype(np.float32), prior.astype(np.float32), W,
+                               R, 0.01, D, 1e-4, 0.15)  # fmt: skip
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=1e-5, atol=1e-6)
+
+
+def test_lr_check_matches_twin():
+    rng = np.random.default_rng(6)
+    H, W = 8, 10
+    A = np.eye(3) + rng.normal(0, 0.01, (3, 3))
+    e = np.array([2.0, 0.3, 0.002])
+    A_inv = np.linalg.inv(A)
+    mu_a = rng.uniform(0.5, 1.5, H * W)
+    mu_b = rng.uniform(0.5, 1.5, H * W)
+    conf = rng.random(H * W)
+    outs = [_f32(conf), wp.empty(H * W, dtype=wp.float32, device=DEV)]
+    inputs = [_f32(mu_a), W, wp.mat33d(*A.ravel()), wp.vec3d(*e), _f32(mu_b), W, H, wp.mat33d(*A_inv.ravel()),
+              wp.vec3d(*(-A_inv @ e)), 0.7]  # fmt: skip
+    wp.launch(mk.lr_check, dim=H * W, inputs=inputs + [outs[0]], outputs=[outs[1]], device=DEV)
+    c, err = tw.lr_check(mu_a.astype(np.float32), W, A, e, mu_b.astype(np.float32), W, H, A_inv, -A_inv @ e, 0.7,
+                         conf.astype(np.float32))  # fmt: skip
+    np.testing.assert_allclose(outs[1].numpy(), err, atol=1e-4)
+    np.testing.assert_allclose(outs[0].numpy(), c, atol=1e-6)
+
+
+def test_pyramid_kernels_match_twins():
+    rng = np.random.default_rng(7)
+    H, W = 9, 12
+    colour = rng.integers(0, 256, (H, W, 3)).astype(np.uint8)
+    grey = wp.empty(H * W, dtype=wp.float32, device=DEV)
+    (g,) = _run(pk.grey_from_channels, H * W, [wp.array(colour.ravel(), device=DEV), 3, 1 / 255], [grey])
+    np.testing.assert_allclose(g, tw.grey_from_channels(colour, 3, 1 / 255), atol=1e-6)
+    image = rng.random(H * W)
+    out = wp.empty((H + 4) * (W + 4), dtype=wp.float32, device=DEV)
+    (g,) = _run(pk.pad_replicate, out.shape[0], [_f32(image), W, H, 2], [out])
+    np.testing.assert_allclose(g, tw.pad_replicate(image, W, H, 2), atol=1e-7)
+    coarse = wp.empty((H // 2) * (W // 2), dtype=wp.float32, device=DEV)
+    (g,) = _run(pk.downsample2, coarse.shape[0], [_f32(image), W, W // 2], [coarse])
+    np.testing.assert_allclose(g, tw.downsample2(image, W, W // 2), atol=1e-6)
+    fine = wp.empty(H * W * 4, dtype=wp.float32, device=DEV)
+    (g,) = _run(pk.upsample_prior, fine.shape[0], [_f32(image), W, H, 2 * W, -0.25], [fine])
+    np.testing.assert_allclose(g, tw.upsample_prior(image, W, H, 2 * W, 2 * H, -0.25), atol=1e-6)
+
+
+# ------------------------------------------------------------------ the matcher on a scene of known μ
+
+
+def test_candidate_step_moves_at_most_max_step(scene):
+    m = scene.model
+    step = candidate_step(m.A_inf, m.epipole, 0.4, 1.6, 128, 96, 1.0)
+    mu = np.arange(0.4, 1.6, step)
+    v, u = np.mgrid[0:96:5, 0:128:5].astype(float)
+    x = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], 1) @ m.A_inf.T
+    q = x[:, None, :] + mu[None, :, None] * m.epipole
+    moves = np.linalg.norm(np.diff(q[..., :2] / q[..., 2:], axis=1), axis=2)
+    assert moves.max() <= 1.0 + 1e-9 and moves.max() > 0.9  # the bound is reached, not loose
+
+
+def test_sweep_recovers_the_exact_mu_on_textured_pixels(scene, matched):
+    m, res = matched
+    for view, (mu, conf, gt, vis, flat) in enumerate(
+        ((res.mu_i, res.conf_i, scene.mu_i, scene.visible_i, scene.flat_i),
+         (res.mu_j, res.conf_j, scene.mu_j, scene.visible_j, scene.flat_j))
+    ):  # fmt: skip
+        g = m.geometry[view]
+        err = np.linalg.norm(_transfer(g.A, g.e, mu) - _transfer(g.A, g.e, np.nan_to_num(gt)), axis=-1)
+        textured = vis & ~flat
+        good = conf > 0
+        # measured (seed 3, 96×128): 86-88 % of the textured co-visible pixels accepted within 0.5 px
+        assert np.mean(good[textured] & (err[textured] < 0.5)) > 0.8
+        # of the accepted textured pixels 97 % are within 0.5 px; the rest sit at depth edges
+        assert np.mean(err[good & textured] < 0.5) > 0.95
+        assert np.median(err[good & textured]) < 0.1  # measured 0.05-0.06 px
+
+
+def _distance_to_depth_edges(card):
+    edge = np.zeros(card.shape, bool)
+    edge[:, 1:] |= card[:, 1:] != card[:, :-1]
+    edge[:, :-1] |= card[:, 1:] != card[:, :-1]
+    edge[1:] |= card[1:] != card[:-1]
+    edge[:-1] |= card[1:] != card[:-1]
+    return cv2.distanceTransform((~edge).astype(np.uint8), cv2.DIST_L2, 5)
+
+
+def test_lr_check_rejects_occluded_pixels(scene, matched):
+    m, res = matched
+    R = m.params.radius
+    for conf, vis, gt, card in (
+        (res.conf_i, scene.visible_i, scene.mu_i, scene.card_i),
+        (res.conf_j, scene.visible_j, scene.mu_j, scene.card_j),
+    ):
+        occluded = ~vis & np.isfinite(gt)
+        assert occluded.sum() > 200
+        accepted = occluded & (conf > 0)
+        # measured 58-61 % rejected here (seeds 0, 1: 62-83 %); those accepted lie in the band where
+        # the window straddles the occluding edge (the nearer surface "fattens" by about the window
+        # radius, in both views consistently, which no left–right check sees): at most R + 2 px
+        # from a depth edge
+        assert np.mean(conf[occluded] > 0) < 0.5
+        assert _distance_to_depth_edges(card)[accepted].max() <= R + 3
+
+
+def test_coarse_to_fine_agrees_with_the_full_sweep(scene, matched):
+    m, res = matched
+    fine = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, SweepParameters(levels=1), DEV)
+    assert fine.levels >= 1 and fine.plan[-1][1][0][2] == 16
+    r2 = fine.match(scene.image_i, scene.image_j)
+    g = m.geometry[0]
+    both = (res.conf_i > 0) & (r2.conf_i > 0) & scene.visible_i & ~scene.flat_i
+    d = np.linalg.norm(_transfer(g.A, g.e, res.mu_i) - _transfer(g.A, g.e, r2.mu_i), axis=-1)
+    assert np.mean(d[both] < 0.5) > 0.95
+
+
+def test_parameters_and_images_are_checked(scene):
+    with pytest.raises(InvalidInput, match="directions"):
+        SweepParameters(directions=6).checked()
+    with pytest.raises(InvalidInput, match="overflow"):
+        SweepParameters(p2=9000).checked()
+    with pytest.raises(InvalidInput, match="band"):
+        SweepParameters(band=10).checked()
+    m = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, device=DEV)
+    with pytest.raises(InvalidInput, match="image_j"):
+        m.match(scene.image_i, scene.image_j[:-1])
+    bad = scene.image_i.copy()
+    bad[3, 4] = np.nan
+    with pytest.raises(InvalidInput, match="NaN"):
+        m.match(bad, scene.image_j)
