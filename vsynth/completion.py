@@ -1,0 +1,225 @@
+"""A complete μ field from a dense match (issue 10, item 2).
+
+Where matching failed, μ comes from the scene's planes or from the background side:
+
+1. **Planes.** On a plane with homography ``H = A∞ + e vᵀ``, ``μ = vᵀx`` is affine in the
+   pixel (homogeneous x). Sequential RANSAC fits ``μ = vᵀx`` to the confident pixels (three
+   pixels drawn near each other; residuals in px of transfer, ``|Δμ|·|dx/dμ|``), refits each
+   plane by least squares on its inliers, and labels every confident pixel with the plane
+   it fits (or none). Planes of the model's sparse correspondences (``plane_inliers``, refine
+   mode) join the hypotheses when given.
+2. **Edge-aware fill** (Warp, :mod:`vsynth.kernels.completion`): each unconfident pixel looks
+   along 8 directions for the nearest confident pixel and the strongest image edge on the
+   way (the gradient magnitude of the Gaussian-smoothed grey image, OpenCV). Among the
+   records that cross no stronger edge than the weakest one plus ``slack``, a plane label
+   held by most takes the pixel to that plane (μ = vᵀx exactly — a textureless wall gets
+   its plane); otherwise the pixel takes the **background side**: the smallest μ (farther)
+   among them, averaged with those within ``tolerance_px`` of it (occlusion holes belong
+   to the surface behind).
+
+Filled pixels carry low confidence (``plane_confidence``, ``fill_confidence``); a pixel no
+record reaches gets the far end of the matched μ and confidence 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import warp as wp
+
+from vsynth.kernels import completion as kc
+
+from .errors import InvalidInput
+from .images import check_image, grey
+
+
+@dataclass(frozen=True)
+class CompletionParameters:
+    min_confidence: float = 0.05  # pixels at or above keep their matched μ
+    ransac_threshold: float = 0.5  # px of transfer (matched μ: ~0.03 px median, ~0.1 px p90 on texture)
+    label_threshold: float = 1.0  # px: a confident pixel this close to a fitted plane is labelled with it
+    ransac_iterations: int = 300  # hypotheses per plane
+    ransac_samples: int = 20000  # confident pixels the hypotheses are scored on
+    max_planes: int = 8
+    min_plane_fraction: float = 0.02  # of the confident pixels
+    min_plane_pixels: int = 100
+    neighbourhood: float = 0.08  # radius (fraction of the image diagonal) of a hypothesis' 3 pixels
+    edge_sigma: float = 1.5  # px, smoothing of the edge map
+    slack: float = 0.02  # edge strength (grey levels per px, in [0, 1]) above the weakest still reachable
+    tolerance_px: float = 1.0  # background side: records within this transfer of the farthest are averaged
+    jump_px: float = 2.0  # a jump of μ at a confident pixel larger than this (px of transfer) …
+    jump_band: int = 0  # … takes the pixels within this many px of it out of the confident set (0: off;
+    # 3 refilled 65 % of the synthetic occlusion strips right instead of 48 %, but lost 3.5 % of the visible
+    # pixels within 1 px: off by default)
+    max_steps: int | None = None  # farthest record, px (default: the image's larger side)
+    plane_confidence: float = 0.2
+    fill_confidence: float = 0.05
+    seed: int = 0
+
+
+@dataclass
+class Completion:
+    """A complete μ field and where each value came from."""
+
+    mu: np.ndarray  # (H, W) float32
+    confidence: np.ndarray  # (H, W) float32 in [0, 1]
+    source: np.ndarray  # (H, W) uint8: 0 matched, 1 plane, 2 background side, 3 none
+    planes: np.ndarray  # (P, 3) v of each plane, μ = vᵀ(u, v, 1)
+    label: np.ndarray  # (H, W) int32 plane of each confident pixel, −1 none
+
+
+def transfer_rate(A, e, x: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """``|dx_b/dμ|`` px per unit μ at pixels x (N, 2) with μ (N,): ``|e₁₂ − x_b e₃| / w``."""
+    q = np.column_stack([x, np.ones(len(x))]) @ np.asarray(A).T + mu[:, None] * np.asarray(e)
+    xb = q[:, :2] / q[:, 2:]
+    return np.linalg.norm(np.asarray(e)[:2] - xb * e[2], axis=1) / np.abs(q[:, 2])
+
+
+def sparse_planes(model, view: int = 0) -> np.ndarray:
+    """v of each plane of the model's sparse correspondences (``plane_inliers``), for view i
+    (μ) or view j (μ_j) → (P, 3); empty where the model has none."""
+    from .matching import sparse_structure_j  # noqa: PLC0415 (matching imports this module's users)
+
+    inliers = getattr(model, "plane_inliers", None) or {}
+    if not inliers:
+        return np.zeros((0, 3))
+    if view == 0:
+        x, mu = model.x_i, model.mu
+    else:
+        x, mu = model.x_j, np.full(len(model.x_i), np.nan)
+        mu[model.inliers] = sparse_structure_j(model)
+    out = []
+    for mask in inliers.values():
+        use = mask & np.isfinite(mu)
+        if use.sum() >= 3:
+            X = np.column_stack([x[use], np.ones(int(use.sum()))])
+            out.append(np.linalg.lstsq(X, mu[use], rcond=None)[0])
+    return np.array(out).reshape(-1, 3)
+
+
+def _fit(X, mu, w):
+    """Weighted least squares of μ = vᵀx (weights: px per unit μ, so residuals are in px)."""
+    return np.linalg.lstsq(X * w[:, None], mu * w, rcond=None)[0]
+
+
+def fit_planes(x, mu, rate, params: CompletionParameters, diagonal: float, seeds=None) -> np.ndarray:
+    """Sequential RANSAC of μ = vᵀx on confident pixels x (N, 2) → (P, 3)."""
+    rng = np.random.default_rng(params.seed)
+    n_all = len(x)
+    if n_all > params.ransac_samples:
+        keep = rng.choice(n_all, params.ransac_samples, replace=False)
+        x, mu, rate = x[keep], mu[keep], rate[keep]
+    X = np.column_stack([x, np.ones(len(x))])
+    min_count = max(params.min_plane_pixels * len(x) / max(n_all, 1), params.min_plane_fraction * len(x), 3)
+    radius2 = (params.neighbourhood * diagonal) ** 2
+    seeds = np.zeros((0, 3)) if seeds is None else np.asarray(seeds, np.float64).reshape(-1, 3)
+    left = np.arange(len(x))
+    planes = []
+    for _ in range(params.max_planes):
+        if len(left) < min_count:
+            break
+        first = rng.choice(left, params.ransac_iterations)
+        pool = rng.choice(left, (params.ransac_iterations, 64))  # neighbours of each first pixel
+        near = np.sum((x[pool] - x[first][:, None]) ** 2, axis=2) <= radius2
+        near[:, 0] |= ~near.any(axis=1)  # no neighbour: any pixel
+        order = np.argsort(np.where(near, rng.random(near.shape), 2.0), axis=1)[:, :2]
+        triple = np.column_stack([first, np.take_along_axis(pool, order, axis=1)])
+        M = X[triple]  # (I,3,3)
+        ok = np.abs(np.linalg.det(M)) > 1e-6 * diagonal**2
+        V = np.linalg.solve(M[ok], mu[triple[ok]][..., None])[..., 0] if ok.any() else np.zeros((0, 3))
+        V = np.vstack([V, seeds])
+        if len(V) == 0:
+            break
+        residual = np.abs(X[left] @ V.T - mu[left, None]) * rate[left, None]  # (N_left, I) px
+        score = (residual < params.ransac_threshold).sum(axis=0)
+        v = V[int(np.argmax(score))]
+        for shrink in (1.0, 0.5, 0.25):  # refit on the inliers, tightening: edge pixels drop out
+            inl = left[np.abs(X[left] @ v - mu[left]) * rate[left] < shrink * params.ransac_threshold]
+            if len(inl) < max(3, min_count / 2):
+                break
+            v = _fit(X[inl], mu[inl], rate[inl])
+        inl = left[np.abs(X[left] @ v - mu[left]) * rate[left] < params.ransac_threshold]
+        if len(inl) < min_count:
+            break
+        planes.append(v)
+        left = np.setdiff1d(left, inl, assume_unique=True)
+    return np.array(planes).reshape(-1, 3)
+
+
+def edge_map(image, sigma: float) -> np.ndarray:
+    """Gradient magnitude (grey levels per px, grey in [0, 1]) of the smoothed grey image."""
+    g = cv2.GaussianBlur(grey(image), (0, 0), sigma)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    return np.sqrt(gx * gx + gy * gy)
+
+
+def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None, device=None) -> Completion:
+    """Complete a dense μ field of one view.
+
+    Parameters
+    ----------
+    mu, confidence : (H, W) float μ and confidence of the match (0 = no information).
+    image : (H, W) or (H, W, C) the view's image (uint8 or float in [0, 1]).
+    A, e : this view's direction, ``x_other ≅ A x + μ e`` (A∞, epipole for view i; A∞⁻¹,
+        −A∞⁻¹ e for view j): residuals and tolerances are measured in px of transfer.
+    planes : (P, 3) extra plane hypotheses (e.g. :func:`sparse_planes`).
+    params : :class:`CompletionParameters`.
+    device : Warp device of the fill.
+    """
+    params = params or CompletionParameters()
+    mu = np.asarray(mu, np.float32)
+    conf = np.asarray(confidence, np.float32)
+    if mu.ndim != 2 or conf.shape != mu.shape:
+        raise InvalidInput(f"mu, confidence: expected two (H, W) arrays of one shape, got {mu.shape} and {conf.shape}")
+    image = check_image(image, "image", mu.shape)
+    H, W = mu.shape
+    good = (conf >= params.min_confidence) & np.isfinite(mu)
+    rr, cc = np.nonzero(good)
+    x = np.column_stack([cc, rr]).astype(np.float64)
+    m = mu[good].astype(np.float64)
+    rate = transfer_rate(A, e, x, m)
+    diagonal = float(np.hypot(H, W))
+    found = fit_planes(x, m, rate, params, diagonal, planes) if len(x) >= 3 else np.zeros((0, 3))
+    label = np.full((H, W), -1, np.int32)
+    if len(found) and len(x):
+        residual = np.abs(np.column_stack([x, np.ones(len(x))]) @ found.T - m[:, None]) * rate[:, None]
+        nearest = np.argmin(residual, axis=1)
+        near = residual[np.arange(len(x)), nearest] < params.label_threshold
+        label[good] = np.where(near, nearest, -1)
+    tol_mu = params.tolerance_px / float(np.median(rate)) if len(rate) else 0.0
+    fallback = float(np.percentile(m, 2)) if len(m) else 0.0
+    dev = wp.get_device(device)
+    n = H * W
+    flat = lambda a, dt: wp.array(np.ascontiguousarray(a, dtype=dt).ravel(), device=dev)  # noqa: E731
+    d_mu, d_conf, d_good = flat(np.nan_to_num(mu), np.float32), flat(conf, np.float32), flat(good, np.int32)
+    if params.jump_band > 0:
+        jump = wp.empty(n, dtype=wp.int32, device=dev)
+        inputs = [d_mu, d_good, W, H, wp.mat33d(*np.asarray(A, np.float64).ravel()),
+                  wp.vec3d(*np.asarray(e, np.float64)), float(params.jump_px)]  # fmt: skip
+        wp.launch(kc.structure_jumps, dim=n, inputs=inputs, outputs=[jump], device=dev)
+        size = 2 * params.jump_band + 1
+        band = cv2.dilate(jump.numpy().reshape(H, W).astype(np.uint8), np.ones((size, size), np.uint8)) > 0
+        good &= ~band
+        d_good = flat(good, np.int32)
+    d_label, d_edge = flat(label, np.int32), flat(edge_map(image, params.edge_sigma), np.float32)
+    hits = [wp.empty(8 * n, dtype=dt, device=dev) for dt in (wp.float32, wp.int32, wp.int32, wp.float32)]
+    steps = int(params.max_steps or max(H, W))
+    for k, (dr, dc) in enumerate(kc.SCAN_DIRECTIONS):
+        lines = H if dr == 0 else W if dc == 0 else H + W - 1
+        wp.launch(kc.fill_scan, dim=lines, inputs=[d_mu, d_good, d_label, d_edge, W, H, dr, dc, steps, k * n],
+                  outputs=hits, device=dev)  # fmt: skip
+    d_planes = wp.array(found if len(found) else np.zeros((1, 3)), dtype=wp.vec3d, device=dev)
+    outs = [wp.empty(n, dtype=wp.float32, device=dev), wp.empty(n, dtype=wp.float32, device=dev),
+            wp.empty(n, dtype=wp.int32, device=dev)]  # fmt: skip
+    inputs = [d_mu, d_conf, d_good, *hits, d_planes, W, float(params.slack), float(tol_mu), fallback,
+              float(params.plane_confidence), float(params.fill_confidence)]  # fmt: skip
+    wp.launch(kc.fill_combine, dim=n, inputs=inputs, outputs=outs, device=dev)
+    out_mu, out_conf, source = (o.numpy().reshape(H, W) for o in outs)
+    return Completion(out_mu, out_conf, source.astype(np.uint8), found, label)
+
+
+__all__ = ["Completion", "CompletionParameters", "complete_structure", "edge_map", "fit_planes", "sparse_planes",
+           "transfer_rate"]  # fmt: skip
