@@ -12,6 +12,8 @@ from .errors import InvalidInput as InvalidInput
 from .errors import NoPrincipalLogarithm as NoPrincipalLogarithm
 from .errors import NotParallel as NotParallel
 from .errors import VSynthError as VSynthError
+from .fields import DenseStructure as DenseStructure
+from .fields import dense_structure as dense_structure
 from .pipeline import ViewSynthesis as ViewSynthesis
 
 __version__ = "0.1.0"

@@ -231,7 +231,7 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
                                        reference=reference, **fit_args)  # fmt: skip
             except VSynthError as exc:
                 ev.note = f"plnvp: {exc}"
-    figure = dict(data=data, a=a, b=b, x_i=x_i, labels=labels, truth=truth)
+    figure = dict(data=data, a=a, b=b, x_i=x_i, labels=labels, truth=truth, model=vs)
     if vs is not None:
         x_t = vs.transfer(t, dtype=np.float64)[0]
         ev.rmse, ev.median, ev.p95 = _stats(np.linalg.norm(x_t - truth, axis=1))
