@@ -22,7 +22,8 @@ outside view b (or behind its camera) costs COST_SCALE, like an uncorrelated one
 
 Semi-global aggregation: a path r visits the pixels front by front (a row, or a column for
 horizontal paths); each front is one launch of :func:`sgm_step` over (front pixel, d) and
-one of :func:`sgm_front_min`. L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1
+one of :func:`sgm_front_min` over the front pixels (it adds the front into S, takes its
+minima and the next front's P2). L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1
 are virtual pixels beyond the image (L = 0, so the path restarts with L = C). ``L(p, d) = C(p, d) + min(L(p', d), L(p', d ± 1) + P1, m(p') + P2(p)) − m(p')``,
 ``m(p') = min_d L(p', d)``, ``P2(p) = P1 + (P2 − P1) / (1 + |I(p) − I(p')| / τ)``.
 The sum over paths S ≤ paths × (COST_SCALE + P2) must fit uint16 (the host checks).
@@ -96,7 +97,8 @@ def sweep_sample(
     width: int,  # Wb
     height: int,  # Hb
     margin: float,  # R: samples up to R px outside view b take its border (window taps)
-    warped: wp.array(dtype=wp.float32),  # (Hp*Wp,) out: view b at the candidates, −1 beyond
+    warped: wp.array(dtype=wp.float64),  # (Hp*Wp,) out: view b at the candidates, −1 beyond (float64: a
+    # store of the type the gathers read may alias them, and the loop then stays scalar)
 ):
     n = wp.tid()
     qw = y_w[n] + delta * e[2]
@@ -105,7 +107,7 @@ def sweep_sample(
     v = (y_v[n] + delta * e[1]) * s
     inside = qw > 0.0 and u >= -margin and u <= wp.float32(width - 1) + margin
     inside = inside and v >= -margin and v <= wp.float32(height - 1) + margin
-    warped[n] = wp.where(inside, bilinear(image, width, height, u, v), -1.0)
+    warped[n] = wp.float64(wp.where(inside, bilinear(image, width, height, u, v), -1.0))
 
 
 _BOX_ROWS: dict = {}
@@ -126,7 +128,7 @@ def box_rows(radius: int):
 
         @wp.kernel(module="unique", module_options={"enable_backward": False})
         def box_rows_kernel(
-            warped: wp.array(dtype=wp.float32),  # (Hp*Wp,)
+            warped: wp.array(dtype=wp.float64),  # (Hp*Wp,)
             image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded
             s_w: wp.array(dtype=wp.float32),  # (Hp*Wp,) out
             s_ww: wp.array(dtype=wp.float32),
@@ -139,7 +141,7 @@ def box_rows(radius: int):
             c = wp.float32(0.0)
             bad = wp.float32(0.0)
             for t in range(taps):
-                x = warped[n - radius + t]
+                x = wp.float32(warped[n - radius + t])
                 a += x
                 b += x * x
                 c += x * image[n - radius + t]
@@ -245,80 +247,98 @@ def pack_block(
         cost[o + t] = block[t * count + n]
 
 
-def sgm_step(planes: int, rows: bool):
+#: Element types of the two L buffers of a path (ping-pong): a kernel that stores one type and
+#: loads only others vectorises; loads and stores of one type may alias, and Warp's CPU code then
+#: stays scalar (measured 3-4× slower).
+L_TYPES = (wp.int32, wp.float32)
+
+
+def sgm_step(planes: int, rows: bool, parity: int):
     """The kernel of one front of one aggregation path, for Dp = ``planes`` candidates
     (compile-time) on a row front (``rows``: consecutive front pixels are consecutive pixels,
-    so every access is affine in the thread index) or a column front.
+    so every access is affine in the thread index) or a column front, reading the L buffer of
+    type ``L_TYPES[parity]`` and writing the other.
 
     Launched over ``K*Dp`` threads n = k·Dp + d. L buffers hold K + 2 slots of Dp entries,
     slot s at s·Dp (slots 0 and K + 1 are the virtual zero pixels); d ± 1 beyond the range
-    reads as BIG."""
-    key = (planes, bool(rows))
+    reads as BIG. ``m_prev`` and ``jumps`` come from :func:`sgm_front_min` of the previous
+    front."""
+    key = (planes, bool(rows), parity)
     if key not in _STEP:
         last = planes - 1
+        T_prev, T_cur = L_TYPES[parity], L_TYPES[1 - parity]
 
         @wp.kernel(module="unique", module_options={"enable_backward": False})
         def sgm_step_kernel(
             cost: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,)
-            image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded (for P2)
             base: int,  # row-padded pixel index of the front's first pixel
             pixel_stride: int,  # Wp on a column front (unused on a row front)
-            prev_offset: int,  # pixel index of p' minus that of p, −(dr·Wp + dc)
             slot_shift: int,  # slot of p' minus slot of p: −dc on a row front, 0 on a column front
-            pad_offset: int,  # R·Wp: row-padded → padded pixel index
             p1: int,
-            p2: int,
-            tau: wp.float64,  # intensity step that halves P2 − P1
-            L_prev: wp.array(dtype=wp.int32),  # ((K+2)*Dp,) the previous front
-            m_prev: wp.array(dtype=wp.int32),  # (K+2,) its minima
-            L_cur: wp.array(dtype=wp.int32),  # out: this front
-            S: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,) sum over paths, accumulated
+            L_prev: wp.array(dtype=T_prev),  # ((K+2)*Dp,) the previous front
+            m_prev: wp.array(dtype=wp.int64),  # (K+2,) its minima
+            jumps: wp.array(dtype=wp.float64),  # (K,) P2(p) of this front's pixels
+            L_cur: wp.array(dtype=T_cur),  # out: this front
         ):
             n = wp.tid()
             k = n / planes
             d = n - k * planes
-            p = base + k
-            if not rows:
-                p = base + k * pixel_stride
-            c = p * planes + d
+            c = (base + k * pixel_stride) * planes + d
             if rows:
                 c = base * planes + n
             i = n + (1 + slot_shift) * planes
-            m = m_prev[k + 1 + slot_shift]
-            g = wp.abs(wp.float64(image[p + pad_offset]) - wp.float64(image[p + pad_offset + prev_offset]))
-            jump = p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))  # P2 adapted to the gradient
-            lo = wp.where(d > 0, L_prev[wp.max(i - 1, 0)], _BIG)  # (clamped: no read outside the buffer)
-            hi = wp.where(d < last, L_prev[wp.min(i + 1, L_prev.shape[0] - 1)], _BIG)
-            best = wp.min(wp.min(L_prev[i], wp.min(lo, hi) + p1), m + jump)
-            L = wp.int32(cost[c]) + best - m
-            L_cur[n + planes] = L
-            S[c] = wp.uint16(wp.int32(S[c]) + L)
+            m = wp.int32(m_prev[k + 1 + slot_shift])
+            lo = wp.where(d > 0, wp.int32(L_prev[wp.max(i - 1, 0)]), _BIG)  # (clamped: no read outside)
+            hi = wp.where(d < last, wp.int32(L_prev[wp.min(i + 1, L_prev.shape[0] - 1)]), _BIG)
+            best = wp.min(wp.min(wp.int32(L_prev[i]), wp.min(lo, hi) + p1), m + wp.int32(jumps[k]))
+            L_cur[n + planes] = T_cur(wp.int32(cost[c]) + best - m)
 
         _STEP[key] = sgm_step_kernel
     return _STEP[key]
 
 
-def sgm_front_min(planes: int):
-    """The kernel of the minimum over d of each real slot of a front (Dp compile-time; up to
-    256 candidates fully unrolled). Launched over K threads: ``m[k + 1] ← min_d L[(k+1)·Dp + d]``."""
-    if planes not in _FRONT_MIN:
+def sgm_front_min(planes: int, parity: int):
+    """The kernel that closes a front: adds its L (of type ``L_TYPES[1 − parity]``, the one
+    :func:`sgm_step` of that parity wrote) into S, writes its minima, and the gradient-adapted
+    P2 of the next front's pixels. Dp compile-time (up to 256 fully unrolled). Launched over K
+    threads."""
+    key = (planes, parity)
+    if key not in _FRONT_MIN:
         blocks = planes // BLOCK
+        T = L_TYPES[1 - parity]
 
         @wp.kernel(module="unique", module_options={"enable_backward": False})
         def sgm_front_min_kernel(
-            L: wp.array(dtype=wp.int32),  # ((K+2)*Dp,) one front
-            m: wp.array(dtype=wp.int32),  # (K+2,) out
+            L: wp.array(dtype=T),  # ((K+2)*Dp,) this front
+            base: int,  # row-padded pixel index of this front's first pixel
+            pixel_stride: int,  # 1 (row front) or Wp (column front)
+            next_base: int,  # of the next front's first pixel
+            prev_offset: int,  # pixel index of p' minus that of p, −(dr·Wp + dc)
+            pad_offset: int,  # R·Wp: row-padded → padded pixel index
+            image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded
+            p1: int,
+            p2: int,
+            tau: wp.float64,  # intensity step that halves P2 − P1
+            S: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,) in/out: the sum over paths
+            m: wp.array(dtype=wp.int64),  # (K+2,) out: slot k + 1 ← min_d L
+            jumps: wp.array(dtype=wp.float64),  # (K,) out: P2 of the next front's pixel k
         ):
             k = wp.tid()
             first = (k + 1) * planes
+            c = (base + k * pixel_stride) * planes
             lowest = wp.int32(_BIG)
             for b in range(blocks):
                 for t in range(_BLOCK):
-                    lowest = wp.min(lowest, L[first + b * _BLOCK + t])
-            m[k + 1] = lowest
+                    value = wp.int32(L[first + b * _BLOCK + t])
+                    lowest = wp.min(lowest, value)
+                    S[c + b * _BLOCK + t] = wp.uint16(wp.int32(S[c + b * _BLOCK + t]) + value)
+            m[k + 1] = wp.int64(lowest)
+            q = next_base + k * pixel_stride + pad_offset
+            g = wp.abs(wp.float64(image[q]) - wp.float64(image[q + prev_offset]))
+            jumps[k] = wp.float64(p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau)))  # P2 adapted
 
-        _FRONT_MIN[planes] = sgm_front_min_kernel
-    return _FRONT_MIN[planes]
+        _FRONT_MIN[key] = sgm_front_min_kernel
+    return _FRONT_MIN[key]
 
 
 def select_winner(planes: int):

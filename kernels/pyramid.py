@@ -82,3 +82,12 @@ def upsample_prior(
     top = coarse[r0 * coarse_width + c0] * (1.0 - fu) + coarse[r0 * coarse_width + c1] * fu
     bottom = coarse[r1 * coarse_width + c0] * (1.0 - fu) + coarse[r1 * coarse_width + c1] * fu
     prior[n] = top * (1.0 - fv) + bottom * fv + offset
+
+
+@wp.kernel
+def to_float64(
+    image: wp.array(dtype=wp.float32),
+    out: wp.array(dtype=wp.float64),  # out
+):
+    n = wp.tid()
+    out[n] = wp.float64(image[n])

@@ -61,7 +61,7 @@ def test_sweep_origin_and_sample_match_twins():
     for g, w in zip(got, want):
         np.testing.assert_allclose(g, w, rtol=1e-6, atol=1e-5)  # float32 storage of float64 values
     image = rng.random(Hb * Wb)
-    out = wp.empty(n, dtype=wp.float32, device=DEV)
+    out = wp.empty(n, dtype=wp.float64, device=DEV)
     for delta in (-0.7, 0.0, 1.3):
         (g,) = _run(mk.sweep_sample, n, [*y, wp.vec3(*e), delta, _f32(image), Wb, Hb, float(R)], [out])
         w = tw.sweep_sample(*(a.astype(np.float64) for a in got), e, delta, image.astype(np.float32), Wb, Hb, R)
@@ -78,13 +78,14 @@ def test_box_sums_stats_and_zncc_match_twins():
     warped[rng.random(npad) < 0.05] = -1.0  # outside view b
     image = rng.random(npad).astype(np.float32)
     sums = [wp.zeros(npad, dtype=wp.float32, device=DEV) for _ in range(4)]
-    got = _run(mk.box_rows(R), npad - 2 * R, [_f32(warped), _f32(image)], sums)
+    got = _run(mk.box_rows(R), npad - 2 * R, [wp.array(warped.astype(np.float64), device=DEV), _f32(image)], sums)
     want = tw.box_rows(R, warped, image)
     for g, w in zip(got, want):
         np.testing.assert_allclose(g, w, atol=1e-5)
     stats = [wp.empty(nrow, dtype=wp.float32, device=DEV) for _ in range(2)]
     i_sums = [wp.zeros(npad, dtype=wp.float32, device=DEV) for _ in range(4)]
-    wp.launch(mk.box_rows(R), dim=npad - 2 * R, inputs=[_f32(image), _f32(image)], outputs=i_sums, device=DEV)
+    wp.launch(mk.box_rows(R), dim=npad - 2 * R, inputs=[wp.array(image.astype(np.float64), device=DEV), _f32(image)],
+              outputs=i_sums, device=DEV)  # fmt: skip
     mean, var = _run(mk.window_stats(R, Wp), nrow, [i_sums[0], i_sums[1]], stats)
     w_mean, w_var = tw.window_stats(R, *tw.box_rows(R, image, image)[:2], Wp, H)
     np.testing.assert_allclose(mean, w_mean, atol=1e-6)
@@ -114,26 +115,32 @@ def test_sgm_step_and_front_min_match_twins():
     cost = rng.integers(0, 1001, H * Wp * D).astype(np.uint16)
     image = rng.random((H + 2 * R) * Wp).astype(np.float32)
     for rows, K in ((True, W), (False, H)):
-        L_prev = rng.integers(0, 3000, (max(H, W) + 2) * D).astype(np.int32)
-        m_prev = rng.integers(0, 500, K + 2).astype(np.int32)
-        for dc in (-1, 0, 1) if rows else (1, -1):
-            base, stride = (2 * Wp + R, 1) if rows else (R + 4, Wp)
-            prev, shift = (-(Wp + dc), -dc) if rows else (-dc, 0)
-            S0 = rng.integers(0, 20000, H * Wp * D).astype(np.uint16)
-            S = wp.array(S0, device=DEV)
-            L_cur = wp.zeros_like(wp.array(L_prev, device=DEV))
-            inputs = [wp.array(cost, device=DEV), _f32(image), base, stride, prev, shift, R * Wp, 40, 500, 0.05,
-                      wp.array(L_prev, device=DEV), wp.array(m_prev, device=DEV)]  # fmt: skip
-            wp.launch(mk.sgm_step(D, rows), dim=K * D, inputs=inputs, outputs=[L_cur, S], device=DEV)
-            L, p = tw.sgm_step(cost, image, base, stride, prev, shift, R * Wp, D, 40, 500, 0.05, L_prev[: (K + 2) * D],
-                               m_prev)  # fmt: skip
-            np.testing.assert_array_equal(L_cur.numpy()[D : (K + 1) * D].reshape(K, D), L)
-            want_S = S0.astype(np.int64)
-            want_S[(p[:, None] * D + np.arange(D)).ravel()] += L.ravel()
-            np.testing.assert_array_equal(S.numpy(), want_S.astype(np.uint16))
-            m = wp.zeros(K + 2, dtype=wp.int32, device=DEV)
-            wp.launch(mk.sgm_front_min(D), dim=K, inputs=[L_cur], outputs=[m], device=DEV)
-            np.testing.assert_array_equal(m.numpy()[1:-1], tw.sgm_front_min(L_cur.numpy(), D, K))
+        for parity in (0, 1):
+            L_prev = rng.integers(0, 3000, (max(H, W) + 2) * D)
+            m_prev = rng.integers(0, 500, K + 2)
+            jumps = rng.integers(40, 500, K).astype(np.float64)
+            for dc in (-1, 0, 1) if rows else (1, -1):
+                base, stride = (2 * Wp + R, 1) if rows else (R + 4, Wp)
+                prev, shift = (-(Wp + dc), -dc) if rows else (-dc, 0)
+                T_prev, T_cur = mk.L_TYPES[parity], mk.L_TYPES[1 - parity]
+                L_cur = wp.zeros(len(L_prev), dtype=T_cur, device=DEV)
+                inputs = [wp.array(cost, device=DEV), base, stride, shift, 40, wp.array(L_prev, dtype=T_prev, device=DEV),
+                          wp.array(m_prev, dtype=wp.int64, device=DEV), wp.array(jumps, device=DEV)]  # fmt: skip
+                wp.launch(mk.sgm_step(D, rows, parity), dim=K * D, inputs=inputs, outputs=[L_cur], device=DEV)
+                L = tw.sgm_step(cost, base, stride, shift, D, 40, L_prev[: (K + 2) * D], m_prev, jumps)
+                np.testing.assert_array_equal(L_cur.numpy()[D : (K + 1) * D].reshape(K, D), L)
+                S0 = rng.integers(0, 20000, H * Wp * D).astype(np.uint16)
+                S = wp.array(S0, device=DEV)
+                m = wp.zeros(K + 2, dtype=wp.int64, device=DEV)
+                out_jumps = wp.zeros(K, dtype=wp.float64, device=DEV)
+                nxt = base + (Wp if rows else 1)
+                inputs = [L_cur, base, stride, nxt, prev, R * Wp, _f32(image), 40, 500, 0.05, S]
+                wp.launch(mk.sgm_front_min(D, parity), dim=K, inputs=inputs, outputs=[m, out_jumps], device=DEV)
+                want_m, want_S, want_jumps = tw.sgm_front_min(L_cur.numpy(), D, K, base, stride, nxt, prev, R * Wp,
+                                                              image, 40, 500, 0.05, S0)  # fmt: skip
+                np.testing.assert_array_equal(m.numpy()[1:-1], want_m)
+                np.testing.assert_array_equal(S.numpy(), want_S)
+                np.testing.assert_array_equal(out_jumps.numpy(), want_jumps)
 
 
 @pytest.mark.parametrize("directions", [4, 8])
@@ -239,11 +246,13 @@ def test_sweep_recovers_the_exact_mu_on_textured_pixels(scene, matched):
         err = np.linalg.norm(_transfer(g.A, g.e, mu) - _transfer(g.A, g.e, np.nan_to_num(gt)), axis=-1)
         textured = vis & ~flat
         good = conf > 0
-        # measured (seed 3, 96×128): 86-88 % of the textured co-visible pixels accepted within 0.5 px
+        # measured (seed 3, 96×128, 4 paths): 91 % of the textured co-visible pixels accepted within 0.5 px
+        # (seed 0, 128×160: 86-87 %)
         assert np.mean(good[textured] & (err[textured] < 0.5)) > 0.8
-        # of the accepted textured pixels 97 % are within 0.5 px; the rest sit at depth edges
+        # of the accepted textured pixels 96-97 % are within 0.5 px; the rest sit at depth edges (more than
+        # R + 2 px from one: 96-98 % within 0.25 px, the worst 0.57 / 0.68 px; seed 0: 1.3 px)
         assert np.mean(err[good & textured] < 0.5) > 0.95
-        assert np.median(err[good & textured]) < 0.1  # measured 0.05-0.06 px
+        assert np.median(err[good & textured]) < 0.1  # measured 0.037 px (seed 0: 0.025)
 
 
 def _distance_to_depth_edges(card):
@@ -265,10 +274,10 @@ def test_lr_check_rejects_occluded_pixels(scene, matched):
         occluded = ~vis & np.isfinite(gt)
         assert occluded.sum() > 200
         accepted = occluded & (conf > 0)
-        # measured 58-61 % rejected here (seeds 0, 1: 62-83 %); those accepted lie in the band where
-        # the window straddles the occluding edge (the nearer surface "fattens" by about the window
+        # measured 57-58 % rejected here (seed 0: 64-83 %); those accepted lie in the band where the
+        # window straddles the occluding edge (the nearer surface "fattens" by about the window
         # radius, in both views consistently, which no left–right check sees): at most R + 2 px
-        # from a depth edge
+        # from a depth edge here (seed 0: R + 3.2)
         assert np.mean(conf[occluded] > 0) < 0.5
         assert _distance_to_depth_edges(card)[accepted].max() <= R + 3
 

@@ -40,8 +40,8 @@ class CompletionParameters:
     min_confidence: float = 0.05  # pixels at or above keep their matched μ
     ransac_threshold: float = 0.5  # px of transfer (matched μ: ~0.03 px median, ~0.1 px p90 on texture)
     label_threshold: float = 1.0  # px: a confident pixel this close to a fitted plane is labelled with it
-    ransac_iterations: int = 300  # hypotheses per plane
-    ransac_samples: int = 20000  # confident pixels the hypotheses are scored on
+    ransac_iterations: int = 200  # hypotheses per plane
+    ransac_samples: int = 6000  # confident pixels (a random subset) the planes are fitted to
     max_planes: int = 8
     min_plane_fraction: float = 0.02  # of the confident pixels
     min_plane_pixels: int = 100

@@ -110,7 +110,7 @@ def dense_structure(
             model, forward, backward, shape_i, shape_j, tolerance=tolerance, max_epipolar=max_epipolar, device=device
         )
         info.update(fb_error_i=err_i, fb_error_j=err_j)
-    info["match_seconds"] = time.perf_counter() - t0
+    info.update(match_seconds=time.perf_counter() - t0, match_confidence_i=conf_i, match_confidence_j=conf_j)
     matched_i, matched_j = conf_i > 0, conf_j > 0
     out = DenseStructure(mu_i, conf_i, mu_j, conf_j, matched_i, matched_j, method=method, info=info)
     if complete:

@@ -17,8 +17,8 @@ at each finer level (Δμ halves with the pixel size). A 4K pair thus costs abou
 ``band`` candidates per full-resolution pixel instead of thousands.
 
 Memory per pixel of the level (float32 unless said): cost volume and aggregated volume
-2 × 2 B × Dp (uint16), a block of 16 planes (2 B × 16), 9 padded-grid buffers, 6
-row-padded ones, 4 per-pixel ones ≈ 4·Dp + 108 B; see :meth:`SweepMatcher.memory_bytes`.
+2 × 2 B × Dp (uint16), a block of 16 planes (2 B × 16), 9 padded-grid buffers (two of them float64), 6
+row-padded ones, 4 per-pixel ones ≈ 4·Dp + 116 B; see :meth:`SweepMatcher.memory_bytes`.
 
 Confidence of a pixel (float32 in [0, 1]): ``min(1, (1 − S₁/S₂)/distinct_full)`` (S₁ the
 aggregated cost of the winner, S₂ the best one more than two candidates away) times the
@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import warp as wp
@@ -52,7 +52,8 @@ class SweepParameters:
     ``kernels.matching.COST_SCALE`` = 1000 for an uncorrelated candidate)."""
 
     radius: int = 4  # ZNCC window (2R+1)²
-    directions: int = 8  # aggregation paths: 4 or 8
+    directions: int | None = None  # aggregation paths, 4 or 8 (default: 8 on a GPU, 4 on the CPU, where
+    # 8 doubles the time for 1.4 / 1.5 points more left–right consistent pixels on Corridor 000–004)
     p1: int = 200  # penalty of a one-candidate step between neighbours
     p2: int = 2000  # penalty of a larger jump (lowered across edges)
     tau: float = 0.04  # intensity step between neighbours that halves P2 − P1
@@ -70,16 +71,17 @@ class SweepParameters:
     mu_range_j: tuple | None = None  # (lo, hi) of view j
 
     def checked(self) -> SweepParameters:
-        if self.directions not in (4, 8):
+        if self.directions not in (None, 4, 8):
             raise InvalidInput(f"directions: expected 4 or 8, got {self.directions!r}")
         if not (isinstance(self.radius, (int, np.integer)) and 1 <= self.radius <= 8):
             raise InvalidInput(f"radius: expected an integer window radius in 1…8, got {self.radius!r}")
         if not 0 <= self.p1 <= self.p2:
             raise InvalidInput(f"p1, p2: expected 0 <= p1 <= p2, got {self.p1}, {self.p2}")
-        if self.directions * (mk.COST_SCALE + self.p2) > 65535:
+        paths = self.directions or 8
+        if paths * (mk.COST_SCALE + self.p2) > 65535:
             raise InvalidInput(
-                f"p2: {self.directions} paths × (cost {mk.COST_SCALE} + p2 {self.p2}) overflow the uint16 sums; "
-                f"at most {65535 // self.directions - mk.COST_SCALE}"
+                f"p2: {paths} paths × (cost {mk.COST_SCALE} + p2 {self.p2}) overflow the uint16 sums; "
+                f"at most {65535 // paths - mk.COST_SCALE}"
             )
         if self.band < mk.BLOCK or self.band % mk.BLOCK:
             raise InvalidInput(f"band: expected a positive multiple of {mk.BLOCK}, got {self.band}")
@@ -171,7 +173,8 @@ class _ViewSweep:
         f32 = dict(dtype=wp.float32, device=device)
         self.grey = wp.empty(npad, **f32)
         self.y = [wp.empty(npad, **f32) for _ in range(3)]
-        self.warped = wp.empty(npad, **f32)
+        self.warped = wp.empty(npad, dtype=wp.float64, device=device)
+        self.grey64 = wp.empty(npad, dtype=wp.float64, device=device)  # view a's own sums go through box_rows too
         self.sums = [wp.zeros(npad, **f32) for _ in range(4)]
         self.mean, self.var = wp.empty(nrow, **f32), wp.empty(nrow, **f32)
         self.winner = [wp.empty(nrow, **f32) for _ in range(4)]
@@ -180,14 +183,15 @@ class _ViewSweep:
         self.block = wp.empty(nrow * mk.BLOCK, dtype=wp.uint16, device=device)
         self.S = wp.zeros(nrow * planes, dtype=wp.uint16, device=device)
         K = max(height, width)
-        self.L = [wp.zeros((K + 2) * planes, dtype=wp.int32, device=device) for _ in range(2)]  # virtual slots 0
-        self.m = [wp.zeros(K + 2, dtype=wp.int32, device=device) for _ in range(2)]
+        self.L = [wp.zeros((K + 2) * planes, dtype=t, device=device) for t in mk.L_TYPES]  # virtual slots 0
+        self.m = [wp.zeros(K + 2, dtype=wp.int64, device=device) for _ in range(2)]
+        self.jumps = wp.zeros(K, dtype=wp.float64, device=device)
 
     @staticmethod
     def memory_bytes(height: int, width: int, planes: int, radius: int) -> int:
         npad = (width + 2 * radius) * (height + 2 * radius)
         nrow = (width + 2 * radius) * height
-        return 4 * nrow * planes + 2 * mk.BLOCK * nrow + 4 * (9 * npad + 6 * nrow + 4 * width * height)
+        return 4 * nrow * planes + 2 * mk.BLOCK * nrow + 4 * (11 * npad + 6 * nrow + 4 * width * height)
 
     def run(self, grey_a, grey_b, size_b, A, e, prior, delta_mu: float, params: SweepParameters, timer) -> None:
         """Fill ``mu`` and ``conf`` (before the LR check) for view a against view b.
@@ -199,7 +203,8 @@ class _ViewSweep:
         wp.launch(pk.pad_replicate, dim=npad, inputs=[grey_a, self.w, self.h, R], outputs=[self.grey], device=dev)
         wp.launch(mk.sweep_origin, dim=npad, inputs=[prior, self.w, self.h, R, A64, e64], outputs=self.y, device=dev)
         box, zncc = mk.box_rows(R), mk.zncc_cost(R, Wp)
-        wp.launch(box, dim=npad - 2 * R, inputs=[self.grey, self.grey], outputs=self.sums, device=dev)
+        wp.launch(pk.to_float64, dim=npad, inputs=[self.grey], outputs=[self.grey64], device=dev)
+        wp.launch(box, dim=npad - 2 * R, inputs=[self.grey64, self.grey], outputs=self.sums, device=dev)
         wp.launch(mk.window_stats(R, Wp), dim=nrow, inputs=self.sums[:2], outputs=[self.mean, self.var], device=dev)
         eps2 = float(params.noise**2)
         e32 = wp.vec3(*np.asarray(e, np.float64))
@@ -231,33 +236,36 @@ class _ViewSweep:
         timer.lap("winner")
 
     def _aggregate(self, params: SweepParameters) -> None:
+        """S = Σ over paths of L (the recursion in kernels/matching.py), front by front: front t
+        reads L[t % 2] and m[t % 2], writes L[1 − t % 2]; its closing launch writes m[1 − t % 2]."""
         dev, R, Wp, D = self.device, self.radius, self.wp_, self.planes
         self.S.zero_()
-        least = mk.sgm_front_min(D)
         for dr, dc in DIRECTIONS[: params.directions]:
-            for buffer in (*self.L, *self.m):
+            for buffer in (*self.L, *self.m, self.jumps):
                 buffer.zero_()
             if dr == 0:  # column fronts
                 K, fronts = self.h, [c if dc > 0 else self.w - 1 - c for c in range(self.w)]
-                bases, shift = [R + c for c in fronts], 0
+                bases, stride, shift = [R + c for c in fronts], Wp, 0
             else:
                 K, fronts = self.w, [r if dr > 0 else self.h - 1 - r for r in range(self.h)]
-                bases, shift = [r * Wp + R for r in fronts], -dc
-            kernel = mk.sgm_step(D, rows=dr != 0)
-            inputs = [self.cost, self.grey, 0, Wp, -(dr * Wp + dc), shift, R * Wp, int(params.p1), int(params.p2),
-                      float(params.tau)]  # fmt: skip
-            step = [
-                wp.launch(kernel, dim=K * D, inputs=[*inputs, self.L[s], self.m[s]], outputs=[self.L[1 - s], self.S],
-                          device=dev, record_cmd=True)
-                for s in (0, 1)
-            ]  # fmt: skip
-            minima = [wp.launch(least, dim=K, inputs=[self.L[1 - s]], outputs=[self.m[1 - s]], device=dev,
-                                record_cmd=True) for s in (0, 1)]  # fmt: skip
+                bases, stride, shift = [r * Wp + R for r in fronts], 1, -dc
+            step, close = [], []
+            for s in (0, 1):
+                kernel = mk.sgm_step(D, dr != 0, s)
+                inputs = [self.cost, 0, stride, shift, int(params.p1), self.L[s], self.m[s], self.jumps]
+                step.append(wp.launch(kernel, dim=K * D, inputs=inputs, outputs=[self.L[1 - s]], device=dev,
+                                      record_cmd=True))  # fmt: skip
+                inputs = [self.L[1 - s], 0, stride, 0, -(dr * Wp + dc), R * Wp, self.grey, int(params.p1),
+                          int(params.p2), float(params.tau), self.S]  # fmt: skip
+                close.append(wp.launch(mk.sgm_front_min(D, s), dim=K, inputs=inputs, outputs=[self.m[1 - s], self.jumps],
+                                       device=dev, record_cmd=True))  # fmt: skip
             for t, base in enumerate(bases):
                 s = t % 2
-                step[s].set_param_at_index(2, base)
+                step[s].set_param_at_index(1, base)
                 step[s].launch()
-                minima[s].launch()
+                close[s].set_param_at_index(1, base)
+                close[s].set_param_at_index(3, bases[min(t + 1, len(bases) - 1)])
+                close[s].launch()
 
 
 def load_kernels(radius: int, device, sizes=()) -> None:
@@ -268,8 +276,9 @@ def load_kernels(radius: int, device, sizes=()) -> None:
     kernels = [mk.box_rows(radius)]
     for _, w, planes in sizes:
         wpad = w + 2 * radius
-        kernels += [mk.window_stats(radius, wpad), mk.zncc_cost(radius, wpad), mk.sgm_step(planes, True),
-                    mk.sgm_step(planes, False), mk.sgm_front_min(planes), mk.select_winner(planes)]  # fmt: skip
+        kernels += [mk.window_stats(radius, wpad), mk.zncc_cost(radius, wpad), mk.select_winner(planes)]
+        kernels += [mk.sgm_step(planes, rows, s) for rows in (True, False) for s in (0, 1)]
+        kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)]
     for kernel in kernels:
         wp.load_module(kernel.module, device=device)
 
@@ -311,8 +320,11 @@ class SweepMatcher:
     """
 
     def __init__(self, model, shape_i, shape_j, params: SweepParameters | None = None, device=None):
-        self.params = (params or SweepParameters()).checked()
         self.device = wp.get_device(device)
+        params = (params or SweepParameters()).checked()
+        if params.directions is None:
+            params = replace(params, directions=4 if self.device.is_cpu else 8)
+        self.params = params
         self.shape_i, self.shape_j = tuple(int(s) for s in shape_i), tuple(int(s) for s in shape_j)
         A = np.asarray(model.A_inf, np.float64)
         e = np.asarray(model.epipole, np.float64)

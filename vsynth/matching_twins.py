@@ -99,29 +99,36 @@ def zncc_cost(radius: int, s_w, s_ww, s_wi, s_bad, mean_a, var_a, wpad: int, eps
     return np.floor(value + 0.5).astype(np.int64)
 
 
-def sgm_step(cost, image, base, pixel_stride, prev_offset, slot_shift, pad_offset, planes, p1, p2, tau, L_prev, m_prev):
-    """One front of one path → (L of slots 1…K as (K, Dp), the front's pixel indices (K,));
-    K = len(m_prev) − 2, L buffers of K + 2 slots of Dp entries."""
+def sgm_step(cost, base, pixel_stride, slot_shift, planes, p1, L_prev, m_prev, jumps):
+    """One front of one path → L of slots 1…K as (K, Dp); K = len(m_prev) − 2, L buffers of
+    K + 2 slots of Dp entries, ``jumps`` (K,) the P2 of the front's pixels."""
     K = len(m_prev) - 2
     k = np.arange(K)
     p = base + k * pixel_stride  # (K,)
     slot = k + 1 + slot_shift
-    image = np.asarray(image, np.float64)
-    g = np.abs(image[p + pad_offset] - image[p + pad_offset + prev_offset])
-    jump = p1 + np.trunc((p2 - p1) / (1.0 + g / tau)).astype(np.int64)  # P2 adapted to the gradient
     prev = np.asarray(L_prev, np.int64).reshape(K + 2, planes)[slot]  # (K,Dp)
     big = np.full((K, 1), BIG)
     lo = np.concatenate([big, prev[:, :-1]], axis=1)
     hi = np.concatenate([prev[:, 1:], big], axis=1)
     m = np.asarray(m_prev, np.int64)[slot][:, None]
-    best = np.minimum(np.minimum(prev, np.minimum(lo, hi) + p1), m + jump[:, None])
+    jump = np.asarray(jumps, np.float64).astype(np.int64)[:, None]
+    best = np.minimum(np.minimum(prev, np.minimum(lo, hi) + p1), m + jump)
     C = np.asarray(cost, np.int64)[p[:, None] * planes + np.arange(planes)[None, :]]
-    return C + best - m, p
+    return C + best - m
 
 
-def sgm_front_min(L, planes: int, K: int):
-    """Minimum over d of each real slot → (K,)."""
-    return np.asarray(L, np.int64).reshape(-1, planes)[1 : K + 1].min(axis=1)
+def sgm_front_min(L, planes, K, base, pixel_stride, next_base, prev_offset, pad_offset, image, p1, p2, tau, S):
+    """Close a front: (its minima (K,), S with the front added, the next front's P2 (K,))."""
+    front = np.asarray(L, np.int64).reshape(-1, planes)[1 : K + 1]  # (K,Dp)
+    p = base + np.arange(K) * pixel_stride
+    S = np.asarray(S, np.int64).copy()
+    index = (p[:, None] * planes + np.arange(planes)[None, :]).ravel()
+    S[index] = (S[index] + front.ravel()) % 65536  # uint16 storage
+    image = np.asarray(image, np.float64)
+    q = next_base + np.arange(K) * pixel_stride + pad_offset
+    g = np.abs(image[q] - image[q + prev_offset])
+    jumps = p1 + np.trunc((p2 - p1) / (1.0 + g / tau))  # P2 adapted to the gradient
+    return front.min(axis=1), S, jumps
 
 
 def sgm_aggregate(cost, image, directions, p1: int, p2: int, tau: float):

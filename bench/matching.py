@@ -1,0 +1,130 @@
+"""Dense matching of one image pair: time per stage, total, memory.
+
+``python -m bench.matching [--device cpu|cuda] [--pair corridor|planes] [--size WxH] [--repeats 5]``
+
+* ``corridor``: VGG Corridor 000–004 (512×512 grey, ../shared/data), the model fitted from
+  the set's cameras (ppm, refine); ``planes``: the textured planar scene of
+  :mod:`vsynth.planar_scene` rendered at ``--size`` (default 512×512; e.g. 3840x2160).
+* After a warm-up (compilation, allocation), ``--repeats`` matches of the pair; reported:
+  the median wall time of a whole match (both views, left–right check; on the CPU the two
+  views run on two threads unless ``--threads 1``), then one profiled match whose stages are
+  timed with a device synchronisation between them (so their sum exceeds the median a bit),
+  per view, and the device bytes of the largest level. A copy of the cost volume's bytes on
+  the same device is timed in the same process as a reference (the machine is shared: quote
+  ratios to it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+import numpy as np
+import warp as wp
+
+from vsynth.matching import SweepMatcher, SweepParameters
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "oxford_corridor")
+
+
+def corridor_pair():
+    from vsynth.datasets import VGGSet
+    from vsynth.pipeline import ViewSynthesis
+
+    data = VGGSet(DATA)
+    c = data.correspondences("000", "004")
+    P = data.metric_cameras
+    model = ViewSynthesis.fit(c.x_a, c.x_b, method="ppm", P_i=P[data.index("000")], P_j=P[data.index("004")],
+                              refine=True, seed=0)  # fmt: skip
+    return model, data.image("000"), data.image("004")
+
+
+def planes_pair(width: int, height: int):
+    from vsynth.planar_scene import planar_pair
+
+    scene = planar_pair((height, width), seed=0, baseline=0.35 * 512 / width * 2.0)
+    return scene.model, scene.image_i, scene.image_j
+
+
+def _median_time(fn, repeats: int, device) -> float:
+    times = []
+    for _ in range(repeats):
+        wp.synchronize_device(device)
+        t = time.perf_counter()
+        fn()
+        wp.synchronize_device(device)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m bench.matching", description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cpu", help="cpu or cuda (default: %(default)s)")
+    parser.add_argument("--pair", choices=("corridor", "planes"), default="corridor")
+    parser.add_argument("--size", default="512x512", help="planes: WxH (default: %(default)s)")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: 2 on the CPU)")
+    parser.add_argument("--directions", type=int, default=None, help="aggregation paths, 4 or 8")
+    parser.add_argument("--max-planes", type=int, default=None, help="candidates beyond which it goes coarse-to-fine")
+    parser.add_argument("--json", default=None, help="write the figures to this file")
+    args = parser.parse_args(argv)
+    wp.config.quiet = True
+    device = wp.get_device(args.device)
+    if args.pair == "corridor":
+        if not os.path.isdir(DATA):
+            parser.error(f"the Corridor set is not at {os.path.abspath(DATA)}; use --pair planes")
+        model, image_i, image_j = corridor_pair()
+    else:
+        w, h = (int(s) for s in args.size.lower().split("x"))
+        model, image_i, image_j = planes_pair(w, h)
+    options = {}
+    if args.directions:
+        options["directions"] = args.directions
+    if args.max_planes:
+        options["max_planes"] = args.max_planes
+    params = SweepParameters(**options)
+    matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
+    t0 = time.perf_counter()
+    matcher.match(image_i, image_j, threads=args.threads)
+    first = time.perf_counter() - t0
+    total = _median_time(lambda: matcher.match(image_i, image_j, threads=args.threads), args.repeats, device)
+    profiled = matcher.match(image_i, image_j, threads=1, profile=True)
+    volume = max(h * (w + 2 * params.radius) * d for _, sizes in matcher.plan for h, w, d in sizes)
+    src = wp.zeros(volume, dtype=wp.uint16, device=device)
+    dst = wp.zeros_like(src)
+    copy = _median_time(lambda: wp.copy(dst, src), 20, device)
+    res = profiled
+    report = dict(
+        device=str(device),
+        pair=args.pair,
+        shape_i=list(image_i.shape[:2]),
+        plan=[(level, [list(s) for s in sizes]) for level, sizes in matcher.plan],
+        directions=params.directions,
+        threads=args.threads,
+        first_call_s=first,
+        median_s=total,
+        stages_s_threads1=res.info["times"],
+        memory_bytes=matcher.memory_bytes(),
+        memory_bytes_per_pixel=matcher.memory_bytes() / (image_i.shape[0] * image_i.shape[1] * 2),
+        copy_of_cost_volume_s=copy,
+        lr_pass_i=float(np.mean(res.conf_i > 0)),
+        lr_pass_j=float(np.mean(res.conf_j > 0)),
+    )
+    print(f"{args.pair} {image_i.shape[1]}×{image_i.shape[0]} on {device}: plan (level, (H, W, candidates) of i, j) "
+          f"{report['plan']}, {params.directions} paths")  # fmt: skip
+    print(f"  whole match, median of {args.repeats}: {total * 1e3:.0f} ms (first call {first:.1f} s, compiling)")
+    stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in res.info["times"].items())
+    print(f"  stages, one thread, both views: {stages}")
+    print(f"  device memory {report['memory_bytes'] / 2**20:.0f} MiB ({report['memory_bytes_per_pixel']:.0f} B per pixel "
+          f"of each view); copy of one cost volume ({volume * 2 / 2**20:.0f} MiB): {copy * 1e3:.1f} ms")  # fmt: skip
+    print(f"  left–right consistent: {report['lr_pass_i']:.3f} (view i), {report['lr_pass_j']:.3f} (view j)")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
