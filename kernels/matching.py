@@ -31,6 +31,8 @@ The sum over paths S ≤ paths × (COST_SCALE + P2) must fit uint16 (the host ch
 
 import warp as wp
 
+from .completion import scan_start
+
 wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
 
 #: Candidates are processed in unrolled blocks of this many (Dp is a multiple of it).
@@ -116,6 +118,7 @@ _ZNCC: dict = {}
 _STEP: dict = {}
 _FRONT_MIN: dict = {}
 _WINNER: dict = {}
+_SCANLINE: dict = {}
 
 
 def box_rows(radius: int):
@@ -341,6 +344,68 @@ def sgm_front_min(planes: int, parity: int):
     return _FRONT_MIN[key]
 
 
+def sgm_scanline(planes: int):
+    """The kernel of one whole aggregation path, one thread per scanline (the GPU form: one
+    launch per path instead of one per front; on the CPU its loops stay scalar). Dp
+    compile-time. Launched over the scanlines of direction (dr, dc) of the H × W image (H, W
+    or H + W − 1 of them; see ``kernels/completion.py:scan_start``); thread t keeps its L in
+    ``scratch[t·Dp …]`` and adds it into S pixel by pixel."""
+    if planes not in _SCANLINE:
+
+        @wp.kernel(module="unique", module_options={"enable_backward": False})
+        def sgm_scanline_kernel(
+            cost: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,)
+            image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded
+            width: int,  # W
+            height: int,  # H
+            pad: int,  # R
+            dr: int,
+            dc: int,
+            p1: int,
+            p2: int,
+            tau: wp.float64,
+            scratch: wp.array(dtype=wp.int32),  # (lines*Dp,) L of each scanline
+            S: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,) in/out
+        ):
+            t = wp.tid()
+            start = scan_start(t, dr, dc, width, height)
+            r = start[0]
+            c = start[1]
+            wpad = width + 2 * pad
+            o = t * planes
+            m = wp.int32(0)
+            first = 1
+            while r >= 0 and r < height and c >= 0 and c < width:
+                p = r * wpad + c + pad
+                jump = p1
+                if first == 0:
+                    q = p + pad * wpad
+                    g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - dr * wpad - dc]))
+                    jump = p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))  # P2 adapted
+                lowest = wp.int32(_BIG)
+                left = wp.int32(_BIG)  # the previous pixel's L at d − 1
+                for d in range(planes):
+                    C = wp.int32(cost[p * planes + d])
+                    L = C
+                    old = scratch[o + d]
+                    if first == 0:
+                        right = wp.int32(_BIG)
+                        if d < planes - 1:
+                            right = scratch[o + d + 1]
+                        L = C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
+                    left = old
+                    scratch[o + d] = L
+                    lowest = wp.min(lowest, L)
+                    S[p * planes + d] = wp.uint16(wp.int32(S[p * planes + d]) + L)
+                m = lowest
+                first = 0
+                r = r + dr
+                c = c + dc
+
+        _SCANLINE[planes] = sgm_scanline_kernel
+    return _SCANLINE[planes]
+
+
 def select_winner(planes: int):
     """The kernel of the winner of each pixel: integer argmin of S, parabola refinement, the
     least S more than 2 candidates away and the raw cost at the winner (Dp compile-time)."""
@@ -468,6 +533,7 @@ __all__ = [
     "pack_block",
     "select_winner",
     "sgm_front_min",
+    "sgm_scanline",
     "sgm_step",
     "sweep_origin",
     "sweep_sample",

@@ -143,8 +143,8 @@ def test_sgm_step_and_front_min_match_twins():
                 np.testing.assert_array_equal(out_jumps.numpy(), want_jumps)
 
 
-@pytest.mark.parametrize("directions", [4, 8])
-def test_aggregation_fronts_match_plain_sgm(directions):
+@pytest.mark.parametrize("directions, aggregation", [(4, "fronts"), (8, "fronts"), (8, "scanlines")])
+def test_aggregation_matches_plain_sgm(directions, aggregation):
     rng = np.random.default_rng(4 + directions)
     H, W, R, D = 7, 11, 2, mk.BLOCK
     load_kernels(R, DEV, [(H, W, D)])
@@ -155,11 +155,29 @@ def test_aggregation_fronts_match_plain_sgm(directions):
     padded[:, R : R + W] = cost
     sw.cost.assign(padded.ravel())
     sw.grey.assign(np.pad(image, R, mode="edge").ravel())
-    params = SweepParameters(directions=directions, p1=40, p2=400, tau=0.05)
+    params = SweepParameters(directions=directions, p1=40, p2=400, tau=0.05, aggregation=aggregation)
     sw._aggregate(params)
     got = sw.S.numpy().reshape(H, W + 2 * R, D)[:, R : R + W]
     want = tw.sgm_aggregate(cost, image, DIRECTIONS[:directions], 40, 400, 0.05)
     np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("dr, dc", [(0, 1), (-1, 0), (1, -1), (-1, -1)])
+def test_scanline_kernel_matches_twin(dr, dc):
+    rng = np.random.default_rng(9)
+    H, W, R, D = 6, 8, 1, mk.BLOCK
+    Wp = W + 2 * R
+    cost = rng.integers(0, 1001, (H, W, D))
+    image = rng.random((H, W)).astype(np.float32)
+    padded = np.zeros((H, Wp, D), np.uint16)
+    padded[:, R : R + W] = cost
+    S = wp.zeros(H * Wp * D, dtype=wp.uint16, device=DEV)
+    lines = H if dr == 0 else W if dc == 0 else H + W - 1
+    inputs = [wp.array(padded.ravel(), device=DEV), _f32(np.pad(image, R, mode="edge")), W, H, R, dr, dc, 40, 400,
+              0.05, wp.zeros(lines * D, dtype=wp.int32, device=DEV)]  # fmt: skip
+    wp.launch(mk.sgm_scanline(D), dim=lines, inputs=inputs, outputs=[S], device=DEV)
+    got = S.numpy().reshape(H, Wp, D)[:, R : R + W]
+    np.testing.assert_array_equal(got, tw.sgm_scanline(cost, image, dr, dc, 40, 400, 0.05))
 
 
 def test_select_winner_and_structure_match_twins():
@@ -217,6 +235,9 @@ def test_pyramid_kernels_match_twins():
     coarse = wp.empty((H // 2) * (W // 2), dtype=wp.float32, device=DEV)
     (g,) = _run(pk.downsample2, coarse.shape[0], [_f32(image), W, W // 2], [coarse])
     np.testing.assert_allclose(g, tw.downsample2(image, W, W // 2), atol=1e-6)
+    wide = wp.empty(H * W, dtype=wp.float64, device=DEV)
+    (g,) = _run(pk.to_float64, H * W, [_f32(image)], [wide])
+    np.testing.assert_array_equal(g, tw.to_float64(image))
     fine = wp.empty(H * W * 4, dtype=wp.float32, device=DEV)
     (g,) = _run(pk.upsample_prior, fine.shape[0], [_f32(image), W, H, 2 * W, -0.25], [fine])
     np.testing.assert_allclose(g, tw.upsample_prior(image, W, H, 2 * W, 2 * H, -0.25), atol=1e-6)

@@ -11,10 +11,10 @@ parabola, and the same is done for view j (A∞⁻¹, e' = −A∞⁻¹ e, its o
 check maps each pixel to the other view with its μ, reads the other view's μ at the nearest
 pixel, maps back, and keeps pixels that land within ``lr_tolerance`` px.
 
-Where the candidates would exceed ``max_planes``, the sweep runs on a 2× pyramid: the full
-range at the coarsest level, then a band of ``band`` candidates around the upsampled result
-at each finer level (Δμ halves with the pixel size). A 4K pair thus costs about
-``band`` candidates per full-resolution pixel instead of thousands.
+Where the candidates would exceed ``max_planes``, or the image ``max_pixels``, the sweep runs
+on a 2× pyramid: the full range at the coarsest level, then a band of ``band`` candidates
+around the upsampled result at each finer level (Δμ halves with the pixel size). A 4K pair
+thus costs about ``band`` candidates per full-resolution pixel instead of hundreds.
 
 Memory per pixel of the level (float32 unless said): cost volume and aggregated volume
 2 × 2 B × Dp (uint16), a block of 16 planes (2 B × 16), 9 padded-grid buffers (two of them float64), 6
@@ -62,8 +62,11 @@ class SweepParameters:
     distinct_full: float = 0.15  # distinctiveness 1 − S₁/S₂ given full confidence
     max_step: float = 1.0  # px between consecutive candidates in the other view
     max_planes: int = 256  # candidates per pixel beyond which the sweep goes coarse-to-fine
+    max_pixels: int = 1_100_000  # pixels of the full sweep's level: larger images go coarse-to-fine (4K: 2 levels)
     band: int = 16  # candidates per pixel at the finer levels (a multiple of 16)
     levels: int | None = None  # pyramid levels above the full resolution (default: from max_planes)
+    aggregation: str | None = None  # "fronts" (a launch per row/column, vectorised: the CPU) or "scanlines"
+    # (a launch per path, a thread per scanline: a GPU); default by device
     margin: float = 0.15  # the μ range is widened by this fraction on both sides
     percentiles: tuple = (1.0, 99.0)  # of the sparse μ that bound the range
     lr_tolerance: float = 1.0  # px
@@ -89,6 +92,8 @@ class SweepParameters:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise InvalidInput(f"{name}: expected a positive number, got {value!r}")
+        if self.aggregation not in (None, "fronts", "scanlines"):
+            raise InvalidInput(f"aggregation: expected 'fronts' or 'scanlines', got {self.aggregation!r}")
         if self.max_planes < mk.BLOCK:
             raise InvalidInput(f"max_planes: expected at least {mk.BLOCK}, got {self.max_planes}")
         return self
@@ -186,6 +191,7 @@ class _ViewSweep:
         self.L = [wp.zeros((K + 2) * planes, dtype=t, device=device) for t in mk.L_TYPES]  # virtual slots 0
         self.m = [wp.zeros(K + 2, dtype=wp.int64, device=device) for _ in range(2)]
         self.jumps = wp.zeros(K, dtype=wp.float64, device=device)
+        self.scratch = None  # scanline aggregation: L of each scanline, allocated on first use
 
     @staticmethod
     def memory_bytes(height: int, width: int, planes: int, radius: int) -> int:
@@ -237,9 +243,20 @@ class _ViewSweep:
 
     def _aggregate(self, params: SweepParameters) -> None:
         """S = Σ over paths of L (the recursion in kernels/matching.py), front by front: front t
-        reads L[t % 2] and m[t % 2], writes L[1 − t % 2]; its closing launch writes m[1 − t % 2]."""
+        reads L[t % 2] and m[t % 2], writes L[1 − t % 2]; its closing launch writes m[1 − t % 2].
+        Or, ``aggregation="scanlines"``, one launch per path."""
         dev, R, Wp, D = self.device, self.radius, self.wp_, self.planes
         self.S.zero_()
+        if params.aggregation == "scanlines":
+            lines = self.h + self.w - 1
+            if getattr(self, "scratch", None) is None:
+                self.scratch = wp.zeros(lines * D, dtype=wp.int32, device=dev)
+            for dr, dc in DIRECTIONS[: params.directions]:
+                count = self.h if dr == 0 else self.w if dc == 0 else lines
+                inputs = [self.cost, self.grey, self.w, self.h, R, dr, dc, int(params.p1), int(params.p2),
+                          float(params.tau), self.scratch]  # fmt: skip
+                wp.launch(mk.sgm_scanline(D), dim=count, inputs=inputs, outputs=[self.S], device=dev)
+            return
         for dr, dc in DIRECTIONS[: params.directions]:
             for buffer in (*self.L, *self.m, self.jumps):
                 buffer.zero_()
@@ -278,7 +295,7 @@ def load_kernels(radius: int, device, sizes=()) -> None:
         wpad = w + 2 * radius
         kernels += [mk.window_stats(radius, wpad), mk.zncc_cost(radius, wpad), mk.select_winner(planes)]
         kernels += [mk.sgm_step(planes, rows, s) for rows in (True, False) for s in (0, 1)]
-        kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)]
+        kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)] + [mk.sgm_scanline(planes)]
     for kernel in kernels:
         wp.load_module(kernel.module, device=device)
 
@@ -324,6 +341,8 @@ class SweepMatcher:
         params = (params or SweepParameters()).checked()
         if params.directions is None:
             params = replace(params, directions=4 if self.device.is_cpu else 8)
+        if params.aggregation is None:
+            params = replace(params, aggregation="fronts" if self.device.is_cpu else "scanlines")
         self.params = params
         self.shape_i, self.shape_j = tuple(int(s) for s in shape_i), tuple(int(s) for s in shape_j)
         A = np.asarray(model.A_inf, np.float64)
@@ -341,7 +360,10 @@ class SweepMatcher:
         )
         full = max(int(np.ceil((g.hi - g.lo) / g.step)) + 1 for g in self.geometry)
         levels = 0
-        while int(np.ceil(full / 2**levels)) > p.max_planes and min(*self.shape_i, *self.shape_j) >> (levels + 1) >= 32:
+        pixels = max(h_i * w_i, h_j * w_j)
+        while (int(np.ceil(full / 2**levels)) > p.max_planes or pixels >> (2 * levels) > p.max_pixels) and min(
+            *self.shape_i, *self.shape_j
+        ) >> (levels + 1) >= 32:
             levels += 1
         if p.levels is not None:
             levels = int(p.levels)

@@ -131,34 +131,34 @@ def sgm_front_min(L, planes, K, base, pixel_stride, next_base, prev_offset, pad_
     return front.min(axis=1), S, jumps
 
 
-def sgm_aggregate(cost, image, directions, p1: int, p2: int, tau: float):
-    """Semi-global aggregation, the plain way: ``cost`` (H, W, D) int, ``image`` (H, W) float
-    → S (H, W, D) int, the sum over the paths ``directions`` ((dr, dc) pairs) of
-    ``L(p, d) = C(p, d) + min(L(p', d), L(p', d ± 1) + P1, min L(p') + P2(p)) − min L(p')``,
-    p' = p − (dr, dc), L = C where p' is outside the image."""
+def sgm_scanline(cost, image, dr: int, dc: int, p1: int, p2: int, tau: float):
+    """One aggregation path, the plain way: ``cost`` (H, W, D) int, ``image`` (H, W) float →
+    L (H, W, D) int, ``L(p, d) = C(p, d) + min(L(p', d), L(p', d ± 1) + P1, min L(p') + P2(p))
+    − min L(p')``, p' = p − (dr, dc), L = C where p' is outside the image,
+    ``P2(p) = P1 + (P2 − P1) / (1 + |I(p) − I(p')| / τ)`` (truncated)."""
     C = np.asarray(cost, np.int64)
     H, W, D = C.shape
     image = np.asarray(image, np.float64)
-    S = np.zeros_like(C)
-    for dr, dc in directions:
-        L = np.zeros_like(C)
-        order_r = range(H) if dr >= 0 else range(H - 1, -1, -1)
-        order_c = range(W) if dc >= 0 else range(W - 1, -1, -1)
-        for r in order_r:
-            for c in order_c:
-                pr, pc = r - dr, c - dc
-                if not (0 <= pr < H and 0 <= pc < W):
-                    L[r, c] = C[r, c]
-                    continue
-                prev = L[pr, pc]
-                m = prev.min()
-                g = abs(image[r, c] - image[pr, pc])
-                jump = p1 + int(np.trunc((p2 - p1) / (1.0 + g / tau)))
-                up = np.concatenate([prev[1:], [BIG]])
-                down = np.concatenate([[BIG], prev[:-1]])
-                L[r, c] = C[r, c] + np.minimum(np.minimum(prev, np.minimum(up, down) + p1), m + jump) - m
-        S += L
-    return S
+    L = np.zeros_like(C)
+    for r in range(H) if dr >= 0 else range(H - 1, -1, -1):
+        for c in range(W) if dc >= 0 else range(W - 1, -1, -1):
+            pr, pc = r - dr, c - dc
+            if not (0 <= pr < H and 0 <= pc < W):
+                L[r, c] = C[r, c]
+                continue
+            prev = L[pr, pc]
+            m = prev.min()
+            jump = p1 + int(np.trunc((p2 - p1) / (1.0 + abs(image[r, c] - image[pr, pc]) / tau)))
+            up = np.concatenate([prev[1:], [BIG]])
+            down = np.concatenate([[BIG], prev[:-1]])
+            L[r, c] = C[r, c] + np.minimum(np.minimum(prev, np.minimum(up, down) + p1), m + jump) - m
+    return L
+
+
+def sgm_aggregate(cost, image, directions, p1: int, p2: int, tau: float):
+    """Semi-global aggregation: S (H, W, D) = the sum over the paths ``directions`` ((dr, dc)
+    pairs) of :func:`sgm_scanline`."""
+    return sum(sgm_scanline(cost, image, dr, dc, p1, p2, tau) for dr, dc in directions)
 
 
 def select_winner(S, cost, planes: int):
@@ -245,3 +245,8 @@ def upsample_prior(coarse, coarse_width: int, coarse_height: int, width: int, he
     u = np.clip((c - 0.5) * 0.5, 0, coarse_width - 1)
     v = np.clip((r - 0.5) * 0.5, 0, coarse_height - 1)
     return bilinear(coarse, coarse_width, coarse_height, u, v) + offset
+
+
+def to_float64(image):
+    """The float32 image as float64 → (N,)."""
+    return np.asarray(image, np.float32).astype(np.float64)
