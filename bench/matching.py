@@ -93,6 +93,7 @@ def main(argv=None) -> None:
     total = _median_time(lambda: matcher.match(image_i, image_j, threads=args.threads), args.repeats, device)
     profiled = matcher.match(image_i, image_j, threads=1, profile=True)
     volume = max(h * (w + 2 * params.radius) * d for _, sizes in matcher.plan for h, w, d in sizes)
+    del profiled.info["planes"]
     src = wp.zeros(volume, dtype=wp.uint16, device=device)
     dst = wp.zeros_like(src)
     copy = _median_time(lambda: wp.copy(dst, src), 20, device)
@@ -102,7 +103,8 @@ def main(argv=None) -> None:
         pair=args.pair,
         shape_i=list(image_i.shape[:2]),
         plan=[(level, [list(s) for s in sizes]) for level, sizes in matcher.plan],
-        directions=params.directions,
+        directions=matcher.params.directions,
+        aggregation=matcher.params.aggregation,
         threads=args.threads,
         first_call_s=first,
         median_s=total,
@@ -114,7 +116,7 @@ def main(argv=None) -> None:
         lr_pass_j=float(np.mean(res.conf_j > 0)),
     )
     print(f"{args.pair} {image_i.shape[1]}×{image_i.shape[0]} on {device}: plan (level, (H, W, candidates) of i, j) "
-          f"{report['plan']}, {params.directions} paths")  # fmt: skip
+          f"{report['plan']}, {matcher.params.directions} paths by {matcher.params.aggregation}")  # fmt: skip
     print(f"  whole match, median of {args.repeats}: {total * 1e3:.0f} ms (first call {first:.1f} s, compiling)")
     stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in res.info["times"].items())
     print(f"  stages, one thread, both views: {stages}")

@@ -166,10 +166,10 @@ def fill_combine(
         if hit_dist[o] >= 0 and hit_edge[o] <= limit:
             lowest = wp.min(lowest, hit_mu[o])
     far = lowest + tolerance  # the background side: the farthest reachable records
-    members = 0
+    members = wp.int32(0)
     total = wp.float32(0.0)
-    best_label = -1
-    best_votes = 0
+    best_label = wp.int32(-1)
+    best_votes = wp.int32(0)
     for k in range(8):
         o = k * count + n
         if hit_dist[o] >= 0 and hit_edge[o] <= limit and hit_mu[o] <= far:
@@ -177,7 +177,7 @@ def fill_combine(
             total += hit_mu[o]
             lab = hit_label[o]
             if lab >= 0:
-                votes = 0
+                votes = wp.int32(0)
                 for q in range(8):
                     oq = q * count + n
                     if hit_dist[oq] >= 0 and hit_edge[oq] <= limit and hit_mu[oq] <= far and hit_label[oq] == lab:

@@ -329,7 +329,7 @@ def sgm_front_min(planes: int, parity: int):
             k = wp.tid()
             first = (k + 1) * planes
             c = (base + k * pixel_stride) * planes
-            lowest = wp.int32(_BIG)
+            lowest = wp.int32(BIG)
             for b in range(blocks):
                 for t in range(_BLOCK):
                     value = wp.int32(L[first + b * _BLOCK + t])
@@ -374,22 +374,22 @@ def sgm_scanline(planes: int):
             wpad = width + 2 * pad
             o = t * planes
             m = wp.int32(0)
-            first = 1
+            first = wp.int32(1)  # (wp.int32: a dynamic variable; ruff rewrites int(1) as the constant 1)
             while r >= 0 and r < height and c >= 0 and c < width:
                 p = r * wpad + c + pad
-                jump = p1
+                jump = int(p1)
                 if first == 0:
                     q = p + pad * wpad
                     g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - dr * wpad - dc]))
                     jump = p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))  # P2 adapted
-                lowest = wp.int32(_BIG)
-                left = wp.int32(_BIG)  # the previous pixel's L at d − 1
+                lowest = wp.int32(BIG)
+                left = wp.int32(BIG)  # the previous pixel's L at d − 1
                 for d in range(planes):
                     C = wp.int32(cost[p * planes + d])
-                    L = C
+                    L = int(C)
                     old = scratch[o + d]
                     if first == 0:
-                        right = wp.int32(_BIG)
+                        right = wp.int32(BIG)
                         if d < planes - 1:
                             right = scratch[o + d + 1]
                         L = C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
@@ -398,7 +398,7 @@ def sgm_scanline(planes: int):
                     lowest = wp.min(lowest, L)
                     S[p * planes + d] = wp.uint16(wp.int32(S[p * planes + d]) + L)
                 m = lowest
-                first = 0
+                first = wp.int32(0)
                 r = r + dr
                 c = c + dc
 
@@ -424,7 +424,7 @@ def select_winner(planes: int):
         ):
             n = wp.tid()
             base = n * planes
-            best = wp.int32(_BIG)
+            best = wp.int32(BIG)
             kb = wp.int32(0)
             for b in range(blocks):
                 for t in range(_BLOCK):
@@ -432,7 +432,7 @@ def select_winner(planes: int):
                     better = s < best
                     best = wp.where(better, s, best)
                     kb = wp.where(better, b * _BLOCK + t, kb)
-            second = wp.int32(_BIG)
+            second = wp.int32(BIG)
             for b in range(blocks):
                 for t in range(_BLOCK):
                     far = wp.abs(b * _BLOCK + t - kb) > 2

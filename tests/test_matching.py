@@ -162,10 +162,10 @@ def test_aggregation_matches_plain_sgm(directions, aggregation):
     np.testing.assert_array_equal(got, want)
 
 
-@pytest.mark.parametrize("dr, dc", [(0, 1), (-1, 0), (1, -1), (-1, -1)])
-def test_scanline_kernel_matches_twin(dr, dc):
+@pytest.mark.parametrize("dr, dc, D", [(0, 1, 16), (-1, 0, 48), (1, -1, 16), (-1, -1, 48)])
+def test_scanline_kernel_matches_twin(dr, dc, D):
     rng = np.random.default_rng(9)
-    H, W, R, D = 6, 8, 1, mk.BLOCK
+    H, W, R = 6, 8, 1  # D = 48: the candidate loop is not unrolled
     Wp = W + 2 * R
     cost = rng.integers(0, 1001, (H, W, D))
     image = rng.random((H, W)).astype(np.float32)
@@ -180,9 +180,10 @@ def test_scanline_kernel_matches_twin(dr, dc):
     np.testing.assert_array_equal(got, tw.sgm_scanline(cost, image, dr, dc, 40, 400, 0.05))
 
 
-def test_select_winner_and_structure_match_twins():
+@pytest.mark.parametrize("D", [2 * mk.BLOCK, 17 * mk.BLOCK])
+def test_select_winner_and_structure_match_twins(D):
     rng = np.random.default_rng(5)
-    H, W, R, D = 5, 8, 1, 2 * mk.BLOCK
+    H, W, R = 5, 8, 1  # 17 blocks: the block loop is not unrolled
     N = H * (W + 2 * R)
     S = rng.integers(0, 30000, N * D).astype(np.uint16)
     S.reshape(N, D)[0, :] = 7  # ties: the first index wins
