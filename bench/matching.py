@@ -122,7 +122,9 @@ def main(argv=None) -> None:
     print(f"  stages, one thread, both views: {stages}")
     print(f"  device memory {report['memory_bytes'] / 2**20:.0f} MiB ({report['memory_bytes_per_pixel']:.0f} B per pixel "
           f"of each view); copy of one cost volume ({volume * 2 / 2**20:.0f} MiB): {copy * 1e3:.1f} ms")  # fmt: skip
-    print(f"  left–right consistent: {report['lr_pass_i']:.3f} (view i), {report['lr_pass_j']:.3f} (view j)")
+    print(
+        f"  matched (left–right consistent, confidence > 0): {report['lr_pass_i']:.3f} (view i), {report['lr_pass_j']:.3f} (view j)"
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=1)

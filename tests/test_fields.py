@@ -119,6 +119,19 @@ def test_the_sweep_entry_point_completes_both_views(scene):
     assert np.mean(out.matched_i) > 0.6 and "times" in out.info
 
 
+def test_colour_uint8_images_match_like_their_grey(scene):
+    rgb = [np.repeat((np.clip(im, 0, 1) * 255 + 0.5).astype(np.uint8)[..., None], 3, axis=2)
+           for im in (scene.image_i, scene.image_j)]  # fmt: skip
+    grey = [im[..., 0].astype(np.float32) / 255 for im in rgb]
+    a = dense_structure(scene.model, *rgb, device=DEV)
+    b = dense_structure(scene.model, *grey, device=DEV)
+    # luma of equal channels is the channel up to float32 rounding, which moves a quantised cost by one
+    # unit at a few pixels: measured 11 of 8960 pixels differ, by at most 4e-4
+    d = np.abs(a.mu_i - b.mu_i)
+    assert np.mean(d < 1e-5) > 0.99 and d.max() < 1e-2
+    assert a.mu_i.shape == scene.image_i.shape
+
+
 def test_bad_inputs_name_the_argument(scene):
     with pytest.raises(InvalidInput, match="method"):
         dense_structure(scene.model, scene.image_i, scene.image_j, method="magic")
