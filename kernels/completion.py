@@ -4,12 +4,17 @@
 records, at each pixel that is not confident, the nearest confident pixel behind it along
 the line: its μ, its plane label, the distance and the strongest edge crossed on the way
 (the maximum of an edge map, e.g. a smoothed gradient magnitude). :func:`fill_combine`
-reads the 8 records of each pixel: the *reachable* ones are those whose edge is within
-``slack`` of the weakest; of those, the background side — the smallest μ (μ ∝ inverse
-depth: farthest) and the others within ``tolerance`` of it. If most of these carry one
+reads the 8 records of each pixel: the *reachable* ones are those at most twice (+ 4 px) as
+far as the nearest (farther ones lie in another part of the image: a hole at the border of
+the co-visible region is not an occlusion strip) whose edge is within ``slack`` of the
+weakest among those; of those, the background side — the smallest μ (μ ∝ inverse
+depth: farthest) and the others within ``tolerance`` of it — where the nearest record is at
+most ``occlusion_steps`` away (an occlusion strip), else all of them. If most of these carry one
 plane label, the pixel takes that plane's μ = vᵀx exactly (H = A∞ + e vᵀ: a textureless
 region of a plane gets its plane); otherwise their mean μ. Flat 1-D arrays, pixel (r, c) at r·W + c, centre (u, v) = (c, r).
 
+:func:`isolated_matches` marks confident pixels that too few confident neighbours agree
+with (a wrong match on its own would spread along the 8 directions).
 :func:`structure_jumps` marks the confident pixels next to a jump of μ (in px of transfer)
 to any neighbour:
 a window matcher fattens the nearer surface there by about its window radius, so the host
@@ -54,6 +59,37 @@ def structure_jumps(
     if r < height - 1:
         biggest = wp.max(biggest, wp.abs(wp.float64(mu[n + width]) - m))
     jump[n] = wp.where(confident[n] != 0 and biggest * rate > wp.float64(threshold), 1, 0)
+
+
+@wp.kernel
+def isolated_matches(
+    mu: wp.array(dtype=wp.float32),  # (H*W,)
+    confident: wp.array(dtype=wp.int32),  # (H*W,)
+    width: int,
+    height: int,
+    A: wp.mat33d,  # this view → the other: x_b ≅ A x + μ e
+    e: wp.vec3d,
+    threshold: float,  # px of transfer
+    min_agree: int,
+    isolated: wp.array(dtype=wp.int32),  # (H*W,) out: 1 at a confident pixel with fewer than min_agree
+    # confident 8-neighbours whose μ moves x_b by at most threshold
+):
+    n = wp.tid()
+    r = n / width
+    c = n - r * width
+    m = wp.float64(mu[n])
+    q = A * wp.vec3d(wp.float64(c), wp.float64(r), wp.float64(1.0)) + m * e
+    rate = wp.length(wp.vec2d(e[0] - q[0] / q[2] * e[2], e[1] - q[1] / q[2] * e[2])) / wp.abs(q[2])  # |dx_b/dμ|
+    agree = wp.int32(0)
+    for dr in range(-1, 2):
+        for dc in range(-1, 2):
+            rr = r + dr
+            cc = c + dc
+            if (dr != 0 or dc != 0) and rr >= 0 and rr < height and cc >= 0 and cc < width:
+                o = rr * width + cc
+                if confident[o] != 0 and wp.abs(wp.float64(mu[o]) - m) * rate <= wp.float64(threshold):
+                    agree += 1
+    isolated[n] = wp.where(confident[n] != 0 and agree < min_agree, 1, 0)
 
 
 @wp.func
@@ -135,6 +171,7 @@ def fill_combine(
     width: int,
     slack: float,  # edge strength above the weakest that still counts as reachable
     tolerance: float,  # μ within this of the smallest reachable one are averaged
+    occlusion_steps: int,  # a pixel farther than this from every record is no occlusion strip: all reachable count
     fallback: float,  # μ where no record reaches (confidence 0)
     plane_confidence: float,  # confidence of a pixel given its plane's μ
     fill_confidence: float,  # of a pixel filled from the background side
@@ -149,30 +186,38 @@ def fill_combine(
         out_confidence[n] = confidence[n]
         out_source[n] = 0
         return
-    weakest = wp.float32(1.0e30)
+    nearest = wp.int32(1 << 30)
     for k in range(8):
         o = k * count + n
         if hit_dist[o] >= 0:
-            weakest = wp.min(weakest, hit_edge[o])
-    if weakest > wp.float32(1.0e29):
+            nearest = wp.min(nearest, hit_dist[o])
+    if nearest == (1 << 30):
         out_mu[n] = fallback
         out_confidence[n] = 0.0
         out_source[n] = 3
         return
+    reach = 2 * nearest + 4  # records much farther than the nearest are another part of the image
+    weakest = wp.float32(1.0e30)
+    for k in range(8):
+        o = k * count + n
+        if hit_dist[o] >= 0 and hit_dist[o] <= reach:
+            weakest = wp.min(weakest, hit_edge[o])
     limit = weakest + slack
     lowest = wp.float32(1.0e30)
     for k in range(8):
         o = k * count + n
-        if hit_dist[o] >= 0 and hit_edge[o] <= limit:
+        if hit_dist[o] >= 0 and hit_dist[o] <= reach and hit_edge[o] <= limit:
             lowest = wp.min(lowest, hit_mu[o])
-    far = lowest + tolerance  # the background side: the farthest reachable records
+    far = lowest + tolerance  # the background side: the farthest reachable records …
+    if nearest > occlusion_steps:  # … unless the hole is no occlusion strip (a region the other view misses)
+        far = wp.float32(1.0e30)
     members = wp.int32(0)
     total = wp.float32(0.0)
     best_label = wp.int32(-1)
     best_votes = wp.int32(0)
     for k in range(8):
         o = k * count + n
-        if hit_dist[o] >= 0 and hit_edge[o] <= limit and hit_mu[o] <= far:
+        if hit_dist[o] >= 0 and hit_dist[o] <= reach and hit_edge[o] <= limit and hit_mu[o] <= far:
             members += 1
             total += hit_mu[o]
             lab = hit_label[o]
@@ -180,7 +225,13 @@ def fill_combine(
                 votes = wp.int32(0)
                 for q in range(8):
                     oq = q * count + n
-                    if hit_dist[oq] >= 0 and hit_edge[oq] <= limit and hit_mu[oq] <= far and hit_label[oq] == lab:
+                    if (
+                        hit_dist[oq] >= 0
+                        and hit_dist[oq] <= reach
+                        and hit_edge[oq] <= limit
+                        and hit_mu[oq] <= far
+                        and hit_label[oq] == lab
+                    ):
                         votes += 1
                 if votes > best_votes:
                     best_votes = votes

@@ -67,7 +67,7 @@ def test_fill_combine_and_jumps_match_twins():
     conf = rng.random(H * W).astype(np.float32)
     outs = [wp.empty(H * W, dtype=wp.float32, device=DEV), wp.empty(H * W, dtype=wp.float32, device=DEV),
             wp.empty(H * W, dtype=wp.int32, device=DEV)]  # fmt: skip
-    args = [W, 0.03, 0.2, 0.1, 0.2, 0.05]
+    args = [W, 0.03, 0.2, 3, 0.1, 0.2, 0.05]
     wp.launch(kc.fill_combine, dim=H * W, inputs=[inputs[0], _dev(conf, np.float32), inputs[1], *hits,
               wp.array(planes, dtype=wp.vec3d, device=DEV), *args], outputs=outs, device=DEV)  # fmt: skip
     want = tw.fill_combine(mu, conf, confident, *(h.numpy() for h in hits), planes, *args)
@@ -81,6 +81,10 @@ def test_fill_combine_and_jumps_match_twins():
     wp.launch(kc.structure_jumps, dim=H * W, inputs=[inputs[0], inputs[1], W, H, wp.mat33d(*A.ravel()), wp.vec3d(*e),
               1.5], outputs=[jump], device=DEV)  # fmt: skip
     np.testing.assert_array_equal(jump.numpy(), tw.structure_jumps(mu, confident, W, H, A, e, 1.5))
+    lone = wp.empty(H * W, dtype=wp.int32, device=DEV)
+    wp.launch(kc.isolated_matches, dim=H * W, inputs=[inputs[0], inputs[1], W, H, wp.mat33d(*A.ravel()),
+              wp.vec3d(*e), 1.5, 2], outputs=[lone], device=DEV)  # fmt: skip
+    np.testing.assert_array_equal(lone.numpy(), tw.isolated_matches(mu, confident, W, H, A, e, 1.5, 2))
 
 
 def test_planes_are_recovered_from_noisy_mu():

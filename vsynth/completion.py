@@ -17,8 +17,12 @@ Where matching failed, μ comes from the scene's planes or from the background s
    among them, averaged with those within ``tolerance_px`` of it (occlusion holes belong
    to the surface behind).
 
-Filled pixels carry low confidence (``plane_confidence``, ``fill_confidence``); a pixel no
-record reaches gets the far end of the matched μ and confidence 0.
+Before the fill, matches that fewer than 2 of their confident 8-neighbours agree with (within
+``speckle_px``) are dropped (an isolated wrong match would otherwise spread along the 8
+directions); after it,
+the background-side fill is smoothed by a 5×5 median. Filled pixels carry low confidence
+(``plane_confidence``, ``fill_confidence``); a pixel no record reaches gets the far end of
+the matched μ and confidence 0.
 """
 
 from __future__ import annotations
@@ -49,11 +53,16 @@ class CompletionParameters:
     edge_sigma: float = 1.5  # px, smoothing of the edge map
     slack: float = 0.02  # edge strength (grey levels per px, in [0, 1]) above the weakest still reachable
     tolerance_px: float = 1.0  # background side: records within this transfer of the farthest are averaged
+    occlusion_px: int = 16  # a pixel farther than this from every confident one is not in an occlusion strip
+    # (a region the other view misses): it takes all reachable records, not the farthest
     jump_px: float = 2.0  # a jump of μ at a confident pixel larger than this (px of transfer) …
     jump_band: int = 0  # … takes the pixels within this many px of it out of the confident set (0: off;
     # 3 refilled 65 % of the synthetic occlusion strips right instead of 48 %, but lost 3.5 % of the visible
     # pixels within 1 px: off by default)
     max_steps: int | None = None  # farthest record, px (default: the image's larger side)
+    speckle_px: float = 1.0  # a match fewer than 2 of whose confident 8-neighbours lie within this (px of
+    # transfer) is not kept (0: off)
+    smooth_fill: bool = True  # 5×5 median over the background-side fill
     plane_confidence: float = 0.2
     fill_confidence: float = 0.05
     seed: int = 0
@@ -177,6 +186,16 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
     image = check_image(image, "image", mu.shape)
     H, W = mu.shape
     good = (conf >= params.min_confidence) & np.isfinite(mu)
+    dev = wp.get_device(device)
+    n = H * W
+    flat = lambda a, dt: wp.array(np.ascontiguousarray(a, dtype=dt).ravel(), device=dev)  # noqa: E731
+    geometry = [wp.mat33d(*np.asarray(A, np.float64).ravel()), wp.vec3d(*np.asarray(e, np.float64))]
+    d_mu = flat(np.nan_to_num(mu), np.float32)
+    if params.speckle_px > 0:  # matches that fewer than 2 confident neighbours agree with
+        isolated = wp.empty(n, dtype=wp.int32, device=dev)
+        inputs = [d_mu, flat(good, np.int32), W, H, *geometry, float(params.speckle_px), 2]
+        wp.launch(kc.isolated_matches, dim=n, inputs=inputs, outputs=[isolated], device=dev)
+        good &= isolated.numpy().reshape(H, W) == 0
     rr, cc = np.nonzero(good)
     x = np.column_stack([cc, rr]).astype(np.float64)
     m = mu[good].astype(np.float64)
@@ -191,14 +210,10 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
         label[good] = np.where(near, nearest, -1)
     tol_mu = params.tolerance_px / float(np.median(rate)) if len(rate) else 0.0
     fallback = float(np.percentile(m, 2)) if len(m) else 0.0
-    dev = wp.get_device(device)
-    n = H * W
-    flat = lambda a, dt: wp.array(np.ascontiguousarray(a, dtype=dt).ravel(), device=dev)  # noqa: E731
-    d_mu, d_conf, d_good = flat(np.nan_to_num(mu), np.float32), flat(conf, np.float32), flat(good, np.int32)
+    d_conf, d_good = flat(conf, np.float32), flat(good, np.int32)
     if params.jump_band > 0:
         jump = wp.empty(n, dtype=wp.int32, device=dev)
-        inputs = [d_mu, d_good, W, H, wp.mat33d(*np.asarray(A, np.float64).ravel()),
-                  wp.vec3d(*np.asarray(e, np.float64)), float(params.jump_px)]  # fmt: skip
+        inputs = [d_mu, d_good, W, H, *geometry, float(params.jump_px)]
         wp.launch(kc.structure_jumps, dim=n, inputs=inputs, outputs=[jump], device=dev)
         size = 2 * params.jump_band + 1
         band = cv2.dilate(jump.numpy().reshape(H, W).astype(np.uint8), np.ones((size, size), np.uint8)) > 0
@@ -214,10 +229,14 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
     d_planes = wp.array(found if len(found) else np.zeros((1, 3)), dtype=wp.vec3d, device=dev)
     outs = [wp.empty(n, dtype=wp.float32, device=dev), wp.empty(n, dtype=wp.float32, device=dev),
             wp.empty(n, dtype=wp.int32, device=dev)]  # fmt: skip
-    inputs = [d_mu, d_conf, d_good, *hits, d_planes, W, float(params.slack), float(tol_mu), fallback,
+    inputs = [d_mu, d_conf, d_good, *hits, d_planes, W, float(params.slack), float(tol_mu), int(params.occlusion_px),
+              fallback,
               float(params.plane_confidence), float(params.fill_confidence)]  # fmt: skip
     wp.launch(kc.fill_combine, dim=n, inputs=inputs, outputs=outs, device=dev)
     out_mu, out_conf, source = (o.numpy().reshape(H, W) for o in outs)
+    if params.smooth_fill:  # the 8 directions leave streaks in large fills: a 5×5 median there (OpenCV)
+        smooth = cv2.medianBlur(out_mu.astype(np.float32), 5)
+        out_mu = np.where(source == 2, smooth, out_mu).astype(np.float32)
     return Completion(out_mu, out_conf, source.astype(np.uint8), found, label)
 
 

@@ -23,6 +23,25 @@ def structure_jumps(mu, confident, width: int, height: int, A, e, threshold: flo
     return ((np.asarray(confident).reshape(height, width) != 0) & (big * rate > threshold)).astype(np.int64).ravel()
 
 
+def isolated_matches(mu, confident, width: int, height: int, A, e, threshold: float, min_agree: int):
+    """1 at a confident pixel with fewer than ``min_agree`` confident 8-neighbours within
+    ``threshold`` px of transfer → (H*W,) int."""
+    mu = np.asarray(mu, np.float64).reshape(height, width)
+    ok = np.asarray(confident).reshape(height, width) != 0
+    v, u = np.mgrid[0:height, 0:width].astype(np.float64)
+    q = np.stack([u, v, np.ones_like(u)], -1) @ np.asarray(A).T + mu[..., None] * np.asarray(e)
+    rate = np.linalg.norm(np.asarray(e)[:2] - q[..., :2] / q[..., 2:] * e[2], axis=-1) / np.abs(q[..., 2])
+    pm, pk = np.pad(mu, 1), np.pad(ok, 1)
+    agree = np.zeros((height, width), np.int64)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if dr or dc:
+                om = pm[1 + dr : 1 + dr + height, 1 + dc : 1 + dc + width]
+                ok_n = pk[1 + dr : 1 + dr + height, 1 + dc : 1 + dc + width]
+                agree += ok_n & (np.abs(om - mu) * rate <= threshold)
+    return (ok & (agree < min_agree)).astype(np.int64).ravel()
+
+
 def fill_scan(mu, confident, label, edge, width: int, height: int, dr: int, dc: int, max_steps: int):
     """Records of one direction at every pixel → (hit_mu, hit_label, hit_dist, hit_edge), (H*W,) each."""
     mu, confident, label, edge = (np.asarray(a).reshape(height, width) for a in (mu, confident, label, edge))
@@ -52,7 +71,7 @@ def fill_scan(mu, confident, label, edge, width: int, height: int, dr: int, dc: 
 
 
 def fill_combine(mu, confidence, confident, hit_mu, hit_label, hit_dist, hit_edge, planes, width, slack, tolerance,
-                 fallback, plane_confidence, fill_confidence):  # fmt: skip
+                 occlusion_steps, fallback, plane_confidence, fill_confidence):  # fmt: skip
     """The fill rule of ``kernels/completion.py`` → (μ, confidence, source), (H*W,) each."""
     n = len(mu)
     hm, hl, hd, he = (np.asarray(a).reshape(len(SCAN_DIRECTIONS), n) for a in (hit_mu, hit_label, hit_dist, hit_edge))
@@ -64,8 +83,11 @@ def fill_combine(mu, confidence, confident, hit_mu, hit_label, hit_dist, hit_edg
         if not has.any():
             out_mu[p], out_conf[p], source[p] = fallback, 0.0, 3
             continue
-        reach = has & (he[:, p] <= he[has, p].min() + slack)
+        near = has & (hd[:, p] <= 2 * hd[has, p].min() + 4)
+        reach = near & (he[:, p] <= he[near, p].min() + slack)
         far = reach & (hm[:, p] <= hm[reach, p].min() + tolerance)
+        if hd[has, p].min() > occlusion_steps:  # no occlusion strip: all reachable records
+            far = reach
         labels = hl[far, p]
         votes = {int(lab): int(np.sum(labels == lab)) for lab in labels if lab >= 0}
         best = max(votes, key=lambda lab: (votes[lab], -list(labels).index(lab))) if votes else -1
