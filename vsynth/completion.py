@@ -2,12 +2,14 @@
 
 Where matching failed, μ comes from the scene's planes or from the background side:
 
-1. **Planes.** On a plane with homography ``H = A∞ + e vᵀ``, ``μ = vᵀx`` is affine in the
-   pixel (homogeneous x). Sequential RANSAC fits ``μ = vᵀx`` to the confident pixels (three
-   pixels drawn near each other; residuals in px of transfer, ``|Δμ|·|dx/dμ|``), refits each
-   plane by least squares on its inliers, and labels every confident pixel with the plane
-   it fits (or none). Planes of the model's sparse correspondences (``plane_inliers``, refine
-   mode) join the hypotheses when given.
+1. **Planes** (:mod:`vsynth.planefit`). On a plane with homography ``H = A∞ + e vᵀ``,
+   ``μ = vᵀx`` is affine in the pixel (homogeneous x). Sequential RANSAC fits ``μ = vᵀx`` to
+   the confident pixels (three pixels drawn near each other; residuals in px of transfer,
+   ``|Δμ|·|dx/dμ|``), refits each plane by least squares on its inliers, merges planes that
+   one refit explains (pieces of one slanted surface), labels every confident pixel with
+   the plane it fits (or none) and, given the other view, refines each plane by photometric
+   alignment of its pixels. Planes of the model's sparse correspondences (``plane_inliers``,
+   refine mode) join the hypotheses when given.
 2. **Edge-aware fill** (Warp, :mod:`vsynth.kernels.completion`): each unconfident pixel looks
    along 8 directions for the nearest confident pixel and the strongest image edge on the
    way (the gradient magnitude of the Gaussian-smoothed grey image, OpenCV). Among the
@@ -20,7 +22,20 @@ Where matching failed, μ comes from the scene's planes or from the background s
 Before the fill, matches that fewer than 2 of their confident 8-neighbours agree with (within
 ``speckle_px``) are dropped (an isolated wrong match would otherwise spread along the 8
 directions); after it,
-the background-side fill is smoothed by a 5×5 median. Filled pixels carry low confidence
+the background-side fill is smoothed by a 5×5 median.
+
+3. **Plane regions.** A pixel the fill left to the background side, or farther than
+``occlusion_px`` from every confident pixel (a region the other view does not see), takes
+the plane of its image region when it has one (:func:`vsynth.planefit.plane_regions`: a
+watershed from each plane's confident pixels over the smoothed image) — unless the other
+view, given and seeing the pixel under both values, agrees better with the fill
+(:func:`vsynth.planefit.photometric_error`, 7 × 7 mean absolute grey difference). On the
+ray-cast corridor the 8 directions' vote left the periphery that view j does not see to the
+background side or to a neighbouring surface's plane: 7.4°, t = 0.5, 20.4 → 27.6 dB with
+the regions (``docs/images.md``); on VGG Corridor 000–004 the arbitration keeps the loss of
+the regions on its white walls to 0.7 dB (t = 1, whole image).
+
+Filled pixels carry low confidence
 (``plane_confidence``, ``fill_confidence``); a pixel no record reaches gets the far end of
 the matched μ and confidence 0.
 """
@@ -37,6 +52,7 @@ from vsynth.kernels import completion as kc
 
 from .errors import InvalidInput
 from .images import check_image, grey
+from .planefit import fit_planes, merge_planes, nearest_plane, photometric_error, plane_regions, refine_planes
 
 
 @dataclass(frozen=True)
@@ -66,6 +82,12 @@ class CompletionParameters:
     plane_confidence: float = 0.2
     fill_confidence: float = 0.05
     seed: int = 0
+    merge_px: float = 1.0  # two planes one refit explains within this (median px) are one (0: off)
+    refine_iterations: int = 15  # Gauss–Newton steps of the photometric plane refinement (0: off; needs
+    # the other view)
+    region_sigma: float = 6.0  # px, smoothing of the image the plane regions are flooded over (0: no regions;
+    # ray-cast corridor 7.4°, t = 0.5: 2 px 21 dB, its texture splits the walls; 3, 4, 6, 8 px 27.9-28.2 dB)
+    region_min_pixels: int = 200  # smallest connected piece of a plane's confident pixels that seeds a region
 
 
 @dataclass
@@ -108,55 +130,6 @@ def sparse_planes(model, view: int = 0) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
-def _fit(X, mu, w):
-    """Weighted least squares of μ = vᵀx (weights: px per unit μ, so residuals are in px)."""
-    return np.linalg.lstsq(X * w[:, None], mu * w, rcond=None)[0]
-
-
-def fit_planes(x, mu, rate, params: CompletionParameters, diagonal: float, seeds=None) -> np.ndarray:
-    """Sequential RANSAC of μ = vᵀx on confident pixels x (N, 2) → (P, 3)."""
-    rng = np.random.default_rng(params.seed)
-    n_all = len(x)
-    if n_all > params.ransac_samples:
-        keep = rng.choice(n_all, params.ransac_samples, replace=False)
-        x, mu, rate = x[keep], mu[keep], rate[keep]
-    X = np.column_stack([x, np.ones(len(x))])
-    min_count = max(params.min_plane_pixels * len(x) / max(n_all, 1), params.min_plane_fraction * len(x), 3)
-    radius2 = (params.neighbourhood * diagonal) ** 2
-    seeds = np.zeros((0, 3)) if seeds is None else np.asarray(seeds, np.float64).reshape(-1, 3)
-    left = np.arange(len(x))
-    planes = []
-    for _ in range(params.max_planes):
-        if len(left) < min_count:
-            break
-        first = rng.choice(left, params.ransac_iterations)
-        pool = rng.choice(left, (params.ransac_iterations, 64))  # neighbours of each first pixel
-        near = np.sum((x[pool] - x[first][:, None]) ** 2, axis=2) <= radius2
-        near[:, 0] |= ~near.any(axis=1)  # no neighbour: any pixel
-        order = np.argsort(np.where(near, rng.random(near.shape), 2.0), axis=1)[:, :2]
-        triple = np.column_stack([first, np.take_along_axis(pool, order, axis=1)])
-        M = X[triple]  # (I,3,3)
-        ok = np.abs(np.linalg.det(M)) > 1e-6 * diagonal**2
-        V = np.linalg.solve(M[ok], mu[triple[ok]][..., None])[..., 0] if ok.any() else np.zeros((0, 3))
-        V = np.vstack([V, seeds])
-        if len(V) == 0:
-            break
-        residual = np.abs(X[left] @ V.T - mu[left, None]) * rate[left, None]  # (N_left, I) px
-        score = (residual < params.ransac_threshold).sum(axis=0)
-        v = V[int(np.argmax(score))]
-        for shrink in (1.0, 0.5, 0.25):  # refit on the inliers, tightening: edge pixels drop out
-            inl = left[np.abs(X[left] @ v - mu[left]) * rate[left] < shrink * params.ransac_threshold]
-            if len(inl) < max(3, min_count / 2):
-                break
-            v = _fit(X[inl], mu[inl], rate[inl])
-        inl = left[np.abs(X[left] @ v - mu[left]) * rate[left] < params.ransac_threshold]
-        if len(inl) < min_count:
-            break
-        planes.append(v)
-        left = np.setdiff1d(left, inl, assume_unique=True)
-    return np.array(planes).reshape(-1, 3)
-
-
 def edge_map(image, sigma: float) -> np.ndarray:
     """Gradient magnitude (grey levels per px, grey in [0, 1]) of the smoothed grey image."""
     g = cv2.GaussianBlur(grey(image), (0, 0), sigma)
@@ -165,7 +138,8 @@ def edge_map(image, sigma: float) -> np.ndarray:
     return np.sqrt(gx * gx + gy * gy)
 
 
-def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None, device=None) -> Completion:
+def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None, device=None,
+                       other=None) -> Completion:  # fmt: skip
     """Complete a dense μ field of one view.
 
     Parameters
@@ -177,6 +151,8 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
     planes : (P, 3) extra plane hypotheses (e.g. :func:`sparse_planes`).
     params : :class:`CompletionParameters`.
     device : Warp device of the fill.
+    other : the other view's image (uint8 or float in [0, 1], any size), or None: the planes
+        are then refined against it (:func:`vsynth.planefit.refine_planes`).
     """
     params = params or CompletionParameters()
     mu = np.asarray(mu, np.float32)
@@ -184,6 +160,8 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
     if mu.ndim != 2 or conf.shape != mu.shape:
         raise InvalidInput(f"mu, confidence: expected two (H, W) arrays of one shape, got {mu.shape} and {conf.shape}")
     image = check_image(image, "image", mu.shape)
+    if other is not None:
+        other = check_image(other, "other")
     H, W = mu.shape
     good = (conf >= params.min_confidence) & np.isfinite(mu)
     dev = wp.get_device(device)
@@ -202,12 +180,11 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
     rate = transfer_rate(A, e, x, m)
     diagonal = float(np.hypot(H, W))
     found = fit_planes(x, m, rate, params, diagonal, planes) if len(x) >= 3 else np.zeros((0, 3))
+    found = merge_planes(found, x, m, rate, params)
     label = np.full((H, W), -1, np.int32)
-    if len(found) and len(x):
-        residual = np.abs(np.column_stack([x, np.ones(len(x))]) @ found.T - m[:, None]) * rate[:, None]
-        nearest = np.argmin(residual, axis=1)
-        near = residual[np.arange(len(x)), nearest] < params.label_threshold
-        label[good] = np.where(near, nearest, -1)
+    label[good] = nearest_plane(found, x, m, rate, params.label_threshold)
+    if other is not None:  # the labels stay those of the matched μ
+        found = refine_planes(found, label, image, other, A, e, params)
     tol_mu = params.tolerance_px / float(np.median(rate)) if len(rate) else 0.0
     fallback = float(np.percentile(m, 2)) if len(m) else 0.0
     d_conf, d_good = flat(conf, np.float32), flat(good, np.int32)
@@ -237,8 +214,31 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
     if params.smooth_fill:  # the 8 directions leave streaks in large fills: a 5×5 median there (OpenCV)
         smooth = cv2.medianBlur(out_mu.astype(np.float32), 5)
         out_mu = np.where(source == 2, smooth, out_mu).astype(np.float32)
+    if params.region_sigma > 0 and len(found):
+        nearest = hits[2].numpy().reshape(8, H, W)
+        nearest = np.where(nearest >= 0, nearest, np.iinfo(np.int32).max).min(axis=0)
+        region = plane_regions(label, image, params)
+        take = (~good) & (region >= 0) & ((source == 2) | (nearest > params.occlusion_px))
+        rows, cols = np.mgrid[0:H, 0:W]
+        v = found[np.maximum(region, 0)]
+        region_mu = np.where(take, v[..., 0] * cols + v[..., 1] * rows + v[..., 2], out_mu).astype(
+            np.float32
+        )  # μ = vᵀx
+        if other is not None:  # where the other view sees both, it decides between the region's plane and the fill
+            e_region, e_fill = (photometric_error(m_, image, other, A, e) for m_ in (region_mu, out_mu))
+            take &= ~(np.isfinite(e_region) & np.isfinite(e_fill) & (e_region >= e_fill))
+        out_mu = np.where(take, region_mu, out_mu).astype(np.float32)
+        out_conf[take] = params.plane_confidence
+        source[take] = 1
     return Completion(out_mu, out_conf, source.astype(np.uint8), found, label)
 
 
-__all__ = ["Completion", "CompletionParameters", "complete_structure", "edge_map", "fit_planes", "sparse_planes",
-           "transfer_rate"]  # fmt: skip
+__all__ = [
+    "Completion",
+    "CompletionParameters",
+    "complete_structure",
+    "edge_map",
+    "fit_planes",
+    "sparse_planes",
+    "transfer_rate",
+]  # fmt: skip  (fit_planes: re-exported from vsynth.planefit)

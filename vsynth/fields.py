@@ -11,6 +11,9 @@ confidence (H, W) float32 in [0, 1] (0 = no information, filled pixels low). Met
   without the backward one.
 
 ``complete=True`` (default) fills the pixels that failed with :mod:`vsynth.completion`.
+The completed μ comes out >= 0 (what the renderer takes): negative values are set to 0,
+their count in ``info["negative_i"]``, ``info["negative_j"]``; ``complete=False`` returns the
+raw fields as matched.
 """
 
 from __future__ import annotations
@@ -117,13 +120,17 @@ def dense_structure(
         t1 = time.perf_counter()
         params = completion or CompletionParameters()
         ci = complete_structure(mu_i, conf_i, image_i, A, e, planes=sparse_planes(model, 0), params=params,
-                                device=device)  # fmt: skip
+                                device=device, other=image_j)  # fmt: skip
         cj = complete_structure(mu_j, conf_j, image_j, A_inv, -A_inv @ e, planes=sparse_planes(model, 1),
-                                params=params, device=device)  # fmt: skip
+                                params=params, device=device, other=image_i)  # fmt: skip
         out.mu_i, out.conf_i, out.source_i = ci.mu, ci.confidence, ci.source
         out.mu_j, out.conf_j, out.source_j = cj.mu, cj.confidence, cj.source
         out.matched_i, out.matched_j = ci.source == 0, cj.source == 0
         info.update(planes_i=ci.planes, planes_j=cj.planes, complete_seconds=time.perf_counter() - t1)
+        # μ >= 0 for the renderer: a point in front of view i has μ > 0; a sweep range widened below 0 or a
+        # plane extrapolated past its vanishing line can leave μ < 0, which is set to 0 (the plane at infinity)
+        info.update(negative_i=int((out.mu_i < 0).sum()), negative_j=int((out.mu_j < 0).sum()))
+        out.mu_i, out.mu_j = np.maximum(out.mu_i, 0), np.maximum(out.mu_j, 0)
     return out
 
 

@@ -61,7 +61,8 @@ class SweepParameters:
     texture: float = 0.01  # window σ at which the texture factor is 1/2
     distinct_full: float = 0.15  # distinctiveness 1 − S₁/S₂ given full confidence
     max_step: float = 1.0  # px between consecutive candidates in the other view
-    max_planes: int = 256  # candidates per pixel beyond which the sweep goes coarse-to-fine
+    max_planes: int = 1024  # candidates per pixel beyond which the sweep goes coarse-to-fine (256 cost 7 dB at
+    # t = 0.5 on the ray-cast corridor at 7.4°: its 832 candidates went to a 128 × 96 level; docs/images.md)
     max_pixels: int = 1_100_000  # pixels of the full sweep's level: larger images go coarse-to-fine (4K: 2 levels)
     band: int = 16  # candidates per pixel at the finer levels (a multiple of 16)
     levels: int | None = None  # pyramid levels above the full resolution (default: from max_planes)
@@ -130,20 +131,34 @@ def sweep_range(mu: np.ndarray, params: SweepParameters) -> tuple[float, float]:
     return float(lo - params.margin * span), float(hi + params.margin * span)
 
 
-def candidate_step(A, e, lo: float, hi: float, width: int, height: int, max_step: float) -> float:
+def candidate_step(A, e, lo: float, hi: float, width: int, height: int, max_step: float, *, size_b=None,
+                   margin: float = 16.0) -> float:  # fmt: skip
     """Δμ such that consecutive candidates ``dehom(A x + μ e)`` move at most ``max_step`` px
-    for every pixel and μ in [lo, hi]: ``|dx/dμ| = |e₁₂ − x e₃| / w`` is largest at an end
-    of the range (it is monotone along the line while w > 0), evaluated on a 17 × 17 grid."""
+    for every pixel and μ in [lo, hi]: ``|dx/dμ| = |e₁₂ − x e₃| / w`` (largest at an end of
+    the range while w > 0), evaluated on a 17 × 17 grid of pixels.
+
+    size_b : (width, height) of view b, or None. Given, only candidates within ``margin`` px
+    of view b count (33 values of μ across the range): where w → 0 the candidates run off to
+    infinity, far outside view b, and would set Δμ for every pixel (Corridor 000–004 under
+    the two-pair A∞: 11× smaller, 2,800 candidates instead of 256)."""
     u, v = np.meshgrid(np.linspace(0, width - 1, 17), np.linspace(0, height - 1, 17))
     x = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
     y = x @ np.asarray(A).T
-    rate = []
-    for mu in (lo, hi):
+    rate, anywhere = [], []
+    for mu in (lo, hi) if size_b is None else np.linspace(lo, hi, 33):
         q = y + mu * np.asarray(e)
         front = q[:, 2] > 0
         xb = q[front, :2] / q[front, 2:]
-        rate.append(np.linalg.norm(e[:2] - xb * e[2], axis=1) / q[front, 2])
+        r = np.linalg.norm(e[:2] - xb * e[2], axis=1) / q[front, 2]
+        anywhere.append(r)
+        if size_b is not None:
+            wb, hb = size_b
+            inside = np.all((xb >= -margin) & (xb <= (wb - 1 + margin, hb - 1 + margin)), axis=1)
+            r = r[inside]
+        rate.append(r)
     rate = np.concatenate(rate)
+    if rate.size == 0:  # no candidate near view b: the whole line decides
+        rate = np.concatenate(anywhere)
     if rate.size == 0 or not np.isfinite(rate).all() or rate.max() <= 0:
         raise DegenerateConfiguration("epipole: the candidates do not move with μ (or lie behind the camera)")
     return max_step / float(rate.max())
@@ -353,10 +368,14 @@ class SweepMatcher:
         lo_j, hi_j = p.mu_range_j or sweep_range(sparse_structure_j(model), p)
         (h_i, w_i), (h_j, w_j) = self.shape_i, self.shape_j
         self.geometry = (
-            _Geometry(A, e, lo_i, hi_i, candidate_step(A, e, lo_i, hi_i, w_i, h_i, p.max_step)),
+            _Geometry(A, e, lo_i, hi_i, candidate_step(A, e, lo_i, hi_i, w_i, h_i, p.max_step, size_b=(w_j, h_j))),
             _Geometry(
-                A_inv, -A_inv @ e, lo_j, hi_j, candidate_step(A_inv, -A_inv @ e, lo_j, hi_j, w_j, h_j, p.max_step)
-            ),
+                A_inv,
+                -A_inv @ e,
+                lo_j,
+                hi_j,
+                candidate_step(A_inv, -A_inv @ e, lo_j, hi_j, w_j, h_j, p.max_step, size_b=(w_i, h_i)),
+            ),  # fmt: skip
         )
         full = max(int(np.ceil((g.hi - g.lo) / g.step)) + 1 for g in self.geometry)
         levels = 0
