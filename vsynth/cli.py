@@ -1,4 +1,4 @@
-"""The ``vsynth`` command line: ``demo``, ``experiment``, ``real`` and ``synth``.
+"""The ``vsynth`` command line: ``demo``, ``experiment``, ``real``, ``synth`` and ``render``.
 
 Invalid input or a degenerate configuration ends the run with one line on stderr naming the
 key or the problem, exit status 2, and no output file.
@@ -73,6 +73,28 @@ def _parser() -> argparse.ArgumentParser:
         "--threshold", type=float, default=None, help="refine: inlier threshold, px (default: estimated)"
     )
     synth.add_argument("--seed", type=int, default=0, help="refine: seed of the random sampling")
+
+    render = sub.add_parser("render", help="the in-between images of two views as PNG frames (and a video)")
+    render.add_argument("path", metavar="SET_DIR|SCENE.npz", help="a VGG Oxford set folder, or a scene file of synth")
+    render.add_argument("--views", nargs=2, metavar=("A", "B"), help="a set: the two views")
+    render.add_argument("--images", nargs=2, metavar=("IMAGE_I", "IMAGE_J"), help="a scene file: its two images")
+    times = render.add_mutually_exclusive_group(required=True)
+    times.add_argument("-t", type=float, nargs="+", metavar="T", help="values of t (0: view i, 1: view j)")
+    times.add_argument("--frames", type=int, metavar="N", help="N values of t evenly spaced in [0, 1]")
+    render.add_argument("-o", "--out", required=True, metavar="OUT_DIR", help="folder of frame_0000.png, …")
+    render.add_argument("--method", choices=METHODS, default=None,
+                        help="source of A∞ (a set: pln, plnvp or ppm; default: the first that applies, else the "
+                        "set's cameras)")  # fmt: skip
+    render.add_argument("--planes", choices=("3d", "auto"), default=None, help="a set: planes as vsynth real")
+    render.add_argument("--refine", action=argparse.BooleanOptionalAction, default=None,
+                        help="refined estimation (default: on for a set, off for a scene file)")  # fmt: skip
+    render.add_argument("--dense", choices=("sweep", "dis", "flow"), default="sweep",
+                        help="dense μ: the epipolar sweep matcher, OpenCV DIS, or --flow (default: %(default)s)")  # fmt: skip
+    render.add_argument("--flow", default=None, metavar="FILE.npy", help="--dense flow: (H, W, 2) x_j − x_i")
+    render.add_argument("--video", default=None, metavar="FILE.mp4|FILE.gif", help="also write a video")
+    render.add_argument("--fps", type=float, default=10.0, help="video frames per second (default: %(default)s)")
+    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--device", default=None, help=device_help)
     return parser
 
 
@@ -124,6 +146,10 @@ def main(argv=None) -> int:
 
             print(run_real(args.path, *args.views, t=args.t, planes=args.planes, method=args.method, refine=args.refine,
                            seed=args.seed, heldout=args.heldout, out=args.out))  # fmt: skip
+        elif args.command == "render":
+            from .render_cmd import run_render
+
+            print(run_render(args))
         else:
             _synth(args)
     except VSynthError as exc:

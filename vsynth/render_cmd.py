@@ -1,0 +1,280 @@
+"""``vsynth render``: the in-between images of two views as PNG frames (and a video).
+
+``vsynth render SET_DIR --views A B -t T [T ...] -o OUT_DIR`` (a VGG Oxford set) or
+``vsynth render SCENE.npz --images IMAGE_I IMAGE_J -t T [T ...] -o OUT_DIR`` (a scene file of
+``vsynth synth``); ``--frames N`` instead of ``-t``: N values evenly spaced in [0, 1].
+
+1. The model. A set: fitted as ``vsynth real`` fits it (:func:`vsynth.real.evaluate_pair`,
+   ``--method``, ``--planes``); without ``--method`` the first of ``pln``, ``plnvp`` that
+   applies, else A∞ from the set's cameras (``ppm``), said in one line on stderr. A scene
+   file: :meth:`vsynth.ViewSynthesis.fit` on its keys, as ``vsynth synth``.
+2. Dense μ of both views (:func:`vsynth.dense_structure`, ``--dense sweep|dis|flow``,
+   ``--flow FILE.npy`` of x_j − x_i for ``flow``), completed.
+3. One :class:`vsynth.RenderPlan` over both views; one frame per t, in the order given:
+   ``OUT_DIR/frame_0000.png`` …, image i's size and channels, 8-bit; ``--video`` adds an
+   .mp4 (ffmpeg, H.264; odd sizes padded to even by the encoder's block size) or a .gif.
+
+Nothing half-written: the output folder (and the video's) is checked to be writable before
+any work; frames go to a temporary folder beside OUT_DIR, which is renamed into place at the
+end (its frames moved into OUT_DIR when that folder exists already), the video to a
+temporary file renamed at the end; any failure removes them. Bad input (an unreadable
+image, images of different channels, correspondences outside the images, a flow of the
+wrong shape, an unwritable output) raises :class:`~vsynth.errors.InvalidInput` naming it.
+
+Validation here is self-contained (issue 13 builds the shared CLI layer: image reading,
+output checks, staged output folders, signals).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import glob
+import os
+import shutil
+import sys
+import tempfile
+
+import numpy as np
+
+from ._checks import check_times
+from ._io import atomic_path
+from .errors import DegenerateConfiguration, InvalidInput, VSynthError
+
+VIDEO_EXTENSIONS = (".mp4", ".gif")
+SET_METHODS = ("pln", "plnvp", "ppm")  # vsynth real's; without --method tried in this order
+
+
+def frame_times(t=None, frames: int | None = None) -> np.ndarray:
+    """The values of t: as given (``t``), or ``frames`` evenly spaced in [0, 1] → (K,) float64."""
+    if (t is None) == (frames is None):
+        raise InvalidInput("-t/--frames: give the values of t or a number of frames, not both")
+    if frames is not None:
+        if int(frames) != frames or frames < 1:
+            raise InvalidInput(f"--frames: expected a positive count, got {frames!r}")
+        return np.linspace(0.0, 1.0, int(frames))
+    return check_times(t, "-t")
+
+
+def read_image(path: str, name: str) -> np.ndarray:
+    """An image file → uint8 (H, W) grey or (H, W, C) (16-bit and float images scaled to 8 bits)."""
+    import imageio.v3 as iio
+
+    if not os.path.isfile(path):
+        raise InvalidInput(f"{name}: {path!r} is {'a directory' if os.path.isdir(path) else 'no such file'}")
+    try:
+        a = np.asarray(iio.imread(path))
+    except Exception as exc:  # imageio raises OSError, ValueError, SyntaxError… for what it cannot decode
+        raise InvalidInput(f"{name}: {path!r} is not a readable image ({str(exc).splitlines()[0][:100]})") from None
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (3, 4)) or min(a.shape[:2]) < 8:
+        raise InvalidInput(f"{name}: {path!r}: expected a grey, RGB or RGBA image of at least 8 × 8, got {a.shape}")
+    if a.dtype == np.uint8:
+        return a
+    if a.dtype.kind in "ui":
+        top = 65535.0 if a.max() > 255 else 255.0
+        return np.clip(np.round(a.astype(np.float64) * (255.0 / top)), 0, 255).astype(np.uint8)
+    if a.dtype.kind == "f" and np.isfinite(a).all():
+        return np.clip(np.round(a * 255.0), 0, 255).astype(np.uint8)
+    raise InvalidInput(f"{name}: {path!r}: unsupported pixels {a.dtype}")
+
+
+def _writable_folder(folder: str, name: str) -> None:
+    folder = folder or "."
+    if not os.path.isdir(folder):
+        raise InvalidInput(f"{name}: folder {folder!r} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InvalidInput(f"{name}: folder {folder!r} is not writable")
+
+
+def check_outputs(out_dir: str, video: str | None) -> None:
+    """OUT_DIR: a folder (or nothing yet) in a writable folder; the video: .mp4/.gif in one."""
+    out_dir = os.path.abspath(out_dir)
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise InvalidInput(f"-o: {out_dir!r} exists and is not a folder")
+    _writable_folder(out_dir if os.path.isdir(out_dir) else os.path.dirname(out_dir), "-o")
+    if os.path.isdir(out_dir):
+        _writable_folder(os.path.dirname(out_dir), "-o")  # the staging folder goes beside it
+    if video is not None:
+        if os.path.splitext(video)[1].lower() not in VIDEO_EXTENSIONS:
+            raise InvalidInput(f"--video: expected a .mp4 or .gif file, got {video!r}")
+        if os.path.isdir(video):
+            raise InvalidInput(f"--video: {video!r} is a folder")
+        _writable_folder(os.path.dirname(os.path.abspath(video)), "--video")
+
+
+def _set_image(set_dir: str, data, view: str) -> np.ndarray:
+    found = sorted(glob.glob(os.path.join(set_dir, "images", f"{data.prefix}{data.views[data.index(view)]}.*")))
+    if not found:
+        raise InvalidInput(f"--views: the set has no image of view {view!r} in {os.path.join(set_dir, 'images')}")
+    return read_image(found[0], f"image of view {view}")
+
+
+def fit_set(set_dir: str, a: str, b: str, *, method=None, planes="3d", refine=True, seed=0):
+    """The model of views a, b of a VGG set as ``vsynth real`` fits it → (model, method, note).
+
+    Without ``method``: pln, then plnvp, then the set's cameras (ppm); ``note`` says which
+    source gave A∞ and why the others did not apply (one line)."""
+    from .real import evaluate_pair
+
+    tried = []
+    for m in (method,) if method else SET_METHODS:
+        ev, fig = evaluate_pair(set_dir, a, b, planes=planes, method=m, refine=refine, seed=seed)
+        if fig["model"] is not None:
+            refined = ", refined" if refine else ""
+            why = f" ({'; '.join(tried)})" if tried else ""
+            what = {"pln": "two pairs of parallel planes", "plnvp": "a parallel pair and a vanishing point",
+                    "ppm": "the set's cameras"}[m]  # fmt: skip
+            return fig["model"], m, f"model: A∞ from {what} ({m}{refined}){why}"
+        tried.append(f"{m} does not apply: {ev.note}".replace("\n", " "))
+    raise DegenerateConfiguration(f"--method {method}: {'; '.join(tried)}")
+
+
+def fit_scene(scene_path: str, shape_i, shape_j, *, method=None, refine=False, seed=0):
+    """The model of a SCENE.npz whose correspondences must lie in images of these (H, W) → model."""
+    from .pipeline import ViewSynthesis
+    from .scenefile import load_scene
+
+    scene = load_scene(scene_path)
+    x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
+    for x, shape, key, image in ((x_i, shape_i, "x_i", "IMAGE_I"), (x_j, shape_j, "x_j", "IMAGE_J")):
+        x = np.asarray(x, np.float64)
+        if x.ndim == 2 and x.shape[1] == 2 and np.isfinite(x).all() and len(x):
+            h, w = shape
+            outside = (x[:, 0] < -0.5) | (x[:, 0] > w - 0.5) | (x[:, 1] < -0.5) | (x[:, 1] > h - 0.5)
+            if outside.any():
+                lo, hi = x.min(axis=0), x.max(axis=0)
+                raise InvalidInput(
+                    f"{key}: {int(outside.sum())} of {len(x)} correspondences lie outside {image} ({w}×{h} px): "
+                    f"u in [{lo[0]:.1f}, {hi[0]:.1f}], v in [{lo[1]:.1f}, {hi[1]:.1f}]; the scene and the image "
+                    "sizes disagree"
+                )
+    options = dict(refine=True, seed=seed) if refine else {}
+    return ViewSynthesis.fit(x_i, x_j, method=method, **options, **scene)
+
+
+def _video_writer(path: str, fps: float):
+    import imageio.v2 as iio2
+
+    if path.lower().endswith(".gif"):
+        return iio2.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
+    return iio2.get_writer(path, fps=fps, codec="libx264", macro_block_size=2, ffmpeg_log_level="error")
+
+
+def _publish_frames(staging: str, out_dir: str) -> None:
+    """The staged frames into OUT_DIR: the folder renamed into place, or its files moved in."""
+    if not os.path.exists(out_dir):
+        try:
+            os.rename(staging, out_dir)
+            return
+        except OSError:  # created meanwhile: move the files
+            pass
+    for name in sorted(os.listdir(staging)):
+        os.replace(os.path.join(staging, name), os.path.join(out_dir, name))
+    os.rmdir(staging)
+
+
+def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=None, fps: float = 10.0,
+                  device=None, progress: bool = True) -> list[str]:  # fmt: skip
+    """Render and write one frame per t (see the module docstring) → the frame paths."""
+    import imageio.v3 as iio
+    from tqdm import tqdm
+
+    from .splat import RenderPlan
+
+    plan = RenderPlan(model, image_i, dense.mu_i, conf_i=dense.conf_i, image_j=image_j, mu_j=dense.mu_j,
+                      conf_j=dense.conf_j, device=device)  # fmt: skip
+    out_dir = os.path.abspath(out_dir)
+    staging = tempfile.mkdtemp(prefix=".vsynth-frames-", dir=os.path.dirname(out_dir))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(staging, 0o777 & ~umask)  # mkdtemp made it private; give the folder the usual mode
+    names = [f"frame_{k:04d}.png" for k in range(len(times))]
+    with contextlib.ExitStack() as stack:
+        try:
+            writer = None
+            if video is not None:
+                tmp_video = stack.enter_context(atomic_path(video))
+                writer = _video_writer(tmp_video, fps)
+            for name, t in zip(
+                names, tqdm(times, desc="vsynth render", unit="frame", disable=None if progress else True)
+            ):
+                frame = plan.render(float(t)).numpy()  # (H, W[, C]) uint8, aliases the plan's output
+                iio.imwrite(os.path.join(staging, name), frame)
+                if writer is not None:
+                    writer.append_data(frame if frame.ndim == 3 and frame.shape[2] in (3, 4) else
+                                       np.repeat(frame.reshape(*frame.shape[:2], 1), 3, axis=2))  # fmt: skip
+            if writer is not None:
+                writer.close()
+                writer = None
+            _publish_frames(staging, out_dir)
+        except BaseException as exc:
+            if writer is not None:
+                with contextlib.suppress(Exception):
+                    writer.close()
+            shutil.rmtree(staging, ignore_errors=True)
+            if isinstance(exc, OSError):
+                raise VSynthError(f"-o: writing the frames failed ({exc})") from None
+            raise
+    return [os.path.join(out_dir, n) for n in names]
+
+
+def run_render(args) -> str:
+    """``vsynth render`` on parsed arguments → the summary line (stdout); notes go to stderr."""
+    from .fields import dense_structure
+
+    times = frame_times(args.t, args.frames)
+    check_outputs(args.out, args.video)
+    if not (np.isfinite(args.fps) and args.fps > 0):
+        raise InvalidInput(f"--fps: expected a positive number, got {args.fps!r}")
+    if args.dense != "flow" and args.flow is not None:
+        raise InvalidInput(f"--flow: given with --dense {args.dense}; use --dense flow")
+    if args.dense == "flow" and args.flow is None:
+        raise InvalidInput("--dense flow: needs --flow FILE.npy (x_j − x_i, (H, W, 2))")
+    if os.path.isdir(args.path):
+        from .datasets import VGGSet
+
+        if args.views is None or args.images is not None:
+            raise InvalidInput(f"{args.path}: a VGG set folder takes --views A B (not --images)")
+        if args.method is not None and args.method not in SET_METHODS:
+            raise InvalidInput(f"--method: a VGG set takes one of {SET_METHODS}, got {args.method!r}")
+        data = VGGSet(args.path)
+        image_i, image_j = (_set_image(args.path, data, v) for v in args.views)
+    else:
+        if args.images is None or args.views is not None:
+            raise InvalidInput(f"{args.path}: a scene file takes --images IMAGE_I IMAGE_J (not --views)")
+        if args.planes is not None:
+            raise InvalidInput("--planes: only for a VGG set folder")
+        image_i, image_j = (read_image(p, n) for p, n in zip(args.images, ("IMAGE_I", "IMAGE_J")))
+    c_i, c_j = (1 if a.ndim == 2 else a.shape[2] for a in (image_i, image_j))
+    if c_i != c_j:
+        raise InvalidInput(f"IMAGE_J: {c_j} channel(s), expected {c_i} like IMAGE_I")
+    flow = None
+    if args.dense == "flow":
+        from .flowstructure import load_flow
+
+        flow = load_flow(args.flow, "--flow", image_i.shape[:2])
+    if os.path.isdir(args.path):
+        refine = True if args.refine is None else args.refine  # vsynth real's default
+        model, _, note = fit_set(args.path, *args.views, method=args.method, planes=args.planes or "3d",
+                                 refine=refine, seed=args.seed)  # fmt: skip
+        print(f"vsynth: {note}", file=sys.stderr)
+    else:
+        model = fit_scene(
+            args.path,
+            image_i.shape[:2],
+            image_j.shape[:2],
+            method=args.method,
+            refine=bool(args.refine),
+            seed=args.seed,
+        )  # fmt: skip  (vsynth synth's default: off)
+    dense = dense_structure(model, image_i, image_j, method=args.dense, flow=flow, device=args.device)
+    paths = render_frames(model, image_i, image_j, dense, times, args.out, video=args.video, fps=args.fps,
+                          device=args.device)  # fmt: skip
+    h, w = image_i.shape[:2]
+    video = f" and {args.video}" if args.video else ""
+    return (f"{args.out}: {len(paths)} frame(s) {w}×{h}, {c_i} channel(s){video}; A∞ {model.method}, dense "
+            f"{args.dense}: {np.mean(dense.matched_i):.0%} / {np.mean(dense.matched_j):.0%} of the pixels matched")  # fmt: skip
+
+
+__all__ = ["check_outputs", "fit_scene", "fit_set", "frame_times", "read_image", "render_frames", "run_render"]
