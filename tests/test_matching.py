@@ -277,6 +277,35 @@ def test_sweep_recovers_the_exact_mu_on_textured_pixels(scene, matched):
         assert np.median(err[good & textured]) < 0.1  # measured 0.037 px (seed 0: 0.025)
 
 
+def test_sweep_recovers_the_exact_mu_of_the_ray_cast_corridor():
+    """The ray-cast corridor (3.7°, 192 × 144) under its exact fit: on the textured pixels
+    (9 × 9 grey σ > 5/255) whose matching window lies on one surface and is seen in
+    view j — 31 % of view i — the matched μ_i against the exact μ_i, in px of transfer."""
+    from scipy.ndimage import maximum_filter, minimum_filter, uniform_filter
+
+    from vsynth.groundtruth import corridor_pair
+
+    pair = corridor_pair(3.7, (192, 144))
+    exact = pair.view_synthesis()
+    m = SweepMatcher(exact.fit, (144, 192), (144, 192), device=DEV)
+    res = m.match(pair.view_i.uint8(), pair.view_j.uint8())
+    g = m.geometry[0]
+    err = np.linalg.norm(_transfer(g.A, g.e, res.mu_i) - _transfer(g.A, g.e, exact.mu_i), axis=-1)
+    grey = pair.view_i.grey().astype(np.float64)
+    sigma = np.sqrt(np.maximum(uniform_filter(grey**2, 9) - uniform_filter(grey, 9) ** 2, 0))
+    surface = pair.view_i.surface
+    one_surface = maximum_filter(surface, 9) == minimum_filter(surface, 9)
+    seen = minimum_filter(pair.visible_i2j.astype(np.uint8), 9) > 0
+    pixels = (sigma > 5 / 255) & one_surface & seen
+    assert pixels.mean() > 0.25  # measured 0.313
+    e = err[pixels]
+    # measured: 94.7 % within 0.5 px, 99.4 % within 1 px, median 0.134 px; the worst 7.7 px: all 53
+    # pixels beyond 1 px (0.6 %) lie on the left wall, seen at a grazing angle (a fronto-parallel
+    # window on a strongly slanted surface)
+    assert np.mean(e < 0.5) > 0.92 and np.mean(e < 1.0) > 0.98
+    assert np.median(e) < 0.2 and e.max() < 10.0
+
+
 def _distance_to_depth_edges(card):
     edge = np.zeros(card.shape, bool)
     edge[:, 1:] |= card[:, 1:] != card[:, :-1]

@@ -33,6 +33,7 @@ import os
 import shutil
 import sys
 import tempfile
+import warnings
 
 import numpy as np
 
@@ -62,7 +63,9 @@ def read_image(path: str, name: str) -> np.ndarray:
     if not os.path.isfile(path):
         raise InvalidInput(f"{name}: {path!r} is {'a directory' if os.path.isdir(path) else 'no such file'}")
     try:
-        a = np.asarray(iio.imread(path))
+        with warnings.catch_warnings():  # a failed decode may warn (plugins): one line of error instead
+            warnings.simplefilter("ignore")
+            a = np.asarray(iio.imread(path, plugin="pillow"))
     except Exception as exc:  # imageio raises OSError, ValueError, SyntaxError… for what it cannot decode
         raise InvalidInput(f"{name}: {path!r} is not a readable image ({str(exc).splitlines()[0][:100]})") from None
     if a.ndim == 3 and a.shape[2] == 1:

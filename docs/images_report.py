@@ -1,0 +1,313 @@
+"""Issue 10's measured targets: whole-image synthesis against ground truth, on real views, and speed.
+
+``python docs/images_report.py [--write] [--set PATH]`` (about 2 minutes on the 2-core CPU)
+
+Prints the table of ``docs/images.md`` (section "Measured targets") and, with ``--write``,
+puts it there (between the ``images_report`` markers) and writes the strip of frames
+``docs/images/corridor_000-004_strip.png``.
+
+* Ray-cast corridor (``vsynth.groundtruth.corridor_pair``, 512 × 384) at 3.7° and 7.4°, PSNR
+  (RGB in [0, 1]) over the whole image against the ray-cast view of the path's camera at
+  t ∈ {0.25, 0.5, 0.75}: with the exact μ of both views; with μ from the matcher on the two
+  rendered images alone (uint8, completed; :func:`vsynth.dense_structure` defaults), the
+  geometry (A∞, e, M) of the exact fit (ppm, as ``vsynth real`` falls back to); with the
+  completion's plane steps off (``merge_px = refine_iterations = region_sigma = 0``); and a
+  linear morph given the exact correspondences (``bench.splat_quality.linear_morph``).
+* VGG Corridor 000 → 004 (``--set``): the model ``vsynth render`` fits (and the cameras',
+  ppm), dense μ by the sweep; the frame at t = 1 from image 000 alone against the real 004,
+  over the whole image and over the co-visible pixels: the pixels p of 004 whose position in
+  000 by 004's own completed μ_j (``x_i ≅ A∞⁻¹ x_j + μ_j e'``) lies inside image 000 and
+  that pass the left–right check on the completed fields (000's μ at the nearest pixel of
+  that position maps it back to within 1 px of p). Lens distortion: the distance of OpenCV
+  DIS matches (forward–backward consistent within 1 px) from the epipolar lines of the
+  model's F, and the PSNR of the co-visible pixels, by radius from the image centre.
+* Speed: ``bench.render_images`` (1920 × 1080 colour, two views, from precomputed μ, two
+  threads) and the sweep matcher on Corridor 000–004 (512 × 512), each beside a copy of the
+  same bytes timed in the same process; the load average.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+sys.path.insert(0, ROOT)  # bench/ (a package at the repository root)
+
+import warp as wp  # noqa: E402
+
+from bench.splat_quality import linear_morph, psnr  # noqa: E402
+from vsynth.completion import CompletionParameters  # noqa: E402
+from vsynth.fields import dense_structure  # noqa: E402
+from vsynth.groundtruth import corridor_pair  # noqa: E402
+from vsynth.splat import RenderPlan  # noqa: E402
+
+DEFAULT_SET = os.path.join(ROOT, "..", "shared", "data", "oxford_corridor")
+DOC = os.path.join(ROOT, "docs", "images.md")
+STRIP = os.path.join(ROOT, "docs", "images", "corridor_000-004_strip.png")
+BEGIN, END = "<!-- images_report:begin -->", "<!-- images_report:end -->"
+TIMES = (0.25, 0.5, 0.75)
+NO_PLANE_STEPS = CompletionParameters(merge_px=0.0, refine_iterations=0, region_sigma=0.0)
+
+
+def synthetic(deg: float) -> dict:
+    """PSNR rows of one set-up at TIMES."""
+    pair = corridor_pair(deg, (512, 384))
+    exact = pair.view_synthesis()
+    truth = {t: pair.render_at(t).image for t in TIMES}
+    rows = {}
+
+    def frames(mu_i, mu_j, conf_i=None, conf_j=None):
+        plan = RenderPlan(exact.fit, pair.view_i.image, mu_i, image_j=pair.view_j.image, mu_j=mu_j, conf_i=conf_i,
+                          conf_j=conf_j)  # fmt: skip
+        return [psnr(plan.render(t).numpy(), truth[t]) for t in TIMES]
+
+    rows["exact"] = frames(exact.mu_i.astype(np.float32), exact.mu_j.astype(np.float32))
+    images = pair.view_i.uint8(), pair.view_j.uint8()
+    t0 = time.perf_counter()
+    ds = dense_structure(exact.fit, *images)
+    seconds = time.perf_counter() - t0
+    rows["matcher"] = frames(ds.mu_i, ds.mu_j, ds.conf_i, ds.conf_j)
+    old = dense_structure(exact.fit, *images, completion=NO_PLANE_STEPS)
+    rows["no plane steps"] = frames(old.mu_i, old.mu_j, old.conf_i, old.conf_j)
+    rows["morph"] = [psnr(linear_morph(pair, t, 0.02), truth[t]) for t in TIMES]
+    seen = [float(np.mean(ds.matched_i)), float(np.mean(ds.matched_j))]
+    return dict(rows=rows, seconds=seconds, matched=seen, planes=(len(ds.info["planes_i"]), len(ds.info["planes_j"])))
+
+
+def covisible(model, ds) -> np.ndarray:
+    """The co-visible pixels of view j (the module docstring) → (H_j, W_j) bool."""
+    A, e = np.asarray(model.A_inf, np.float64), np.asarray(model.epipole, np.float64)
+    A_inv = np.linalg.inv(A)
+    H, W = ds.mu_j.shape
+    Hi, Wi = ds.mu_i.shape
+    grid = np.stack([*np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float)), np.ones((H, W))], -1)
+    q = grid @ A_inv.T + ds.mu_j[..., None].astype(np.float64) * (-A_inv @ e)  # x_i ≅ A∞⁻¹ x_j + μ_j e'
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = q[..., :2] / q[..., 2:]
+    inside = (q[..., 2] > 0) & (xi[..., 0] >= 0) & (xi[..., 0] <= Wi - 1) & (xi[..., 1] >= 0) & (xi[..., 1] <= Hi - 1)
+    xi = np.where(inside[..., None], xi, 0.0)
+    r, c = np.round(xi[..., 1]).astype(int), np.round(xi[..., 0]).astype(int)
+    back = np.concatenate([xi, np.ones((H, W, 1))], -1) @ A.T + ds.mu_i[r, c][..., None].astype(np.float64) * e
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xj = back[..., :2] / back[..., 2:]
+    return inside & (np.linalg.norm(xj - grid[..., :2], axis=-1) <= 1.0)
+
+
+def psnr8(a, b, mask=None) -> float:
+    e = ((np.asarray(a, np.float64) - b) / 255.0) ** 2
+    return float(10 * np.log10(1.0 / (e.mean() if mask is None else e[mask].mean())))
+
+
+def epipolar_offsets(model, image_i, image_j) -> list[tuple[int, int, float, int]]:
+    """Median distance (px, in view j) of DIS matches from the epipolar lines of F, by radius in view i."""
+    import cv2
+
+    dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
+    forward, backward = dis.calc(image_i, image_j, None), dis.calc(image_j, image_i, None)
+    H, W = image_i.shape[:2]
+    u, v = np.meshgrid(np.arange(W, dtype=np.float32), np.arange(H, dtype=np.float32))
+    back = cv2.remap(backward, u + forward[..., 0], v + forward[..., 1], cv2.INTER_LINEAR)
+    ok = np.linalg.norm(forward + back, axis=-1) < 1.0
+    x_i = np.stack([u.ravel(), v.ravel(), np.ones(H * W)], 1).astype(np.float64)
+    x_j = x_i + np.column_stack([forward.reshape(-1, 2), np.zeros(H * W)])
+    line = x_i @ np.asarray(model.F).T  # x_jᵀ F x_i = 0
+    d = np.abs(np.sum(line * x_j, 1)) / np.hypot(line[:, 0], line[:, 1])
+    radius = np.hypot(x_i[:, 0] - (W - 1) / 2, x_i[:, 1] - (H - 1) / 2)
+    out = []
+    for lo, hi in ((0, 100), (100, 200), (200, 300)):
+        m = ok.ravel() & (radius >= lo) & (radius < hi)
+        out.append((lo, hi, float(np.median(d[m])), int(m.sum())))
+    return out
+
+
+def real(set_dir: str, write: bool) -> dict:
+    from vsynth.datasets import VGGSet
+    from vsynth.render_cmd import _set_image, fit_set
+
+    data = VGGSet(set_dir)
+    image_i, image_j = _set_image(set_dir, data, "000"), _set_image(set_dir, data, "004")
+    out = dict(identity=psnr8(image_i, image_j), models={})
+    for which in (None, "ppm"):
+        model, method, note = fit_set(set_dir, "000", "004", method=which)
+        ds = dense_structure(model, image_i, image_j)
+        frame = RenderPlan(model, image_i, ds.mu_i, conf_i=ds.conf_i, shape=image_j.shape).render(1.0).numpy().copy()
+        cov = covisible(model, ds)
+        H, W = image_j.shape
+        u, v = np.meshgrid(np.arange(W), np.arange(H))
+        radius = np.hypot(u - (W - 1) / 2, v - (H - 1) / 2)
+        bands = [(lo, hi, psnr8(frame, image_j, cov & (radius >= lo) & (radius < hi)),
+                  float(np.mean(cov[(radius >= lo) & (radius < hi)])))
+                 for lo, hi in ((0, 100), (100, 200), (200, 300), (300, 400))]  # fmt: skip
+        out["models"][method] = dict(
+            note=note, whole=psnr8(frame, image_j), covisible=psnr8(frame, image_j, cov), fraction=float(cov.mean()),
+            matched=psnr8(frame, image_j, ds.matched_j), matched_fraction=float(np.mean(ds.matched_j)), bands=bands,
+            offsets=epipolar_offsets(model, image_i, image_j),
+        )  # fmt: skip
+        if which is None and write:  # the strip: what `vsynth render SET --views 000 004 --frames 5` writes
+            import cv2
+            import imageio.v3 as iio
+
+            plan = RenderPlan(model, image_i, ds.mu_i, conf_i=ds.conf_i, image_j=image_j, mu_j=ds.mu_j,
+                              conf_j=ds.conf_j)  # fmt: skip
+            tiles = [cv2.resize(plan.render(t).numpy(), (256, 256), interpolation=cv2.INTER_AREA)
+                     for t in np.linspace(0, 1, 5)]  # fmt: skip
+            gap = np.full((256, 4), 255, np.uint8)
+            iio.imwrite(STRIP, np.concatenate([x for tile in tiles for x in (tile, gap)][:-1], axis=1))
+    return out
+
+
+def speed(set_dir: str) -> dict:
+    from bench.matching import _median_time
+    from bench.peers import copy_same_bytes
+    from bench.render_images import Clock, frame_bytes, scene, synthetic_model
+    from vsynth.datasets import VGGSet
+    from vsynth.matching import SweepMatcher
+    from vsynth.render_cmd import _set_image, fit_set
+
+    device = wp.get_device("cpu")
+    rng = np.random.default_rng(0)
+    image, mu = scene(1920, 1080, 3, np.uint8, rng)
+    plan = RenderPlan(synthetic_model(1920, 1080), image, mu, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(),
+                      device=device, threads=2)  # fmt: skip
+    times = np.linspace(0.0, 1.0, 30)
+    clock = Clock(device)
+    plan.render(0.5)
+    frame = statistics.median(clock.time(lambda k: plan.render(times[k]), len(times)))
+    nbytes = frame_bytes(plan)
+    copy = copy_same_bytes(nbytes, "cpu", 2)
+    copy_s = statistics.median(clock.time(lambda k: copy(), 15))
+    out = dict(frame_s=frame, bytes=nbytes, pixels=plan.pixels, copy_s=copy_s)
+    data = VGGSet(set_dir)
+    image_i, image_j = _set_image(set_dir, data, "000"), _set_image(set_dir, data, "004")
+    out["matching"] = []
+    for which in (None, "ppm"):
+        model, method, _ = fit_set(set_dir, "000", "004", method=which)
+        matcher = SweepMatcher(model, image_i.shape, image_j.shape, device=device)
+        matcher.match(image_i, image_j)  # compile, allocate
+        seconds = _median_time(lambda m=matcher: m.match(image_i, image_j), 5, device)
+        volume = max(h * (w + 2 * matcher.params.radius) * d for _, sizes in matcher.plan for h, w, d in sizes)
+        src = wp.zeros(volume, dtype=wp.uint16, device=device)
+        dst = wp.zeros_like(src)
+        copy_s = _median_time(lambda d=dst, s=src: wp.copy(d, s), 20, device)
+        candidates = [d for _, sizes in matcher.plan for _, _, d in sizes]
+        out["matching"].append(dict(method=method, seconds=seconds, candidates=candidates, volume_bytes=2 * volume,
+                                    copy_s=copy_s, memory=matcher.memory_bytes()))  # fmt: skip
+    return out
+
+
+def _row(label, cells, target="", met=None) -> str:
+    verdict = "" if met is None else (" ✓" if met else " ✗")
+    return f"| {label} | " + " | ".join(f"{c:.2f}" for c in cells) + f" | {target}{verdict} |"
+
+
+def report(set_dir: str, write: bool) -> str:
+    load0 = os.getloadavg()[0]
+    t_start = time.perf_counter()
+    lines = [
+        "Command: `python docs/images_report.py --write` (2-core CPU, Warp's CPU backend; "
+        f"load average {load0:.1f} at the start, {{load1}} at the end; {{minutes}} min).",
+        "",
+        "**Ray-cast corridor, 512 × 384, PSNR (dB) over the whole image against the ray-cast view at t**",
+        "",
+        "| | t = 0.25 | t = 0.5 | t = 0.75 | target |",
+        "|---|---|---|---|---|",
+    ]
+    figures = {}
+    for deg in (3.7, 7.4):
+        s = synthetic(deg)
+        figures[deg] = s
+        r = s["rows"]
+        gain = [a - b for a, b in zip(r["exact"], r["morph"])]
+        if deg == 3.7:
+            lines.append(_row(f"{deg}°: exact μ, both views", r["exact"], "≥ 35", min(r["exact"]) >= 35))
+            lines.append(_row(f"{deg}°: matcher from the two images", r["matcher"], "≥ 32", min(r["matcher"]) >= 32))
+        else:
+            lines.append(_row(f"{deg}°: exact μ, both views", r["exact"]))
+            lines.append(_row(f"{deg}°: matcher from the two images", r["matcher"], "≥ 28", min(r["matcher"]) >= 28))
+        lines.append(_row(f"{deg}°: matcher, completion without the plane steps", r["no plane steps"]))
+        lines.append(_row(f"{deg}°: linear morph, exact correspondences", r["morph"]))
+        lines.append(_row(f"{deg}°: exact μ − linear morph", gain, "≥ 4" if deg == 3.7 else "", min(gain) >= 4 if
+                          deg == 3.7 else None))  # fmt: skip
+    notes = ", ".join(f"{d}°: {figures[d]['seconds']:.1f} s, matched {figures[d]['matched'][0]:.0%} / "
+                      f"{figures[d]['matched'][1]:.0%}, planes {figures[d]['planes'][0]} / {figures[d]['planes'][1]}"
+                      for d in figures)  # fmt: skip
+    lines += ["", f"Dense μ (match and completion, both views): {notes}.", ""]
+    rl = real(set_dir, write)
+    lines += [
+        "**VGG Corridor 000 → 004 (512 × 512 grey), t = 1 from image 000 alone against the real 004**",
+        "",
+        "| model | whole image | co-visible (fraction) | matched in 004 (fraction) | target |",
+        "|---|---|---|---|---|",
+    ]
+    for method, m in rl["models"].items():
+        met = m["whole"] >= 26 and m["covisible"] >= 31
+        lines.append(f"| {method} | {m['whole']:.2f} | {m['covisible']:.2f} ({m['fraction']:.0%}) | {m['matched']:.2f} "
+                     f"({m['matched_fraction']:.0%}) | ≥ 26 / ≥ 31 {'✓' if met else '✗'} |")  # fmt: skip
+    lines += ["", f"Identity (image 000 as 004): {rl['identity']:.2f} dB. `vsynth render`'s model: "
+              f"{next(iter(rl['models'].values()))['note']}.", ""]  # fmt: skip
+    lines += ["Lens distortion, by radius from the image centre (px):", "",
+              "| model | | 0–100 | 100–200 | 200–300 | 300–400 |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for method, m in rl["models"].items():
+        lines.append(f"| {method} | DIS matches off F's epipolar lines, median px (matches) | "
+                     + " | ".join(f"{d:.2f} ({n})" for _, _, d, n in m["offsets"]) + " | |")  # fmt: skip
+        lines.append(f"| {method} | PSNR of the co-visible pixels at t = 1 (their fraction) | "
+                     + " | ".join(f"{p:.2f} ({f:.0%})" for _, _, p, f in m["bands"]) + " |")  # fmt: skip
+    sp = speed(set_dir)
+    fps, x_copy = 1.0 / sp["frame_s"], sp["frame_s"] / sp["copy_s"]
+    lines += [
+        "",
+        "**Speed** (medians in one process; the copy moves the same bytes on the same threads)",
+        "",
+        "| what | measured | bytes | copy of those bytes | target |",
+        "|---|---|---|---|---|",
+        f"| 1920 × 1080 colour uint8, two views, from precomputed μ, 2 threads (30 frames) | {sp['frame_s'] * 1e3:.1f} "
+        f"ms = {fps:.1f} frames/s | {sp['bytes'] / 1e6:.0f} MB a frame ({sp['bytes'] / sp['pixels']:.0f} B per "
+        f"output pixel; steps: `kernels/splatting.py`) | {sp['copy_s'] * 1e3:.1f} ms (the frame takes {x_copy:.1f}× the copy) "
+        f"| ≥ 10 frames/s {'✓' if fps >= 10 else '✗'} |",
+    ]
+    for m in sp["matching"]:
+        lines.append(
+            f"| matching Corridor 000–004, 512 × 512, both views, 2 threads, model {m['method']} (candidates "
+            f"{' / '.join(map(str, m['candidates']))}) | {m['seconds']:.2f} s | {m['memory'] / 2**20:.0f} MiB of "
+            f"buffers; cost volume {m['volume_bytes'] / 2**20:.0f} MiB | {m['copy_s'] * 1e3:.1f} ms "
+            f"(the match takes {m['seconds'] / m['copy_s']:.0f}× the copy) | ≤ 2 s {'✓' if m['seconds'] <= 2 else '✗'} |"
+        )
+    lines += [
+        "| 1080p frames/s graph-captured, H100 | measured on the GPU: see bench/RESULTS.md | | | ≥ 1,000 frames/s |",
+        "| matching a 4K pair, H100 | measured on the GPU: see bench/RESULTS.md | | | ≤ 100 ms |",
+    ]
+    text = "\n".join(lines)
+    return text.replace("{load1}", f"{os.getloadavg()[0]:.1f}").replace(
+        "{minutes}", f"{(time.perf_counter() - t_start) / 60:.1f}"
+    )
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--set", default=DEFAULT_SET, help="the VGG Corridor set (default: ../shared/data/...)")
+    parser.add_argument("--write", action="store_true", help="update docs/images.md and the strip PNG")
+    args = parser.parse_args(argv)
+    wp.config.quiet = True
+    if not os.path.isdir(args.set):
+        parser.error(f"the Corridor set is not at {os.path.abspath(args.set)}")
+    text = report(args.set, args.write)
+    print(text)
+    if args.write:
+        with open(DOC) as f:
+            doc = f.read()
+        if BEGIN not in doc or END not in doc:
+            raise SystemExit(f"{DOC}: the markers {BEGIN} … {END} are missing")
+        head, rest = doc.split(BEGIN, 1)
+        tail = rest.split(END, 1)[1]
+        with open(DOC, "w") as f:
+            f.write(f"{head}{BEGIN}\n{text}\n{END}{tail}")
+
+
+if __name__ == "__main__":
+    main()

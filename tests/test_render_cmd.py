@@ -1,0 +1,129 @@
+"""``vsynth render``: a round trip on a small ray-cast scene, a VGG set, and the bad inputs
+(one line on stderr, exit status 2, nothing written)."""
+
+import os
+import re
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from vsynth.cli import main
+from vsynth.groundtruth import corridor_pair
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "oxford_corridor")
+SIZE = (96, 72)  # (W, H)
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    """SCENE.npz (exact correspondences and the cameras), the two views as PNGs and the exact
+    flow i → j (.npy) of the ray-cast corridor at 96 × 72."""
+    folder = tmp_path_factory.mktemp("render")
+    pair = corridor_pair(3.7, SIZE, supersample=1)
+    fit = pair.view_synthesis(n=100).fit
+    paths = dict(scene=folder / "scene.npz", i=folder / "i.png", j=folder / "j.png", flow=folder / "flow.npy")
+    np.savez(paths["scene"], x_i=fit.x_i, x_j=fit.x_j, P_i=pair.P_i, P_j=pair.P_j)
+    iio.imwrite(paths["i"], pair.view_i.uint8())
+    iio.imwrite(paths["j"], pair.view_j.uint8())
+    np.save(paths["flow"], pair.flow_i2j.astype(np.float32))
+    return pair, {k: str(v) for k, v in paths.items()}
+
+
+def _render(scene, out, *extra, times=("-t", "0", "0.5", "1")):
+    _, p = scene
+    return main(["render", p["scene"], "--images", p["i"], p["j"], *times, "-o", str(out), *extra])
+
+
+def test_round_trip_frames_of_a_scene_file(scene, tmp_path):
+    pair, p = scene
+    out = tmp_path / "frames"
+    video = tmp_path / "sweep.gif"
+    assert _render(scene, out, "--video", str(video)) == 0  # the sweep matcher
+    names = sorted(os.listdir(out))
+    assert names == ["frame_0000.png", "frame_0001.png", "frame_0002.png"]
+    frames = [iio.imread(out / n) for n in names]
+    W, H = SIZE
+    assert all(f.shape == (H, W, 3) and f.dtype == np.uint8 for f in frames)
+    # t = 0: every pixel of view i lands on itself with weight 1 (view j's weight is 0)
+    np.testing.assert_array_equal(frames[0], pair.view_i.uint8())
+    assert np.mean(np.abs(frames[2].astype(int) - pair.view_j.uint8()) <= 8) > 0.9  # t = 1: view j where seen
+    assert len(iio.imread(video, index=None)) == 3
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
+
+
+def test_frames_evenly_spaced_into_an_existing_folder(scene, tmp_path):
+    out = tmp_path / "frames"
+    out.mkdir()
+    (out / "notes.txt").write_text("kept")
+    _, p = scene
+    assert _render(scene, out, "--dense", "flow", "--flow", p["flow"], times=("--frames", "4")) == 0
+    assert sorted(os.listdir(out)) == ["frame_0000.png", "frame_0001.png", "frame_0002.png", "frame_0003.png",
+                                       "notes.txt"]  # fmt: skip
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
+
+
+def _bad_cases(scene, tmp_path):
+    pair, p = scene
+    text = tmp_path / "not_an_image.png"
+    text.write_text("hello")
+    grey = tmp_path / "grey.png"
+    iio.imwrite(grey, (np.clip(pair.view_j.grey(), 0, 1) * 255 + 0.5).astype(np.uint8))
+    small_i, small_j = tmp_path / "small_i.png", tmp_path / "small_j.png"
+    iio.imwrite(small_i, pair.view_i.uint8()[:40, :50])
+    iio.imwrite(small_j, pair.view_j.uint8()[:40, :50])
+    wrong_flow = tmp_path / "flow.npy"
+    np.save(wrong_flow, np.zeros((10, 10, 2), np.float32))
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    s = p["scene"]
+    return [
+        (["--images", str(text), p["j"]], "IMAGE_I: .* is not a readable image"),
+        (["--images", p["i"], str(tmp_path / "missing.png")], "IMAGE_J: .* no such file"),
+        (["--images", p["i"], str(grey)], "IMAGE_J: 1 channel"),
+        (["--images", str(small_i), str(small_j)], "x_i: .* correspondences lie outside IMAGE_I .* disagree"),
+        (
+            ["--images", p["i"], p["j"], "--dense", "flow", "--flow", str(wrong_flow)],
+            r"--flow: expected a flow of shape \(72, 96, 2\)",
+        ),
+        (["--images", p["i"], p["j"], "--dense", "flow"], "--dense flow: needs --flow"),
+        (["--images", p["i"], p["j"], "--flow", str(wrong_flow)], "--flow: given with --dense sweep"),
+        (["--images", p["i"], p["j"], "--views", "0", "1"], "a scene file takes --images"),
+        (["--images", p["i"], p["j"], "--video", str(tmp_path / "v.avi")], "--video: expected a .mp4 or .gif"),
+        (["--images", p["i"], p["j"], "--frames", "0"], "--frames: expected a positive count"),
+        (["--images", p["i"], p["j"], "-o", str(a_file)], "-o: .* exists and is not a folder"),
+        (["--images", p["i"], p["j"], "-o", str(tmp_path / "no" / "such" / "out")], "-o: folder .* does not exist"),
+        (["--images", p["i"], p["j"], "--method", "vp3"], "vp3|vanishing"),
+        ([str(tmp_path), "--views", "000", "004"], "no 3D/\\*.P camera files"),
+    ], s
+
+
+def test_bad_inputs_fail_cleanly(scene, tmp_path, capsys):
+    cases, scene_path = _bad_cases(scene, tmp_path)
+    before = set(os.listdir(tmp_path))
+    for args, message in cases:
+        out = tmp_path / "out"
+        if "-o" in args:
+            k = args.index("-o")
+            out, args = args[k + 1], args[:k] + args[k + 2 :]
+        target = [scene_path] if args[0].startswith("--") else []
+        times = [] if "--frames" in args else ["-t", "0.5"]
+        assert main(["render", *target, *args, *times, "-o", str(out)]) == 2, message
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and err.startswith("vsynth: error: "), err
+        assert re.search(message, err), (message, err)
+        assert set(os.listdir(tmp_path)) == before, (message, set(os.listdir(tmp_path)) - before)
+
+
+@pytest.mark.skipif(not os.path.isdir(DATA), reason="the VGG Corridor set is not at ../shared/data/oxford_corridor")
+def test_a_vgg_set_with_its_model_on_one_line(tmp_path, capsys):
+    out = tmp_path / "frames"
+    assert main(["render", DATA, "--views", "000", "004", "-t", "1", "0", "--dense", "dis", "-o", str(out)]) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("vsynth:")]
+    assert len(err) == 1 and re.match(r"vsynth: model: A∞ from .*\((pln|plnvp|ppm), refined\)", err[0]), err
+    frames = [iio.imread(out / n) for n in sorted(os.listdir(out))]
+    assert len(frames) == 2 and all(f.shape == (512, 512) and f.dtype == np.uint8 for f in frames)
+    image_000 = iio.imread(os.path.join(DATA, "images", "bt.000.pgm"))
+    np.testing.assert_array_equal(frames[1], image_000)  # the order given: t = 1, then t = 0
+    with pytest.raises(SystemExit):  # -t and --frames together: argparse's usage error (exit 2)
+        main(["render", DATA, "--views", "000", "004", "-t", "1", "--frames", "3", "-o", str(out)])
