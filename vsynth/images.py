@@ -1,8 +1,20 @@
-"""Images in: validation at the edge and the grey float32 copy on a Warp device.
+"""Images in: the one place where image arrays are checked and turned into device buffers.
 
-Pixel convention (fixed for all image work): an image is a NumPy array (H, W) grey or
-(H, W, C) colour (C = 1, 3 or 4: R, G, B[, A]), float in [0, 1] or uint8; pixel (row r,
-column c) has its centre at the point (u, v) = (c, r).
+Pixel convention (fixed for all image work): an image is (H, W) grey or (H, W, C) colour;
+pixel (row r, column c) has its centre at the point (u, v) = (c, r) (see
+:mod:`vsynth.conventions`). Two edges take images:
+
+* **the matcher and the completion** (host NumPy): :func:`check_image` — C = 1, 3 or 4 (R, G,
+  B[, A]), uint8 or float in [0, 1], at least 2 × 2 — then :func:`grey_on_device` (the grey
+  float32 copy on a Warp device) or :func:`grey` (the same on the host);
+* **the renderer** (:mod:`vsynth.splat`, any array type): :func:`image_input` — C ≤ 16,
+  uint8 or float32 — and :func:`field_input` for a field (μ, confidence: (H, W) float32).
+  Host NumPy arrays are checked value by value (finite; μ ≥ 0; confidence in [0, 1]) and
+  uploaded (aliased on the CPU when already contiguous); Warp arrays, PyTorch tensors and
+  DLPack exporters on the device are aliased, shape and dtype checked, their values not
+  inspected (that would synchronise the host). Everything comes out as a flat (row-major,
+  channels interleaved) 1-D Warp view of the same memory; :func:`output_array` checks a
+  caller's output buffer.
 """
 
 from __future__ import annotations
@@ -12,7 +24,10 @@ import warp as wp
 
 from vsynth.kernels import pyramid as pk
 
+from ._layout import as_warp
 from .errors import InvalidInput
+
+# ------------------------------------------------------------------ the matcher's edge (host NumPy)
 
 
 def check_image(image, name: str, shape: tuple[int, int] | None = None) -> np.ndarray:
@@ -54,3 +69,103 @@ def grey(image) -> np.ndarray:
     if x.ndim == 3:
         x = x[..., 0] if x.shape[2] == 1 else x[..., :3] @ np.array([0.299, 0.587, 0.114])
     return x.astype(np.float32)
+
+
+# ------------------------------------------------------------------ the renderer's edge (any array type)
+
+IMAGE_DTYPES = {np.dtype(np.uint8): wp.uint8, np.dtype(np.float32): wp.float32}
+
+
+def device_of(requested, *values):
+    """The Warp device: ``requested`` if given, else that of the first non-NumPy array
+    among ``values``, else Warp's default."""
+    if requested is not None:
+        try:
+            return wp.get_device(requested)
+        except Exception as exc:  # Warp raises RuntimeError/ValueError for unknown devices
+            raise InvalidInput(f"device: {requested!r} is not available ({exc})") from None
+    for v in values:
+        if v is not None and not isinstance(v, (np.ndarray, list, tuple)):
+            return as_warp(v, "image").device
+    return wp.get_device()
+
+
+def _flat(a: wp.array, name: str, device) -> wp.array:
+    if a.device != device:
+        raise InvalidInput(f"{name}: on {a.device}, expected the plan's device {device}")
+    if not a.is_contiguous:
+        raise InvalidInput(f"{name}: expected a contiguous array, got strides {a.strides}")
+    flat = wp.array(ptr=a.ptr, dtype=a.dtype, shape=(a.size,), device=device, copy=False, deleter=None)
+    flat._ref = a  # keeps the caller's memory (Warp array, tensor…) alive as long as the view
+    return flat
+
+
+def _host(value, name: str) -> np.ndarray | None:
+    if isinstance(value, (np.ndarray, list, tuple)):
+        return np.asarray(value)
+    return None
+
+
+def _to_device(a: np.ndarray, device) -> wp.array:
+    a = np.ascontiguousarray(a).ravel()
+    return wp.array(a, device=device, copy=not device.is_cpu)
+
+
+def image_input(value, name: str, device) -> tuple[wp.array, tuple[int, int], int, np.dtype, int]:
+    """→ (flat array, (H, W), C, dtype, ndim) — ndim 2 for (H, W), 3 for (H, W, C)."""
+    if value is None:
+        raise InvalidInput(f"{name}: expected an image, got None")
+    host = _host(value, name)
+    if host is not None:
+        shape, dtype = host.shape, host.dtype
+    else:
+        a = as_warp(value, name)
+        shape = a.shape
+        dtype = next((np_t for np_t, wp_t in IMAGE_DTYPES.items() if wp_t == a.dtype), a.dtype.__name__)
+    if len(shape) not in (2, 3) or min(shape) < 1 or (len(shape) == 3 and shape[2] > 16):
+        raise InvalidInput(f"{name}: expected an (H, W) or (H, W, C) image with C <= 16, got shape {tuple(shape)}")
+    if dtype not in IMAGE_DTYPES:
+        raise InvalidInput(f"{name}: expected uint8 or float32 pixels, got {dtype}")
+    channels = 1 if len(shape) == 2 else int(shape[2])
+    if host is not None:
+        if dtype == np.float32 and not np.isfinite(host).all():
+            where = np.argwhere(~np.isfinite(host))[0]
+            raise InvalidInput(f"{name}: contains NaN or inf (first at index {tuple(int(i) for i in where)})")
+        return _to_device(host, device), (int(shape[0]), int(shape[1])), channels, dtype, len(shape)
+    return _flat(a, name, device), (int(shape[0]), int(shape[1])), channels, dtype, len(shape)
+
+
+def field_input(value, name: str, shape: tuple[int, int], device, kind: str) -> wp.array:
+    """μ (``kind="mu"``: finite, >= 0) or a confidence (``"conf"``: in [0, 1]) of ``shape``
+    → flat float32 array."""
+    host = _host(value, name)
+    a = None if host is not None else as_warp(value, name)
+    got_shape, dtype = (host.shape, host.dtype) if host is not None else (a.shape, a.dtype)
+    if tuple(got_shape) != tuple(shape):
+        raise InvalidInput(
+            f"{name}: expected shape {tuple(shape)} (the image's rows and columns), got {tuple(got_shape)}"
+        )
+    if host is None:
+        if dtype != wp.float32:
+            raise InvalidInput(f"{name}: expected float32, got {dtype.__name__}")
+        return _flat(a, name, device)
+    try:
+        host = host.astype(np.float32, copy=False)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name}: expected a numeric (H, W) field, got {dtype}") from None
+    bad = ~np.isfinite(host) | (host < 0) | ((host > 1) if kind == "conf" else False)
+    if bad.any():
+        what = "in [0, 1]" if kind == "conf" else "finite and >= 0 (μ of a point in front of the camera)"
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise InvalidInput(f"{name}: expected values {what}, got {host[where]} at index {where}")
+    return _to_device(host, device)
+
+
+def output_array(value, name: str, shape: tuple[int, int], channels: int, dtype, device):
+    """A user's output array of exactly the output's shape and dtype → (flat view, value)."""
+    expected = tuple(shape) if channels == 1 else (*shape, channels)
+    a = as_warp(value, name)
+    a_shape = tuple(a.shape)
+    if a_shape not in (expected, (*shape, 1)) or a.dtype != IMAGE_DTYPES[np.dtype(dtype)]:
+        raise InvalidInput(f"{name}: expected {expected} {np.dtype(dtype)}, got {a_shape} {a.dtype.__name__}")
+    return _flat(a, name, device)

@@ -5,8 +5,17 @@ card's own coordinates, so each view samples the same continuous texture — are
 (analytically, in NumPy) at the pixel centres of both cameras. Every pixel knows its 3D
 point, hence its exact correspondence in the other view, its exact μ (Eq. 11) and whether
 the other camera sees it. A card may carry a textureless patch (constant grey), where
-matching cannot work but its plane still determines μ. For the tests and benchmarks of the
-dense matcher; the project's reference scenes are the ray-cast ones of issue 10.
+matching cannot work but its plane still determines μ.
+
+The project's reference scenes are the ray-cast ones of :mod:`vsynth.groundtruth` (the
+renderer's PSNR, the matcher on the corridor in ``tests/test_matching.py``). This one stays
+for what they cannot give: (1) a **textureless** planar patch of known plane — the
+completion's "a textureless region gets its exact plane" (``tests/test_completion.py``);
+the ray-cast textures have contrast at 96.6-97.3 % of the pixels by design; (2) a card
+label per pixel, hence the distance to each depth edge, for the left–right check's
+occlusion test; (3) any size in a fraction of a second without a BVH, for the 4K matching
+benchmark (``python -m bench.matching --pair planes --size 3840x2160``, run on the GPU
+machine by ``bench/gpu_session.sh``).
 """
 
 from __future__ import annotations

@@ -47,8 +47,8 @@ import warp as wp
 from vsynth import kernels
 
 from ._checks import check_matrix, check_times
-from ._images import IMAGE_DTYPES, device_of, field_input, image_input, output_array
 from .errors import InvalidInput
+from .images import IMAGE_DTYPES, device_of, field_input, image_input, output_array
 from .motion import balanced_logarithm, powers_of_logarithm
 from .splat_twins import pyramid_shapes
 
