@@ -1,0 +1,189 @@
+"""Semi-global aggregation of the sweep's cost volume along 4 or 8 paths.
+
+A path visits the pixels front by front (a row, or a column for horizontal paths); each
+front is one launch of :func:`sgm_step` over (front pixel, d) and one of
+:func:`sgm_front_min` over the front pixels (it adds the front into S, takes its minima and
+the next front's P2) — the CPU form; :func:`sgm_scanline` runs a whole path, a thread per
+scanline — the GPU form. L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1 are
+virtual pixels beyond the image (L = 0, so the path restarts with L = C).
+``L(p, d) = C(p, d) + min(L(p', d), L(p', d ± 1) + P1, m(p') + P2(p)) − m(p')``,
+``m(p') = min_d L(p', d)``, ``P2(p) = P1 + (P2 − P1) / (1 + |I(p) − I(p')| / τ)``.
+The sum over paths S ≤ paths × (COST_SCALE + P2) must fit uint16 (the host checks). Twins:
+:mod:`vsynth.matching_twins`.
+"""
+
+import warp as wp
+
+from .completion import scan_start
+from .sweepcost import BLOCK
+
+wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
+
+#: Guard value of the aggregation buffers (above any L, far from int32 overflow).
+BIG = 1 << 24
+
+_BLOCK = wp.constant(BLOCK)
+_BIG = wp.constant(BIG)
+
+_STEP: dict = {}
+_FRONT_MIN: dict = {}
+_SCANLINE: dict = {}
+
+
+#: Element types of the two L buffers of a path (ping-pong): a kernel that stores one type and
+#: loads only others vectorises; loads and stores of one type may alias, and Warp's CPU code then
+#: stays scalar (measured 3-4× slower).
+L_TYPES = (wp.int32, wp.float32)
+
+
+def sgm_step(planes: int, rows: bool, parity: int):
+    """The kernel of one front of one aggregation path, for Dp = ``planes`` candidates
+    (compile-time) on a row front (``rows``: consecutive front pixels are consecutive pixels,
+    so every access is affine in the thread index) or a column front, reading the L buffer of
+    type ``L_TYPES[parity]`` and writing the other.
+
+    Launched over ``K*Dp`` threads n = k·Dp + d. L buffers hold K + 2 slots of Dp entries,
+    slot s at s·Dp (slots 0 and K + 1 are the virtual zero pixels); d ± 1 beyond the range
+    reads as BIG. ``m_prev`` and ``jumps`` come from :func:`sgm_front_min` of the previous
+    front."""
+    key = (planes, bool(rows), parity)
+    if key not in _STEP:
+        last = planes - 1
+        T_prev, T_cur = L_TYPES[parity], L_TYPES[1 - parity]
+
+        @wp.kernel(module="unique", module_options={"enable_backward": False})
+        def sgm_step_kernel(
+            cost: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,)
+            base: int,  # row-padded pixel index of the front's first pixel
+            pixel_stride: int,  # Wp on a column front (unused on a row front)
+            slot_shift: int,  # slot of p' minus slot of p: −dc on a row front, 0 on a column front
+            p1: int,
+            L_prev: wp.array(dtype=T_prev),  # ((K+2)*Dp,) the previous front
+            m_prev: wp.array(dtype=wp.int64),  # (K+2,) its minima
+            jumps: wp.array(dtype=wp.float64),  # (K,) P2(p) of this front's pixels
+            L_cur: wp.array(dtype=T_cur),  # out: this front
+        ):
+            n = wp.tid()
+            k = n / planes
+            d = n - k * planes
+            c = (base + k * pixel_stride) * planes + d
+            if rows:
+                c = base * planes + n
+            i = n + (1 + slot_shift) * planes
+            m = wp.int32(m_prev[k + 1 + slot_shift])
+            lo = wp.where(d > 0, wp.int32(L_prev[wp.max(i - 1, 0)]), _BIG)  # (clamped: no read outside)
+            hi = wp.where(d < last, wp.int32(L_prev[wp.min(i + 1, L_prev.shape[0] - 1)]), _BIG)
+            best = wp.min(wp.min(wp.int32(L_prev[i]), wp.min(lo, hi) + p1), m + wp.int32(jumps[k]))
+            L_cur[n + planes] = T_cur(wp.int32(cost[c]) + best - m)
+
+        _STEP[key] = sgm_step_kernel
+    return _STEP[key]
+
+
+def sgm_front_min(planes: int, parity: int):
+    """The kernel that closes a front: adds its L (of type ``L_TYPES[1 − parity]``, the one
+    :func:`sgm_step` of that parity wrote) into S, writes its minima, and the gradient-adapted
+    P2 of the next front's pixels. Dp compile-time (up to 256 fully unrolled). Launched over K
+    threads."""
+    key = (planes, parity)
+    if key not in _FRONT_MIN:
+        blocks = planes // BLOCK
+        T = L_TYPES[1 - parity]
+
+        @wp.kernel(module="unique", module_options={"enable_backward": False})
+        def sgm_front_min_kernel(
+            L: wp.array(dtype=T),  # ((K+2)*Dp,) this front
+            base: int,  # row-padded pixel index of this front's first pixel
+            pixel_stride: int,  # 1 (row front) or Wp (column front)
+            next_base: int,  # of the next front's first pixel
+            prev_offset: int,  # pixel index of p' minus that of p, −(dr·Wp + dc)
+            pad_offset: int,  # R·Wp: row-padded → padded pixel index
+            image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded
+            p1: int,
+            p2: int,
+            tau: wp.float64,  # intensity step that halves P2 − P1
+            S: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,) in/out: the sum over paths
+            m: wp.array(dtype=wp.int64),  # (K+2,) out: slot k + 1 ← min_d L
+            jumps: wp.array(dtype=wp.float64),  # (K,) out: P2 of the next front's pixel k
+        ):
+            k = wp.tid()
+            first = (k + 1) * planes
+            c = (base + k * pixel_stride) * planes
+            lowest = wp.int32(BIG)
+            for b in range(blocks):
+                for t in range(_BLOCK):
+                    value = wp.int32(L[first + b * _BLOCK + t])
+                    lowest = wp.min(lowest, value)
+                    S[c + b * _BLOCK + t] = wp.uint16(wp.int32(S[c + b * _BLOCK + t]) + value)
+            m[k + 1] = wp.int64(lowest)
+            q = next_base + k * pixel_stride + pad_offset
+            g = wp.abs(wp.float64(image[q]) - wp.float64(image[q + prev_offset]))
+            jumps[k] = wp.float64(p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau)))  # P2 adapted
+
+        _FRONT_MIN[key] = sgm_front_min_kernel
+    return _FRONT_MIN[key]
+
+
+def sgm_scanline(planes: int):
+    """The kernel of one whole aggregation path, one thread per scanline (the GPU form: one
+    launch per path instead of one per front; on the CPU its loops stay scalar). Dp
+    compile-time. Launched over the scanlines of direction (dr, dc) of the H × W image (H, W
+    or H + W − 1 of them; see ``kernels/completion.py:scan_start``); thread t keeps its L in
+    ``scratch[t·Dp …]`` and adds it into S pixel by pixel."""
+    if planes not in _SCANLINE:
+
+        @wp.kernel(module="unique", module_options={"enable_backward": False})
+        def sgm_scanline_kernel(
+            cost: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,)
+            image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded
+            width: int,  # W
+            height: int,  # H
+            pad: int,  # R
+            dr: int,
+            dc: int,
+            p1: int,
+            p2: int,
+            tau: wp.float64,
+            scratch: wp.array(dtype=wp.int32),  # (lines*Dp,) L of each scanline
+            S: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,) in/out
+        ):
+            t = wp.tid()
+            start = scan_start(t, dr, dc, width, height)
+            r = start[0]
+            c = start[1]
+            wpad = width + 2 * pad
+            o = t * planes
+            m = wp.int32(0)
+            first = wp.int32(1)  # (wp.int32: a dynamic variable; ruff rewrites int(1) as the constant 1)
+            while r >= 0 and r < height and c >= 0 and c < width:
+                p = r * wpad + c + pad
+                jump = int(p1)
+                if first == 0:
+                    q = p + pad * wpad
+                    g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - dr * wpad - dc]))
+                    jump = p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))  # P2 adapted
+                lowest = wp.int32(BIG)
+                left = wp.int32(BIG)  # the previous pixel's L at d − 1
+                for d in range(planes):
+                    C = wp.int32(cost[p * planes + d])
+                    L = int(C)
+                    old = scratch[o + d]
+                    if first == 0:
+                        right = wp.int32(BIG)
+                        if d < planes - 1:
+                            right = scratch[o + d + 1]
+                        L = C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
+                    left = old
+                    scratch[o + d] = L
+                    lowest = wp.min(lowest, L)
+                    S[p * planes + d] = wp.uint16(wp.int32(S[p * planes + d]) + L)
+                m = lowest
+                first = wp.int32(0)
+                r = r + dr
+                c = c + dc
+
+        _SCANLINE[planes] = sgm_scanline_kernel
+    return _SCANLINE[planes]
+
+
+__all__ = ["BIG", "L_TYPES", "sgm_front_min", "sgm_scanline", "sgm_step"]

@@ -1,0 +1,157 @@
+"""What a μ sweep searches: its parameters, its μ range and candidate spacing, its levels.
+
+:class:`SweepParameters` (the matcher's settings); :func:`sweep_range` (the range from the
+model's sparse μ), :func:`candidate_step` (Δμ: consecutive candidates at most ``max_step``
+px apart), :func:`round_planes` (candidate counts rounded to the sizes the kernels are
+compiled for); the geometry of one direction of the sweep and the similarity of a pyramid
+level. The matcher itself: :mod:`vsynth.matching`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vsynth.kernels import matching as mk
+
+from .errors import DegenerateConfiguration, InvalidInput
+from .twins import relative_affine_structure
+
+#: The eight path directions (dr, dc); the first four are the 4-path set.
+DIRECTIONS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+@dataclass(frozen=True)
+class SweepParameters:
+    """Settings of the sweep matcher (intensities in [0, 1], costs in units of
+    ``kernels.matching.COST_SCALE`` = 1000 for an uncorrelated candidate)."""
+
+    radius: int = 4  # ZNCC window (2R+1)²
+    directions: int | None = None  # aggregation paths, 4 or 8 (default: 8 on a GPU, 4 on the CPU, where
+    # 8 doubles the time for 1.4 / 1.5 points more left–right consistent pixels on Corridor 000–004)
+    p1: int = 200  # penalty of a one-candidate step between neighbours
+    p2: int = 2000  # penalty of a larger jump (lowered across edges)
+    tau: float = 0.04  # intensity step between neighbours that halves P2 − P1
+    noise: float = 0.01  # ZNCC variance floor ε (intensity σ): flat windows correlate weakly
+    texture: float = 0.01  # window σ at which the texture factor is 1/2
+    distinct_full: float = 0.15  # distinctiveness 1 − S₁/S₂ given full confidence
+    max_step: float = 1.0  # px between consecutive candidates in the other view
+    max_planes: int = 1024  # candidates per pixel beyond which the sweep goes coarse-to-fine (256 cost 7 dB at
+    # t = 0.5 on the ray-cast corridor at 7.4°: its 832 candidates went to a 128 × 96 level; docs/images.md)
+    max_pixels: int = 1_100_000  # pixels of the full sweep's level: larger images go coarse-to-fine (4K: 2 levels)
+    band: int = 16  # candidates per pixel at the finer levels (a multiple of 16)
+    levels: int | None = None  # pyramid levels above the full resolution (default: from max_planes)
+    aggregation: str | None = None  # "fronts" (a launch per row/column, vectorised: the CPU) or "scanlines"
+    # (a launch per path, a thread per scanline: a GPU); default by device
+    margin: float = 0.15  # the μ range is widened by this fraction on both sides
+    percentiles: tuple = (1.0, 99.0)  # of the sparse μ that bound the range
+    lr_tolerance: float = 1.0  # px
+    mu_range_i: tuple | None = None  # (lo, hi) overriding the range of view i
+    mu_range_j: tuple | None = None  # (lo, hi) of view j
+
+    def checked(self) -> SweepParameters:
+        if self.directions not in (None, 4, 8):
+            raise InvalidInput(f"directions: expected 4 or 8, got {self.directions!r}")
+        if not (isinstance(self.radius, (int, np.integer)) and 1 <= self.radius <= 8):
+            raise InvalidInput(f"radius: expected an integer window radius in 1…8, got {self.radius!r}")
+        if not 0 <= self.p1 <= self.p2:
+            raise InvalidInput(f"p1, p2: expected 0 <= p1 <= p2, got {self.p1}, {self.p2}")
+        paths = self.directions or 8
+        if paths * (mk.COST_SCALE + self.p2) > 65535:
+            raise InvalidInput(
+                f"p2: {paths} paths × (cost {mk.COST_SCALE} + p2 {self.p2}) overflow the uint16 sums; "
+                f"at most {65535 // paths - mk.COST_SCALE}"
+            )
+        if self.band < mk.BLOCK or self.band % mk.BLOCK:
+            raise InvalidInput(f"band: expected a positive multiple of {mk.BLOCK}, got {self.band}")
+        for name in ("tau", "noise", "texture", "distinct_full", "max_step", "lr_tolerance"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InvalidInput(f"{name}: expected a positive number, got {value!r}")
+        if self.aggregation not in (None, "fronts", "scanlines"):
+            raise InvalidInput(f"aggregation: expected 'fronts' or 'scanlines', got {self.aggregation!r}")
+        if self.max_planes < mk.BLOCK:
+            raise InvalidInput(f"max_planes: expected at least {mk.BLOCK}, got {self.max_planes}")
+        return self
+
+
+def sparse_structure_j(model) -> np.ndarray:
+    """μ_j of the model's F-inlier correspondences: ``x_i ≅ A∞⁻¹ x_j + μ_j e'`` (Eq. 11, views swapped)."""
+    A_inv = np.linalg.inv(model.A_inf)
+    use = model.inliers
+    return relative_affine_structure(A_inv, -A_inv @ model.epipole, model.x_j[use], model.x_i[use])
+
+
+def sweep_range(mu: np.ndarray, params: SweepParameters) -> tuple[float, float]:
+    """The μ range of a sweep from sparse μ: percentiles widened by the margin."""
+    mu = np.asarray(mu, np.float64)
+    mu = mu[np.isfinite(mu)]
+    if mu.size < 2:
+        raise DegenerateConfiguration(f"mu: {mu.size} finite sparse μ cannot bound a sweep")
+    lo, hi = np.percentile(mu, params.percentiles)
+    span = max(hi - lo, 0.05 * max(abs(lo), abs(hi)), 1e-9)
+    return float(lo - params.margin * span), float(hi + params.margin * span)
+
+
+def candidate_step(A, e, lo: float, hi: float, width: int, height: int, max_step: float, *, size_b=None,
+                   margin: float = 16.0) -> float:  # fmt: skip
+    """Δμ such that consecutive candidates ``dehom(A x + μ e)`` move at most ``max_step`` px
+    for every pixel and μ in [lo, hi]: ``|dx/dμ| = |e₁₂ − x e₃| / w`` (largest at an end of
+    the range while w > 0), evaluated on a 17 × 17 grid of pixels.
+
+    size_b : (width, height) of view b, or None. Given, only candidates within ``margin`` px
+    of view b count (33 values of μ across the range): where w → 0 the candidates run off to
+    infinity, far outside view b, and would set Δμ for every pixel (Corridor 000–004 under
+    the two-pair A∞: 11× smaller, 2,800 candidates instead of 256)."""
+    u, v = np.meshgrid(np.linspace(0, width - 1, 17), np.linspace(0, height - 1, 17))
+    x = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
+    y = x @ np.asarray(A).T
+    rate, anywhere = [], []
+    for mu in (lo, hi) if size_b is None else np.linspace(lo, hi, 33):
+        q = y + mu * np.asarray(e)
+        front = q[:, 2] > 0
+        xb = q[front, :2] / q[front, 2:]
+        r = np.linalg.norm(e[:2] - xb * e[2], axis=1) / q[front, 2]
+        anywhere.append(r)
+        if size_b is not None:
+            wb, hb = size_b
+            inside = np.all((xb >= -margin) & (xb <= (wb - 1 + margin, hb - 1 + margin)), axis=1)
+            r = r[inside]
+        rate.append(r)
+    rate = np.concatenate(rate)
+    if rate.size == 0:  # no candidate near view b: the whole line decides
+        rate = np.concatenate(anywhere)
+    if rate.size == 0 or not np.isfinite(rate).all() or rate.max() <= 0:
+        raise DegenerateConfiguration("epipole: the candidates do not move with μ (or lie behind the camera)")
+    return max_step / float(rate.max())
+
+
+def _level_similarity(level: int) -> np.ndarray:
+    """S with ``x_ℓ = S x`` (pixel centres; x = s x_ℓ + (s − 1)/2, s = 2^ℓ)."""
+    s = 2.0**level
+    o = -(s - 1) / (2 * s)
+    return np.array([[1 / s, 0, o], [0, 1 / s, o], [0, 0, 1]])
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """One direction of the sweep: view a → view b."""
+
+    A: np.ndarray  # x_b ≅ A x_a + μ e
+    e: np.ndarray
+    lo: float
+    hi: float
+    step: float  # Δμ at level 0
+
+
+def round_planes(count: int) -> int:
+    """Candidates per pixel rounded up to a few sizes (each size compiles its own kernels):
+    multiples of 16 to 64, of 32 to 256, then of 64."""
+    for quantum, limit in ((mk.BLOCK, 64), (32, 256), (64, 1 << 30)):
+        if count <= limit:
+            return -(-count // quantum) * quantum
+    raise InvalidInput(f"planes: {count} candidates per pixel is beyond any sweep")
+
+
+__all__ = ["DIRECTIONS", "SweepParameters", "candidate_step", "round_planes", "sparse_structure_j", "sweep_range"]
