@@ -18,7 +18,9 @@ puts it there (between the ``images_report`` markers) and writes the strip of fr
   over the whole image and over the co-visible pixels: the pixels p of 004 whose position in
   000 by 004's own completed μ_j (``x_i ≅ A∞⁻¹ x_j + μ_j e'``) lies inside image 000 and
   that pass the left–right check on the completed fields (000's μ at the nearest pixel of
-  that position maps it back to within 1 px of p). Lens distortion: the distance of OpenCV
+  that position maps it back to within 1 px of p), outside 004's blank rows (its last two
+  rows are 0: no image; "whole image" is given with and without them; blank border rows take
+  no part in the frames, as in ``vsynth render``). Lens distortion: the distance of OpenCV
   DIS matches (forward–backward consistent within 1 px) from the epipolar lines of the
   model's F, and the PSNR of the co-visible pixels, by radius from the image centre.
 * Speed: ``bench.render_images`` (1920 × 1080 colour, two views, from precomputed μ, two
@@ -128,16 +130,19 @@ def epipolar_offsets(model, image_i, image_j) -> list[tuple[int, int, float, int
 
 def real(set_dir: str, write: bool) -> dict:
     from vsynth.datasets import VGGSet
-    from vsynth.render_cmd import _set_image, fit_set
+    from vsynth.render_cmd import _set_image, blank_border, fit_set
 
     data = VGGSet(set_dir)
     image_i, image_j = _set_image(set_dir, data, "000"), _set_image(set_dir, data, "004")
-    out = dict(identity=psnr8(image_i, image_j), models={})
+    content = ~blank_border(image_j)  # 004's last two rows are blank (0): no image to compare with
+    out = dict(identity=psnr8(image_i, image_j), models={}, blank=int((~content).sum()))
     for which in (None, "ppm"):
         model, method, note = fit_set(set_dir, "000", "004", method=which)
         ds = dense_structure(model, image_i, image_j)
-        frame = RenderPlan(model, image_i, ds.mu_i, conf_i=ds.conf_i, shape=image_j.shape).render(1.0).numpy().copy()
-        cov = covisible(model, ds)
+        conf_i = np.where(blank_border(image_i), 0.0, ds.conf_i).astype(np.float32)  # as vsynth render does
+        conf_j = np.where(blank_border(image_j), 0.0, ds.conf_j).astype(np.float32)
+        frame = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape).render(1.0).numpy().copy()
+        cov = covisible(model, ds) & content
         H, W = image_j.shape
         u, v = np.meshgrid(np.arange(W), np.arange(H))
         radius = np.hypot(u - (W - 1) / 2, v - (H - 1) / 2)
@@ -145,7 +150,8 @@ def real(set_dir: str, write: bool) -> dict:
                   float(np.mean(cov[(radius >= lo) & (radius < hi)])))
                  for lo, hi in ((0, 100), (100, 200), (200, 300), (300, 400))]  # fmt: skip
         out["models"][method] = dict(
-            note=note, whole=psnr8(frame, image_j), covisible=psnr8(frame, image_j, cov), fraction=float(cov.mean()),
+            note=note, whole=psnr8(frame, image_j), content=psnr8(frame, image_j, content),
+            covisible=psnr8(frame, image_j, cov), fraction=float(cov.mean()),
             matched=psnr8(frame, image_j, ds.matched_j), matched_fraction=float(np.mean(ds.matched_j)), bands=bands,
             offsets=epipolar_offsets(model, image_i, image_j),
         )  # fmt: skip
@@ -153,8 +159,7 @@ def real(set_dir: str, write: bool) -> dict:
             import cv2
             import imageio.v3 as iio
 
-            plan = RenderPlan(model, image_i, ds.mu_i, conf_i=ds.conf_i, image_j=image_j, mu_j=ds.mu_j,
-                              conf_j=ds.conf_j)  # fmt: skip
+            plan = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, image_j=image_j, mu_j=ds.mu_j, conf_j=conf_j)
             tiles = [cv2.resize(plan.render(t).numpy(), (256, 256), interpolation=cv2.INTER_AREA)
                      for t in np.linspace(0, 1, 5)]  # fmt: skip
             gap = np.full((256, 4), 255, np.uint8)
@@ -242,15 +247,16 @@ def report(set_dir: str, write: bool) -> str:
     lines += [
         "**VGG Corridor 000 → 004 (512 × 512 grey), t = 1 from image 000 alone against the real 004**",
         "",
-        "| model | whole image | co-visible (fraction) | matched in 004 (fraction) | target |",
-        "|---|---|---|---|---|",
+        "| model | whole image | without 004's blank rows | co-visible (fraction) | matched in 004 (fraction) | target "
+        "(whole / co-visible) |",
+        "|---|---|---|---|---|---|",
     ]
     for method, m in rl["models"].items():
         met = m["whole"] >= 26 and m["covisible"] >= 31
-        lines.append(f"| {method} | {m['whole']:.2f} | {m['covisible']:.2f} ({m['fraction']:.0%}) | {m['matched']:.2f} "
-                     f"({m['matched_fraction']:.0%}) | ≥ 26 / ≥ 31 {'✓' if met else '✗'} |")  # fmt: skip
-    lines += ["", f"Identity (image 000 as 004): {rl['identity']:.2f} dB. `vsynth render`'s model: "
-              f"{next(iter(rl['models'].values()))['note']}.", ""]  # fmt: skip
+        lines.append(f"| {method} | {m['whole']:.2f} | {m['content']:.2f} | {m['covisible']:.2f} ({m['fraction']:.0%}) | "
+                     f"{m['matched']:.2f} ({m['matched_fraction']:.0%}) | ≥ 26 / ≥ 31 {'✓' if met else '✗'} |")  # fmt: skip
+    lines += ["", f"Identity (image 000 as 004): {rl['identity']:.2f} dB. 004's blank rows: {rl['blank']} pixels "
+              f"(its last two rows are 0). `vsynth render`'s {next(iter(rl['models'].values()))['note']}.", ""]  # fmt: skip
     lines += ["Lens distortion, by radius from the image centre (px):", "",
               "| model | | 0–100 | 100–200 | 200–300 | 300–400 |", "|---|---|---|---|---|---|"]  # fmt: skip
     for method, m in rl["models"].items():

@@ -10,6 +10,7 @@ import pytest
 
 from vsynth.cli import main
 from vsynth.groundtruth import corridor_pair
+from vsynth.render_cmd import blank_border
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "oxford_corridor")
 SIZE = (96, 72)  # (W, H)
@@ -61,6 +62,17 @@ def test_frames_evenly_spaced_into_an_existing_folder(scene, tmp_path):
     assert sorted(os.listdir(out)) == ["frame_0000.png", "frame_0001.png", "frame_0002.png", "frame_0003.png",
                                        "notes.txt"]  # fmt: skip
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
+
+
+def test_blank_border_rows_and_columns():
+    a = np.full((6, 5, 3), 7, np.uint8)
+    a[-2:] = 0  # two blank rows at the bottom (VGG Corridor's frame grabber)
+    a[:, 0] = 0  # and a blank column
+    a[2, 2] = 0  # a black pixel inside is image
+    expected = np.zeros((6, 5), bool)
+    expected[-2:] = expected[:, 0] = True
+    np.testing.assert_array_equal(blank_border(a), expected)
+    assert blank_border(np.zeros((3, 4), np.uint8)).all() and not blank_border(np.ones((3, 4))).any()
 
 
 def _bad_cases(scene, tmp_path):

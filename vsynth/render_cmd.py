@@ -11,7 +11,8 @@
 2. Dense μ of both views (:func:`vsynth.dense_structure`, ``--dense sweep|dis|flow``,
    ``--flow FILE.npy`` of x_j − x_i for ``flow``), completed.
 3. One :class:`vsynth.RenderPlan` over both views; one frame per t, in the order given:
-   ``OUT_DIR/frame_0000.png`` …, image i's size and channels, 8-bit; ``--video`` adds an
+   ``OUT_DIR/frame_0000.png`` …, image i's size and channels, 8-bit (blank border rows and
+   columns, entirely 0, take no part: :func:`blank_border`); ``--video`` adds an
    .mp4 (ffmpeg, H.264; odd sizes padded to even by the encoder's block size) or a .gif.
 
 Nothing half-written: the output folder (and the video's) is checked to be writable before
@@ -156,6 +157,25 @@ def fit_scene(scene_path: str, shape_i, shape_j, *, method=None, refine=False, s
     return ViewSynthesis.fit(x_i, x_j, method=method, **options, **scene)
 
 
+def blank_border(image) -> np.ndarray:
+    """The rows and columns at the edges of an image that are entirely 0 (a frame grabber's
+    blank lines: VGG Corridor's last two rows) → (H, W) bool. Their pixels carry no image and
+    take no part in a frame (else they splat a dark seam across the in-between views)."""
+    a = np.asarray(image)
+    zero = (a == 0) if a.ndim == 2 else np.all(a == 0, axis=2)
+    out = np.zeros(zero.shape, bool)
+    for axis in (0, 1):
+        lines = np.all(zero, axis=1 - axis)  # per row (axis 0) or column (axis 1)
+        n = len(lines)
+        first = int(np.argmin(lines)) if not lines.all() else n
+        last = int(np.argmin(lines[::-1])) if not lines.all() else n
+        sl = [slice(None), slice(None)]
+        for part in (slice(0, first), slice(n - last, n)):
+            sl[axis] = part
+            out[tuple(sl)] = True
+    return out
+
+
 def _video_writer(path: str, fps: float):
     import imageio.v2 as iio2
 
@@ -185,8 +205,10 @@ def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=
 
     from .splat import RenderPlan
 
-    plan = RenderPlan(model, image_i, dense.mu_i, conf_i=dense.conf_i, image_j=image_j, mu_j=dense.mu_j,
-                      conf_j=dense.conf_j, device=device)  # fmt: skip
+    conf_i = np.where(blank_border(image_i), 0.0, dense.conf_i).astype(np.float32)
+    conf_j = np.where(blank_border(image_j), 0.0, dense.conf_j).astype(np.float32)
+    plan = RenderPlan(model, image_i, dense.mu_i, conf_i=conf_i, image_j=image_j, mu_j=dense.mu_j, conf_j=conf_j,
+                      device=device)  # fmt: skip
     out_dir = os.path.abspath(out_dir)
     staging = tempfile.mkdtemp(prefix=".vsynth-frames-", dir=os.path.dirname(out_dir))
     umask = os.umask(0)
@@ -280,4 +302,13 @@ def run_render(args) -> str:
             f"{args.dense}: {np.mean(dense.matched_i):.0%} / {np.mean(dense.matched_j):.0%} of the pixels matched")  # fmt: skip
 
 
-__all__ = ["check_outputs", "fit_scene", "fit_set", "frame_times", "read_image", "render_frames", "run_render"]
+__all__ = [
+    "blank_border",
+    "check_outputs",
+    "fit_scene",
+    "fit_set",
+    "frame_times",
+    "read_image",
+    "render_frames",
+    "run_render",
+]
