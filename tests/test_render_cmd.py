@@ -136,6 +136,8 @@ def test_a_vgg_set_with_its_model_on_one_line(tmp_path, capsys):
     frames = [iio.imread(out / n) for n in sorted(os.listdir(out))]
     assert len(frames) == 2 and all(f.shape == (512, 512) and f.dtype == np.uint8 for f in frames)
     image_000 = iio.imread(os.path.join(DATA, "images", "bt.000.pgm"))
-    np.testing.assert_array_equal(frames[1], image_000)  # the order given: t = 1, then t = 0
+    image = ~blank_border(image_000)  # its last two rows are blank: they take no part, push–pull fills them
+    assert image.sum() == 510 * 512
+    np.testing.assert_array_equal(frames[1][image], image_000[image])  # the order given: t = 1, then t = 0
     with pytest.raises(SystemExit):  # -t and --frames together: argparse's usage error (exit 2)
         main(["render", DATA, "--views", "000", "004", "-t", "1", "--frames", "3", "-o", str(out)])
