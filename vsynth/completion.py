@@ -31,9 +31,11 @@ watershed from each plane's confident pixels over the smoothed image) — unless
 view, given and seeing the pixel under both values, agrees better with the fill
 (:func:`vsynth.planefit.photometric_error`, 7 × 7 mean absolute grey difference). On the
 ray-cast corridor the 8 directions' vote left the periphery that view j does not see to the
-background side or to a neighbouring surface's plane: 7.4°, t = 0.5, 20.4 → 27.6 dB with
-the regions (``docs/images.md``); on VGG Corridor 000–004 the arbitration keeps the loss of
-the regions on its white walls to 0.7 dB (t = 1, whole image).
+background side or to a neighbouring surface's plane. The plane steps (merge, refinement,
+regions) together, whole image at t = 0.5 (``docs/images.md``): 3.7° 30.2 → 33.5 dB, 7.4°
+21.0 → 27.6 dB. On VGG Corridor 000–004 (A∞ from the cameras, t = 1 from 000, whole image)
+the regions cost 0.7 dB with the arbitration (23.4 against 24.1 dB without regions), 1.3 dB
+without it: its white walls and ceiling flood into each other.
 
 Filled pixels carry low confidence
 (``plane_confidence``, ``fill_confidence``); a pixel no record reaches gets the far end of
@@ -86,7 +88,8 @@ class CompletionParameters:
     refine_iterations: int = 15  # Gauss–Newton steps of the photometric plane refinement (0: off; needs
     # the other view)
     region_sigma: float = 6.0  # px, smoothing of the image the plane regions are flooded over (0: no regions;
-    # ray-cast corridor 7.4°, t = 0.5: 2 px 21 dB, its texture splits the walls; 3, 4, 6, 8 px 27.9-28.2 dB)
+    # ray-cast corridor 7.4°, t = 0.5, measured while developing the step: 2 px 21 dB, the texture splits the
+    # walls; 3, 4, 6, 8 px 27.9-28.2 dB)
     region_min_pixels: int = 200  # smallest connected piece of a plane's confident pixels that seeds a region
 
 
