@@ -224,20 +224,19 @@ def run(args) -> dict:
 def crossovers(rng, budget_s: float) -> list:
     """The twins' host path against a launch at small N, and one thread against all."""
     out = []
-    saved = dense.SMALL_N
     try:
         for n in (256, 512, 1024, 2048, 4096, 8192, 16384):
             p = make_problem(n, 9, rng)
             for op in ("mu", "transfer", "correction"):
                 call = implementations(op, p, "cpu")["vsynth-1thread"]
-                paths = {"twins": _with_small_n(n + 1, call), "kernel": _with_small_n(0, call)}
+                paths = {"twins": _with_small_n(1 << 40, call), "kernel": _with_small_n(0, call)}
                 medians = round_robin(paths, budget_s / 4)
                 out.append(dict(kind="small_n", op=op, N=n, K=9 if op == "transfer" else 0, seconds=medians))
                 print(
                     f"  small N={n:6d} {op:10s} twins {medians['twins'] * 1e6:8.1f} µs  kernel {medians['kernel'] * 1e6:8.1f} µs"
                 )
     finally:
-        dense.SMALL_N = saved
+        dense.SMALL_N = dict(saved_small_n)
     for n in (65_536, 131_072, 262_144, 524_288, 1_048_576, 2_097_152):
         p = make_problem(n, 1, rng)
         for op in ("mu", "transfer", "correction"):
@@ -251,13 +250,17 @@ def crossovers(rng, budget_s: float) -> list:
 
 
 def _with_small_n(small: int, call):
-    """``call`` with :data:`vsynth.dense.SMALL_N` set (read at call time) to force a path."""
+    """``call`` with every :data:`vsynth.dense.SMALL_N` set to ``small`` (read at call time)
+    to force a path."""
 
     def run():
-        dense.SMALL_N = small
+        dense.SMALL_N = dict.fromkeys(saved_small_n, small)
         return call()
 
     return run
+
+
+saved_small_n = dict(dense.SMALL_N)
 
 
 def _with_threads(op, p, threads):

@@ -12,7 +12,8 @@ from vsynth import DegenerateConfiguration, InvalidInput, dense, twins
 from vsynth.motion import transfer_matrices
 from vsynth.render import TransferPlan, launch_correction, launch_structure
 
-SIZES = (dense.SMALL_N - 1, 5000)  # the twins' host path and the kernels' path
+SIZES = (500, 20000)  # the twins' host path and the kernels' path of every function
+assert max(dense.SMALL_N.values()) <= 20000 and min(dense.SMALL_N.values()) > 500
 
 
 def random_problem(rng, n):

@@ -18,6 +18,7 @@ views likewise: rows are the flat ``(K, 2N)`` view of contiguous ``(K, N, 2)``; 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import warp as wp
@@ -57,27 +58,29 @@ def _flat(a: wp.array, shape: tuple[int, ...]) -> wp.array:
 
 @dataclass(frozen=True)
 class Points:
-    """N points on one device: column views always, the flat rows when contiguous."""
+    """N points on one device: the flat rows when contiguous, column views on demand."""
 
-    u: wp.array  # (N,)
-    v: wp.array  # (N,)
+    scalars: wp.array  # (N, 2) or (2, N) scalars, as given
     rows: wp.array | None  # (2N,) when the points are C-contiguous (N, 2) rows
-
-    @property
-    def n(self) -> int:
-        return self.u.shape[0]
+    n: int
 
     @property
     def dtype(self):
-        return self.u.dtype
+        return self.scalars.dtype
 
     @property
     def device(self):
-        return self.u.device
+        return self.scalars.device
 
-    @property
-    def unit_columns(self) -> bool:
-        return self.u.strides[0] == wp.types.type_size_in_bytes(self.u.dtype) == self.v.strides[0]
+    @functools.cached_property
+    def u(self) -> wp.array:  # (N,)
+        a = self.scalars
+        return a[:, 0] if a.shape[1] == 2 else a[0]
+
+    @functools.cached_property
+    def v(self) -> wp.array:  # (N,)
+        a = self.scalars
+        return a[:, 1] if a.shape[1] == 2 else a[1]
 
 
 def points(value, name: str, *, columns: bool = True) -> Points:
@@ -92,10 +95,14 @@ def points(value, name: str, *, columns: bool = True) -> Points:
         raise InvalidInput(
             f"{name}: expected N points as {expected} float32/float64, or N vec2; got shape {a.shape} {a.dtype}"
         )
-    if a.shape[1] == 2:
-        rows = _flat(a, (2 * a.shape[0],)) if a.is_contiguous else None
-        return Points(a[:, 0], a[:, 1], rows)
-    return Points(a[0], a[1], None)
+    n = a.shape[0] if a.shape[1] == 2 else a.shape[1]
+    rows = _flat(a, (2 * n,)) if a.shape[1] == 2 and a.is_contiguous else None
+    return Points(a, rows, n)
+
+
+def part(a: wp.array, start: int, stop: int, n: int, per: int = 1) -> wp.array:
+    """``a[per·start : per·stop]``, or ``a`` itself for the whole range (no new view)."""
+    return a if (start, stop) == (0, n) else a[per * start : per * stop]
 
 
 def scalar_column(value, name: str, n: int) -> wp.array:
@@ -108,29 +115,37 @@ def scalar_column(value, name: str, n: int) -> wp.array:
 
 @dataclass(frozen=True)
 class Views:
-    """K' >= K views of N points: (K', N) column views always, flat rows when contiguous."""
+    """K' >= K views of N points: flat rows when contiguous, (K', N) column views on demand."""
 
-    u: wp.array  # (K', N)
-    v: wp.array  # (K', N)
+    scalars: wp.array  # (K', N, 2) or (K', 2, N) scalars, as given
     rows: wp.array | None  # (K', 2N) when the views are C-contiguous (K', N, 2)
 
+    @functools.cached_property
+    def u(self) -> wp.array:  # (K', N)
+        a = self.scalars
+        return a[:, :, 0] if a.shape[2] == 2 else a[:, 0, :]
+
+    @functools.cached_property
+    def v(self) -> wp.array:  # (K', N)
+        a = self.scalars
+        return a[:, :, 1] if a.shape[2] == 2 else a[:, 1, :]
+
     @property
-    def unit_columns(self) -> bool:
-        return self.u.strides[1] == wp.types.type_size_in_bytes(self.u.dtype) == self.v.strides[1]
+    def device(self):
+        return self.scalars.device
 
 
 def views(value, name: str, k: int, n: int, *, columns: bool = True) -> Views:
     """Views given as float32/float64 (K', N, 2) scalars or (K', N) vec2 — or, with
-    ``columns``, (K', 2, N) scalars — with K' >= k."""
+    ``columns``, (K', 2, N) scalars — with K' >= k. With N = 2, (K', 2, 2) is read as rows."""
     a = as_warp(value, name)
     if a.dtype in VECTORS and a.ndim == 2:
         a = _scalar_view(a)
     if a.ndim == 3 and a.dtype in SCALARS and a.shape[0] >= k:
         if a.shape[1:] == (n, 2):
-            rows = _flat(a, (a.shape[0], 2 * n)) if a.is_contiguous else None
-            return Views(a[:, :, 0], a[:, :, 1], rows)
+            return Views(a, _flat(a, (a.shape[0], 2 * n)) if a.is_contiguous else None)
         if columns and a.shape[1:] == (2, n):
-            return Views(a[:, 0, :], a[:, 1, :], None)
+            return Views(a, None)
     expected = f"(>= {k}, {n}, 2)" + (f" or (>= {k}, 2, {n})" if columns else "")
     raise InvalidInput(f"{name}: expected {expected} float32/float64 views, got {a.shape} {a.dtype.__name__}")
 

@@ -15,8 +15,8 @@ kernel's float64 arithmetic), so a check of the outputs — or, for the transfer
 finds it. Only then are the inputs scanned, to raise :class:`~vsynth.errors.InvalidInput`
 naming the argument and the first bad index, or
 :class:`~vsynth.errors.DegenerateConfiguration` for a point with no finite result. Below
-:data:`SMALL_N` points on the CPU the float64 NumPy twins (:mod:`vsynth.twins`) run instead
-of a launch, which costs more there (measured crossover in bench/RESULTS.md).
+:data:`SMALL_N` (per function) on the CPU the float64 NumPy twins (:mod:`vsynth.twins`) run
+instead of a launch, which costs more there (measured crossovers in bench/RESULTS.md).
 
 **Device inputs** — Warp arrays, PyTorch tensors, DLPack exporters — are used in place;
 results stay on their device (Warp arrays; PyTorch tensors aliasing them for PyTorch
@@ -29,16 +29,17 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from . import twins
+from . import kernels, twins
 from ._checks import check_matrix, check_points, check_times
 from ._layout import points, views
 from .errors import DegenerateConfiguration, InvalidInput
 from .motion import transfer_matrices
-from .render import TransferPlan, check_iterations, launch_correction, launch_structure
+from .render import TransferPlan, check_iterations, check_threads, enqueue_transfer, launch_correction, launch_structure
 
-#: Fewest points for which the CPU device launches a kernel; fewer run the float64 NumPy
-#: twins (bench/RESULTS.md: below it the launch's fixed cost exceeds the twin's work).
-SMALL_N = 2048
+#: Per function, the size from which the CPU device launches a kernel — points for μ and the
+#: correction, points × views for the transfer; below it the float64 NumPy twins run, the
+#: launches' fixed cost (~60 µs each) exceeding their work (crossovers in bench/RESULTS.md).
+SMALL_N = {"structure": 8192, "transfer": 16384, "correction": 512}
 
 _SCALAR = {np.dtype(np.float32): wp.float32, np.dtype(np.float64): wp.float64}
 
@@ -105,21 +106,23 @@ def _wrap(a: np.ndarray, device) -> wp.array:
     return wp.array(a, dtype=_SCALAR[a.dtype], device=device)
 
 
-def _target(shape: tuple, storage: np.dtype, device, out, name: str = "out") -> tuple[np.ndarray, wp.array]:
-    """The NumPy result — ``out`` if given (then of its dtype), else a new array of
-    ``storage`` — and the Warp array the kernel writes: the same buffer on the CPU."""
+def _result(shape: tuple, storage: np.dtype, out, name: str = "out") -> np.ndarray:
+    """The NumPy result: ``out`` if given (then its dtype is the storage), else a new array."""
     if out is None:
-        host = np.empty(shape, storage)
-    elif not isinstance(out, np.ndarray) or out.shape != shape or out.dtype not in _SCALAR:
+        return np.empty(shape, storage)
+    if not isinstance(out, np.ndarray) or out.shape != shape or out.dtype not in _SCALAR:
         got = f"{out.shape} {out.dtype}" if isinstance(out, np.ndarray) else type(out).__name__
         raise InvalidInput(f"{name}: expected a NumPy float32/float64 array of shape {shape}, got {got}")
-    elif not (out.flags.c_contiguous and out.flags.writeable):
+    if not (out.flags.c_contiguous and out.flags.writeable):
         raise InvalidInput(f"{name}: expected a writeable C-contiguous array")
-    else:
-        host = out
+    return out
+
+
+def _target(host: np.ndarray, device) -> wp.array:
+    """The Warp array the kernel writes the result ``host`` into: the same buffer on the CPU."""
     if device.is_cpu:
-        return host, _wrap(host, device)
-    return host, wp.empty(shape, dtype=_SCALAR[host.dtype], device=device)
+        return _wrap(host, device)
+    return wp.empty(host.shape, dtype=_SCALAR[host.dtype], device=device)
 
 
 def _download(host: np.ndarray, target: wp.array) -> np.ndarray:
@@ -184,11 +187,12 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
     if len(xj) != len(xi):
         raise InvalidInput(f"x_j: expected {len(xi)} points to match x_i, got {len(xj)}")
     device, storage = _device(device), _storage(dtype)
-    mu, target = _target((len(xi),), storage, device, out)
-    if device.is_cpu and len(xi) < SMALL_N:
+    mu = _result((len(xi),), storage, out)
+    if device.is_cpu and len(xi) < SMALL_N["structure"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             mu[:] = twins.relative_affine_structure(A, e, xi, xj)
     else:
+        target = _target(mu, device)
         launch_structure(A, e, _wrap(xi, device), _wrap(xj, device), target, threads=threads)
         mu = _download(mu, target)
     if not _finite(mu):
@@ -206,8 +210,9 @@ def _transfer_finite(mats: np.ndarray, xi: np.ndarray, mu: np.ndarray, x_t: np.n
     min and max over the flat x_i and over μ bound (u, v, μ) to a box; w = c·(u, v, 1, μ) is
     affine, so its extremes over the box lie at its corners; if w keeps one sign there with a
     margin over float64 rounding, and |y|/|w| stays in range, every output is finite. Inputs
-    with a NaN or inf give a non-finite bound. Inconclusive bounds fall back to the outputs."""
-    if len(mats) >= 2:
+    with a NaN or inf give a non-finite bound. Inconclusive bounds fall back to the outputs.
+    Below 2¹⁶ outputs the outputs are checked (the bound's fixed cost, ~0.1 ms, exceeds theirs)."""
+    if len(mats) >= 2 and x_t.size >= 1 << 16:
         with np.errstate(all="ignore"):
             f = xi.reshape(-1)
             lo, hi = np.array([f.min(), mu.min()], np.float64), np.array([f.max(), mu.max()], np.float64)
@@ -258,15 +263,17 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
     if len(m) != len(xi):
         raise InvalidInput(f"mu: expected ({len(xi)},) to match x_i, got {m.shape}")
     device, storage = _device(device), _storage(dtype)
+    check_threads(threads)
     mats = transfer_matrices(M, t)  # (K, 3, 4), raises NoPrincipalLogarithm
-    x_t, target = _target((t.size, len(xi), 2), storage, device, out)
-    if device.is_cpu and len(xi) < SMALL_N:
+    x_t = _result((t.size, len(xi), 2), storage, out)
+    if device.is_cpu and len(xi) * t.size < SMALL_N["transfer"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             x_t[:] = twins.transfer_points(mats, xi, m)
     else:
-        plan = TransferPlan(M, t.size, device)
-        plan.set_times(t)
-        plan.launch(_wrap(xi, device), _wrap(m, device), target, threads=threads)
+        target = _target(x_t, device)
+        matrices = None if device.is_cpu else wp.array(mats, dtype=kernels.transfer.mat34d, device=device)
+        p, views_t = points(_wrap(xi, device), "x_i"), views(target, "out", t.size, len(xi))
+        enqueue_transfer(mats, matrices, p, _wrap(m, device), views_t, t.size, threads=threads)
         x_t = _download(x_t, target)
     if not _transfer_finite(mats, xi, m, x_t):
         check_points(xi, "x_i"), check_matrix(m, "mu", m.shape)  # names the first non-finite input
@@ -309,13 +316,12 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     if len(xj) != len(xi):
         raise InvalidInput(f"x_j: expected {len(xi)} points to match x_i, got {len(xj)}")
     device, storage = _device(device), _storage(dtype)
-    (y_i, t_i), (y_j, t_j) = (
-        _target(xi.shape, storage, device, o, f"out[{k}]") for k, o in enumerate(out or (None, None))
-    )
-    if device.is_cpu and len(xi) < SMALL_N:
+    y_i, y_j = (_result(xi.shape, storage, o, f"out[{k}]") for k, o in enumerate(out or (None, None)))
+    if device.is_cpu and len(xi) < SMALL_N["correction"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             y_i[:], y_j[:] = twins.sampson_correction(F, xi, xj, iterations)
     else:
+        t_i, t_j = _target(y_i, device), _target(y_j, device)
         launch_correction(F, _wrap(xi, device), _wrap(xj, device), t_i, t_j, iterations=iterations, threads=threads)
         y_i, y_j = _download(y_i, t_i), _download(y_j, t_j)
     if not (_finite(y_i) and _finite(y_j)):

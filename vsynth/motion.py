@@ -261,8 +261,17 @@ def transfer_matrices(M, t) -> np.ndarray:
 
 
 def transfer_rows(M: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Worker of :func:`transfer_matrices`."""
-    return powers(M, t)[:, :3, :]
+    """Worker of :func:`transfer_matrices` (read-only; memoised: loops over point sets ask
+    for the same M and t again, and SciPy's expm of nine 4×4 matrices takes ~0.2 ms)."""
+    M, t = np.ascontiguousarray(M, dtype=np.float64), np.ascontiguousarray(t, dtype=np.float64)
+    return _transfer_rows(M.tobytes(), t.tobytes())
+
+
+@functools.lru_cache(maxsize=64)
+def _transfer_rows(M: bytes, t: bytes) -> np.ndarray:
+    rows = np.ascontiguousarray(powers(np.frombuffer(M).reshape(4, 4), np.frombuffer(t))[:, :3, :])
+    rows.flags.writeable = False
+    return rows
 
 
 def projective_points(x, mu) -> np.ndarray:

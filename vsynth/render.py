@@ -33,7 +33,7 @@ import warp as wp
 from vsynth import kernels
 
 from ._checks import check_matrix, check_times
-from ._layout import points, same_device, scalar_column, views
+from ._layout import part, points, same_device, scalar_column, views
 from .errors import InvalidInput
 from .motion import balanced_logarithm, powers_of_logarithm
 
@@ -84,7 +84,7 @@ def _run(chunks, work) -> None:
         f.result()
 
 
-def _check_threads(threads) -> None:
+def check_threads(threads) -> None:
     if threads is not None and (not isinstance(threads, (int, np.integer)) or isinstance(threads, bool) or threads < 1):
         raise InvalidInput(f"threads: expected a positive integer or None, got {threads!r}")
 
@@ -98,21 +98,26 @@ def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | N
     """Enqueue the μ kernel (Eq. 11) writing into the preallocated ``mu`` (N,)."""
     A = wp.mat33d(*check_matrix(A_inf, "A_inf", (3, 3)).ravel())
     e = wp.vec3d(*check_matrix(e_ji, "e_ji", (3,)))
-    _check_threads(threads)
+    check_threads(threads)
     p_i, p_j = points(x_i, "x_i"), points(x_j, "x_j")
     _like(p_i, p_j, "x_j")
     mu = scalar_column(mu, "mu", p_i.n)
     device = same_device(p_i, p_j, mu)
     rows = p_i.rows is not None and p_j.rows is not None
 
+    n = p_i.n
+
     def work(a, b):
         if rows:
-            kernel, inputs = kernels.relative_affine_structure_rows, [p_i.rows[2 * a : 2 * b], p_j.rows[2 * a : 2 * b]]
+            kernel, inputs = kernels.relative_affine_structure_rows, [part(q.rows, a, b, n, 2) for q in (p_i, p_j)]
         else:
-            kernel, inputs = kernels.relative_affine_structure, [p_i.u[a:b], p_i.v[a:b], p_j.u[a:b], p_j.v[a:b]]
-        wp.launch(kernel, dim=b - a, inputs=[*inputs, A, e], outputs=[mu[a:b]], device=device, stream=stream)
+            kernel, inputs = (
+                kernels.relative_affine_structure,
+                [part(c, a, b, n) for q in (p_i, p_j) for c in (q.u, q.v)],
+            )
+        wp.launch(kernel, dim=b - a, inputs=[*inputs, A, e], outputs=[part(mu, a, b, n)], device=device, stream=stream)
 
-    _run(_split(p_i.n, device, threads), work)
+    _run(_split(n, device, threads), work)
 
 
 def check_iterations(iterations) -> int:
@@ -126,7 +131,7 @@ def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None
     """Enqueue the Sampson correction of (x_i, x_j) onto F into the preallocated (y_i, y_j)."""
     F64 = wp.mat33d(*check_matrix(F, "F", (3, 3)).ravel())
     iterations = check_iterations(iterations)
-    _check_threads(threads)
+    check_threads(threads)
     arrays = [points(a, name) for a, name in ((x_i, "x_i"), (x_j, "x_j"), (y_i, "y_i"), (y_j, "y_j"))]
     for p, name in zip(arrays[1:], ("x_j", "y_i", "y_j")):
         _like(arrays[0], p, name)
@@ -134,17 +139,51 @@ def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None
     rows = all(p.rows is not None for p in arrays)
 
     columns_kernel, rows_kernel = kernels.sampson_correction_kernels(iterations)
+    n = arrays[0].n
 
     def work(a, b):
         if rows:
-            kernel = rows_kernel
-            x, y = [p.rows[2 * a : 2 * b] for p in arrays[:2]], [p.rows[2 * a : 2 * b] for p in arrays[2:]]
+            kernel, cut = rows_kernel, [part(p.rows, a, b, n, 2) for p in arrays]
         else:
-            kernel = columns_kernel
-            x, y = [c[a:b] for p in arrays[:2] for c in (p.u, p.v)], [c[a:b] for p in arrays[2:] for c in (p.u, p.v)]
-        wp.launch(kernel, dim=b - a, inputs=[*x, F64], outputs=y, device=device, stream=stream)
+            kernel, cut = columns_kernel, [part(c, a, b, n) for p in arrays for c in (p.u, p.v)]
+        half = len(cut) // 2
+        wp.launch(kernel, dim=b - a, inputs=[*cut[:half], F64], outputs=cut[half:], device=device, stream=stream)
 
-    _run(_split(arrays[0].n, device, threads), work)
+    _run(_split(n, device, threads), work)
+
+
+def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None, threads=None) -> None:
+    """Worker of :meth:`TransferPlan.launch` and :func:`vsynth.transfer_points` (arguments
+    already checked: ``p`` Points, ``mu`` (N,), ``out`` Views). The transfer of the points ``p`` with μ into the first ``count`` views of ``out``.
+
+    On the CPU: vectorised launches of two views each (the last alone if K is odd) reading
+    the host matrices ``rows_host`` (K, 3, 4); elsewhere one launch of all K views reading the
+    device array ``matrices`` (K,) of ``mat34d``."""
+    device, n = p.device, p.n
+    rows = p.rows is not None and out.rows is not None
+    if not device.is_cpu:
+        if rows:
+            kernel, inputs, outputs = kernels.transfer_points_rows, [p.rows, mu, matrices], [out.rows[:count]]
+        else:
+            kernel, inputs, outputs = kernels.transfer_points, [p.u, p.v, mu, matrices], [out.u[:count], out.v[:count]]
+        wp.launch(kernel, dim=n, inputs=inputs, outputs=outputs, device=device, stream=stream)
+        return
+    mats = [kernels.transfer.mat34d(*m.ravel()) for m in rows_host[:count]]
+
+    def work(a, b):
+        for k in range(0, count, 2):
+            pair = mats[k : k + 2]
+            if rows:
+                inputs = [part(p.rows, a, b, n, 2), part(mu, a, b, n), *pair]
+                outputs = [part(out.rows[j], a, b, n, 2) for j in range(k, k + len(pair))]
+                kernel = kernels.transfer_view_pair_rows if len(pair) == 2 else kernels.transfer_view_rows
+            else:
+                inputs = [part(p.u, a, b, n), part(p.v, a, b, n), part(mu, a, b, n), *pair]
+                outputs = [part(c[j], a, b, n) for j in range(k, k + len(pair)) for c in (out.u, out.v)]
+                kernel = kernels.transfer_view_pair if len(pair) == 2 else kernels.transfer_view
+            wp.launch(kernel, dim=b - a, inputs=inputs, outputs=outputs, device=device)
+
+    _run(_split(n, device, threads), work)
 
 
 class TransferPlan:
@@ -232,38 +271,16 @@ class TransferPlan:
             raise InvalidInput(
                 f"first, count: views {first}…{first + count - 1} are not among the {self.count} written"
             )
-        _check_threads(threads)
+        check_threads(threads)
         p = points(x_i, "x_i")
         mu = scalar_column(mu, "mu", p.n)
         out = views(x_t, "x_t", count, p.n)
         device = same_device(p, mu, out.u)
         if device != self.device:
             raise InvalidInput(f"x_i: on {device}, but the plan's matrices are on {self.device}")
-        rows = p.rows is not None and out.rows is not None
-        if device.is_cpu:
-            matrices = [kernels.transfer.mat34d(*m.ravel()) for m in self._views[0][first : first + count]]
-
-            def work(a, b):  # vectorised launches of two views, the last alone if K is odd
-                for k in range(0, count, 2):
-                    pair = matrices[k : k + 2]
-                    if rows:
-                        inputs = [p.rows[2 * a : 2 * b], mu[a:b], *pair]
-                        outputs = [out.rows[j, 2 * a : 2 * b] for j in range(k, k + len(pair))]
-                        kernel = kernels.transfer_view_pair_rows if len(pair) == 2 else kernels.transfer_view_rows
-                    else:
-                        inputs = [p.u[a:b], p.v[a:b], mu[a:b], *pair]
-                        outputs = [c[j, a:b] for j in range(k, k + len(pair)) for c in (out.u, out.v)]
-                        kernel = kernels.transfer_view_pair if len(pair) == 2 else kernels.transfer_view
-                    wp.launch(kernel, dim=b - a, inputs=inputs, outputs=outputs, device=device)
-
-            _run(_split(p.n, device, threads), work)
-            return
-        mats = self.matrices[first : first + count]
-        if rows:
-            kernel, inputs, outputs = kernels.transfer_points_rows, [p.rows, mu, mats], [out.rows[:count]]
-        else:
-            kernel, inputs, outputs = kernels.transfer_points, [p.u, p.v, mu, mats], [out.u[:count], out.v[:count]]
-        wp.launch(kernel, dim=p.n, inputs=inputs, outputs=outputs, device=device, stream=stream)
+        enqueue_transfer(
+            self._views[0][first:], self.matrices[first:], p, mu, out, count, stream=stream, threads=threads
+        )
 
 
 __all__ = ["THREADS_MIN_N", "TransferPlan", "cpu_threads", "launch_correction", "launch_structure"]

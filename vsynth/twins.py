@@ -1,14 +1,19 @@
 """Float64 NumPy twins of the Warp kernels in ``vsynth.kernels``, one per kernel, same name.
 
 They define what the kernels compute — the tests compare the two on random inputs — and
-serve as the float64 path of the host estimation code.
+serve as the float64 path of the host estimation code and of the public functions at small
+N. Each is written as its kernel's ``@wp.func`` is: the same operations in the same order,
+on one column per coordinate (a few NumPy operations per term: 20-30 µs at N = 10³).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .conventions import homogeneous
+
+def _columns(x) -> tuple[np.ndarray, np.ndarray]:
+    x = np.asarray(x, dtype=np.float64)
+    return x[:, 0], x[:, 1]
 
 
 def relative_affine_structure(A, e, x_i, x_j) -> np.ndarray:
@@ -20,12 +25,12 @@ def relative_affine_structure(A, e, x_i, x_j) -> np.ndarray:
 
     A : (3, 3), e : (3,), x_i, x_j : (N, 2) pixels.
     """
-    e = np.asarray(e, dtype=np.float64)
-    x_j = np.asarray(x_j, dtype=np.float64)
-    y = homogeneous(x_i) @ np.asarray(A, dtype=np.float64).T  # (N,3) A x_i
-    a = e[2] * x_j - e[:2]  # (N,2)
-    b = y[:, :2] - y[:, 2:] * x_j  # (N,2)
-    return np.einsum("nk,nk->n", a, b) / np.einsum("nk,nk->n", a, a)
+    A, e = np.asarray(A, dtype=np.float64), np.asarray(e, dtype=np.float64)
+    (ui, vi), (uj, vj) = _columns(x_i), _columns(x_j)
+    y0, y1, y2 = (A[r, 0] * ui + A[r, 1] * vi + A[r, 2] for r in range(3))  # A x_i
+    ax, ay = e[2] * uj - e[0], e[2] * vj - e[1]
+    bx, by = y0 - y2 * uj, y1 - y2 * vj
+    return (ax * bx + ay * by) / (ax * ax + ay * ay)  # Eq. 11
 
 
 def transfer_points(mats, x_i, mu) -> np.ndarray:
@@ -33,9 +38,17 @@ def transfer_points(mats, x_i, mu) -> np.ndarray:
 
     mats : (K, 3, 4), x_i : (N, 2) pixels, mu : (N,).
     """
-    X = np.column_stack([homogeneous(x_i), np.asarray(mu, dtype=np.float64)])  # (N,4)
-    y = np.einsum("kab,nb->kna", np.asarray(mats, dtype=np.float64), X)  # (K,N,3)
-    return y[..., :2] / y[..., 2:]
+    m = np.asarray(mats, dtype=np.float64)[:, :, :, None]  # (K, 3, 4, 1)
+    u, v = _columns(x_i)
+    y = m[:, :, 0] * u + m[:, :, 1] * v + m[:, :, 2] + m[:, :, 3] * np.asarray(mu, dtype=np.float64)  # (K, 3, N)
+    w = 1.0 / y[:, 2]
+    return np.stack([y[:, 0] * w, y[:, 1] * w], axis=-1)
+
+
+def transfer_view(m, x_i, mu) -> np.ndarray:
+    """One view of :func:`transfer_points`: ``dehom(A_t x_i + μ b_t)`` for one ``[A_t | b_t]``
+    (3, 4) → ``(N, 2)``."""
+    return transfer_points(np.asarray(m)[None], x_i, mu)[0]
 
 
 def sampson_correction(F, x_i, x_j, iterations: int) -> tuple[np.ndarray, np.ndarray]:
@@ -47,21 +60,12 @@ def sampson_correction(F, x_i, x_j, iterations: int) -> tuple[np.ndarray, np.nda
     F : (3, 3), x_i, x_j : (N, 2), in the wrapper's order.
     """
     F = np.asarray(F, dtype=np.float64)
-    z_i, z_j = np.asarray(x_i, dtype=np.float64), np.asarray(x_j, dtype=np.float64)
-    c_i, c_j = z_i.copy(), z_j.copy()
+    (ui, vi), (uj, vj) = _columns(x_i), _columns(x_j)
+    ci, di, cj, dj = ui, vi, uj, vj
     for _ in range(iterations):
-        p, q = homogeneous(c_i), homogeneous(c_j)
-        Fp = p @ F.T  # (N,3)
-        Ftq = q @ F  # (N,3)
-        c = np.einsum("nk,nk->n", q, Fp)
-        lin = c + np.einsum("nk,nk->n", Ftq[:, :2], z_i - c_i) + np.einsum("nk,nk->n", Fp[:, :2], z_j - c_j)
-        k = lin / (np.einsum("nk,nk->n", Ftq[:, :2], Ftq[:, :2]) + np.einsum("nk,nk->n", Fp[:, :2], Fp[:, :2]))
-        c_i = z_i - k[:, None] * Ftq[:, :2]
-        c_j = z_j - k[:, None] * Fp[:, :2]
-    return c_i, c_j
-
-
-def transfer_view(m, x_i, mu) -> np.ndarray:
-    """One view of :func:`transfer_points`: ``dehom(A_t x_i + μ b_t)`` for one ``[A_t | b_t]``
-    (3, 4) → ``(N, 2)``."""
-    return transfer_points(np.asarray(m)[None], x_i, mu)[0]
+        p0, p1, p2 = (F[r, 0] * ci + F[r, 1] * di + F[r, 2] for r in range(3))  # F p: ∂c/∂x_j
+        q0, q1 = (F[0, c] * cj + F[1, c] * dj + F[2, c] for c in range(2))  # Fᵀ q: ∂c/∂x_i
+        lin = cj * p0 + dj * p1 + p2 + q0 * (ui - ci) + q1 * (vi - di) + p0 * (uj - cj) + p1 * (vj - dj)
+        k = lin / (q0 * q0 + q1 * q1 + p0 * p0 + p1 * p1)
+        ci, di, cj, dj = ui - k * q0, vi - k * q1, uj - k * p0, vj - k * p1
+    return np.stack([ci, di], axis=1), np.stack([cj, dj], axis=1)
