@@ -106,8 +106,8 @@ def test_numpy_path_gives_the_column_kernels_bits(rng, dtype):
 def test_the_kernel_reads_and_writes_the_callers_buffers(rng, monkeypatch):
     """NumPy float32 (N, 2) in: no copy — the kernel's input is the caller's buffer — and the
     NumPy array returned is the buffer the kernel wrote."""
-    x_i, x_j, A, e, M, F = random_problem(rng, 6000)
-    x_i, x_j, mu = x_i.astype(np.float32), x_j.astype(np.float32), np.ones(6000, np.float32)
+    x_i, x_j, A, e, M, F = random_problem(rng, 20000)
+    x_i, x_j, mu = x_i.astype(np.float32), x_j.astype(np.float32), np.ones(20000, np.float32)
     seen = []
     launch = wp.launch
 
