@@ -176,6 +176,7 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
     """
     A = check_matrix(A_inf, "A_inf", (3, 3))
     e = check_matrix(e_ji, "e_ji", (3,))
+    check_threads(threads)
     if not _same_kind({"x_i": x_i, "x_j": x_j, **({} if out is None else {"out": out})}):
         p = points(x_i, "x_i", columns=False)
         points(x_j, "x_j", columns=False)
@@ -250,6 +251,7 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
     """
     check_matrix(M, "M", (4, 4))
     t = check_times(t)
+    check_threads(threads)
     if not _same_kind({"x_i": x_i, "mu": mu, **({} if out is None else {"out": out})}):
         p = points(x_i, "x_i", columns=False)
         device = _device(device, p)
@@ -263,7 +265,6 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
     if len(m) != len(xi):
         raise InvalidInput(f"mu: expected ({len(xi)},) to match x_i, got {m.shape}")
     device, storage = _device(device), _storage(dtype)
-    check_threads(threads)
     mats = transfer_matrices(M, t)  # (K, 3, 4), raises NoPrincipalLogarithm
     x_t = _result((t.size, len(xi), 2), storage, out)
     if device.is_cpu and len(xi) * t.size < SMALL_N["transfer"]:
@@ -301,6 +302,7 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     """
     F = check_matrix(F, "F", (3, 3))
     iterations = check_iterations(iterations)
+    check_threads(threads)
     pair = {} if out is None else {"out[0]": out[0], "out[1]": out[1]}
     if not _same_kind({"x_i": x_i, "x_j": x_j, **pair}):
         p = points(x_i, "x_i", columns=False)
