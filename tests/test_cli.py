@@ -82,7 +82,7 @@ def test_degenerate_scene_and_unreadable_file(tmp_path, paper, capsys):
     assert "lies on the planes" in capsys.readouterr().err
     (tmp_path / "junk.npz").write_text("not a zip")
     assert main(["synth", str(tmp_path / "junk.npz"), "-t", "0.5", "-o", str(tmp_path / "o.npz")]) == 2
-    assert "not a readable .npz" in capsys.readouterr().err
+    assert "not an .npz archive" in capsys.readouterr().err
     assert main(["synth", str(tmp_path / "missing.npz"), "-t", "0.5", "-o", str(tmp_path / "o.npz")]) == 2
     assert "no such file" in capsys.readouterr().err
     assert not (tmp_path / "o.npz").exists()

@@ -1,7 +1,10 @@
 """The ``vsynth`` command line: ``demo``, ``experiment``, ``real`` and ``synth``.
 
 Invalid input or a degenerate configuration ends the run with one line on stderr naming the
-key or the problem, exit status 2, and no output file.
+key or the option, exit status 2, and no output file; SIGINT and SIGTERM end it with one
+line and status 130 / 143, temporaries removed (:mod:`vsynth.cliruntime`). Every option is
+checked while the arguments are parsed, output paths included, before any work
+(:mod:`vsynth.cliargs`).
 """
 
 from __future__ import annotations
@@ -11,38 +14,54 @@ import sys
 
 import numpy as np
 
-from .errors import VSynthError
+from .cliargs import (
+    MAX_SIGMA,
+    MAX_TIMES,
+    MAX_TRIALS,
+    MAX_WORKERS,
+    ArgumentParser,
+    add_device_option,
+    check_values,
+    count,
+    finite_float,
+    output_dir,
+    output_file,
+    positive_float,
+    seed,
+)
+from .cliruntime import run, start_warp
 from .experiments import EXPERIMENTS
 from .pipeline import METHODS, MOTIONS
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="vsynth", description="View synthesis from two uncalibrated views (Canclini et al.)."
-    )
+    parser = ArgumentParser(prog="vsynth", description="View synthesis from two uncalibrated views (Canclini et al.).")
     sub = parser.add_subparsers(dest="command", required=True)
-    device_help = "Warp device, e.g. cpu or cuda (default: Warp's default)"
 
     demo = sub.add_parser("demo", help="the paper's synthetic setup at σ = 1 px, the four A∞ sources")
-    demo.add_argument("--out", default="vsynth-demo", help="output folder for the CSV and PNG (default: %(default)s)")
-    demo.add_argument("--trials", type=int, default=200, help="noise realisations (default: %(default)s)")
-    demo.add_argument("--sigma", type=float, default=1.0, help="noise, pixels (default: %(default)s)")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--out", type=output_dir("demo_rmse.csv", "demo_rmse.png"), default="vsynth-demo",
+                      help="output folder for the CSV and PNG (default: %(default)s)")  # fmt: skip
+    demo.add_argument("--trials", type=count(MAX_TRIALS), default=200, help="noise realisations (default: %(default)s)")
+    demo.add_argument(
+        "--sigma", type=positive_float(MAX_SIGMA), default=1.0, help="noise, pixels (default: %(default)s)"
+    )
+    demo.add_argument("--seed", type=seed, default=0)
     demo.add_argument("--motion", choices=MOTIONS, default="closed", help="how D is obtained (default: %(default)s)")
-    demo.add_argument("--device", default=None, help=device_help)
+    add_device_option(demo)
 
     exp = sub.add_parser("experiment", help="the paper's experiments (fig6, fig7a, fig7b, fig9) and an outlier study")
     exp.add_argument("name", choices=EXPERIMENTS)
-    exp.add_argument("--trials", type=int, default=1000, help="noise realisations per level (default: %(default)s)")
-    exp.add_argument("--seed", type=int, default=0)
-    exp.add_argument("--out", default="experiments", help="output folder (default: %(default)s)")
+    exp.add_argument("--trials", type=count(MAX_TRIALS), default=1000,
+                     help="noise realisations per level (default: %(default)s)")  # fmt: skip
+    exp.add_argument("--seed", type=seed, default=0)
+    exp.add_argument("--out", type=output_dir(), default="experiments", help="output folder (default: %(default)s)")
     exp.add_argument("--refine", action="store_true", help="also run the refined pipeline on the same observations")
-    exp.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    exp.add_argument("--workers", type=count(MAX_WORKERS), default=None, help="processes (default: one per core)")
 
     real = sub.add_parser("real", help="synthesise and evaluate on two views of a VGG Oxford multi-view set")
     real.add_argument("path", metavar="PATH", help="folder of the set (2D/, 3D/, images/)")
     real.add_argument("--views", nargs=2, required=True, metavar=("A", "B"))
-    real.add_argument("-t", type=float, default=0.5, help="virtual view to evaluate (default: %(default)s)")
+    real.add_argument("-t", type=finite_float, default=0.5, help="virtual view to evaluate (default: %(default)s)")
     real.add_argument(
         "--planes", choices=("3d", "auto"), default="3d", help="segment planes from the 3D points or the images alone"
     )
@@ -53,83 +72,87 @@ def _parser() -> argparse.ArgumentParser:
     real.add_argument(
         "--heldout", nargs="*", default=None, metavar="V", help="frames between A and B to synthesise and compare"
     )
-    real.add_argument("--seed", type=int, default=0)
-    real.add_argument("--out", default=None, help="folder for the figure (default: none)")
+    real.add_argument("--seed", type=seed, default=0)
+    real.add_argument("--out", type=output_dir(), default=None, help="folder for the figure (default: none)")
 
     synth = sub.add_parser("synth", help="transfer the correspondences of SCENE.npz to the virtual views at T")
     synth.add_argument("scene", metavar="SCENE.npz")
     synth.add_argument(
-        "-t", type=float, nargs="+", required=True, metavar="T", help="values of t (0: view i, 1: view j)"
+        "-t", type=finite_float, nargs="+", required=True, metavar="T", help="values of t (0: view i, 1: view j)"
     )
-    synth.add_argument("-o", "--out", required=True, metavar="OUT.npz")
+    synth.add_argument("-o", "--out", type=output_file, required=True, metavar="OUT.npz")
     synth.add_argument(
         "--method", choices=METHODS, default=None, help="source of A∞ (default: the strongest the file supports)"
     )
     synth.add_argument("--motion", choices=MOTIONS, default="closed", help="how D is obtained (default: %(default)s)")
-    synth.add_argument("--device", default=None, help=device_help)
+    add_device_option(synth)
     synth.add_argument("--dtype", choices=("float32", "float64"), default="float32", help="kernel storage precision")
     synth.add_argument("--refine", action="store_true", help="robust, maximum-likelihood estimation (for real data)")
     synth.add_argument(
-        "--threshold", type=float, default=None, help="refine: inlier threshold, px (default: estimated)"
+        "--threshold", type=positive_float(), default=None, help="refine: inlier threshold, px (default: estimated)"
     )
-    synth.add_argument("--seed", type=int, default=0, help="refine: seed of the random sampling")
+    synth.add_argument("--seed", type=seed, default=0, help="refine: seed of the random sampling")
     return parser
 
 
 def _synth(args) -> None:
     from .pipeline import ViewSynthesis
-    from .scenefile import load_scene, save_atomically
+    from .scenefile import load_scene, require_finite_outputs, save_atomically
 
+    t = np.asarray(check_values(args.t, "-t", MAX_TIMES), dtype=np.float64)
     scene = load_scene(args.scene)
     x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
     options = dict(refine=True, threshold=args.threshold, seed=args.seed) if args.refine else {}
     vs = ViewSynthesis.fit(x_i, x_j, method=args.method, motion=args.motion, **options, **scene)
-    t = np.asarray(args.t, dtype=np.float64)
     x_t = vs.transfer(t, device=args.device, dtype=args.dtype)
-    save_atomically(
-        args.out, t=t, x_t=x_t, mu=vs.mu, A_inf=vs.A_inf, M=vs.M, F=vs.F, e_ij=vs.e_ij, e_ji=vs.e_ji,
-        epipole=vs.epipole, reference=vs.reference, method=vs.method, motion=vs.motion, inliers=vs.inliers,
-    )  # fmt: skip
+    arrays = dict(t=t, x_t=x_t, mu=vs.mu, A_inf=vs.A_inf, M=vs.M, F=vs.F, e_ij=vs.e_ij, e_ji=vs.e_ji,
+                  epipole=vs.epipole)  # fmt: skip
+    require_finite_outputs(arrays)
+    save_atomically(args.out, **arrays, reference=vs.reference, method=vs.method, motion=vs.motion, inliers=vs.inliers)
     refined = ", refined" if vs.refine else ""
     print(f"{args.out}: {len(t)} views × {x_t.shape[1]} points, method {vs.method}, D {vs.motion}{refined}")
 
 
+def _demo(args) -> None:
+    from .demo import run_demo
+
+    run_demo(args.out, trials=args.trials, sigma=args.sigma, seed=args.seed, motion=args.motion, device=args.device,
+             progress=sys.stderr.isatty())  # fmt: skip
+
+
+def _experiment(args, argv) -> None:
+    from .experiments import run_experiment
+
+    command = "vsynth " + " ".join(sys.argv[1:] if argv is None else argv)
+    print(run_experiment(args.name, trials=args.trials, seed=args.seed, out=args.out, refine=args.refine,
+                         workers=args.workers, command=command, progress=sys.stderr.isatty()))  # fmt: skip
+
+
+def _real(args) -> None:
+    from .real import run_real
+
+    print(run_real(args.path, *args.views, t=args.t, planes=args.planes, method=args.method, refine=args.refine,
+                   seed=args.seed, heldout=args.heldout, out=args.out))  # fmt: skip
+
+
+COMMANDS = {"demo": _demo, "real": _real, "synth": _synth}
+
+
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
-    import warp as wp
-    from threadpoolctl import threadpool_limits
+    """Run ``vsynth`` with ``argv`` (default ``sys.argv[1:]``) → the exit status."""
 
-    threadpool_limits(1, user_api="blas")  # small matrices: BLAS threads only cost (2.6× measured)
-    wp.config.log_level = wp.LOG_WARNING  # no greeting, no module-load lines
-    try:
-        if getattr(args, "trials", 1) < 1:
-            raise VSynthError(f"--trials: expected a positive count, got {args.trials}")
-        if args.command == "demo":
-            from .demo import run_demo
+    def body() -> None:
+        args = _parser().parse_args(argv)
+        from threadpoolctl import threadpool_limits
 
-            run_demo(
-                args.out, trials=args.trials, sigma=args.sigma, seed=args.seed, motion=args.motion, device=args.device
-            )
-        elif args.command == "experiment":
-            from .experiments import run_experiment
-
-            command = "vsynth " + " ".join(sys.argv[1:] if argv is None else argv)
-            text = run_experiment(
-                args.name, trials=args.trials, seed=args.seed, out=args.out, refine=args.refine,
-                workers=args.workers, command=command,
-            )  # fmt: skip
-            print(text)
-        elif args.command == "real":
-            from .real import run_real
-
-            print(run_real(args.path, *args.views, t=args.t, planes=args.planes, method=args.method, refine=args.refine,
-                           seed=args.seed, heldout=args.heldout, out=args.out))  # fmt: skip
+        threadpool_limits(1, user_api="blas")  # small matrices: BLAS threads only cost (2.6× measured)
+        args.device = start_warp(getattr(args, "device", None))
+        if args.command == "experiment":
+            _experiment(args, argv)
         else:
-            _synth(args)
-    except VSynthError as exc:
-        print(f"vsynth: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+            COMMANDS[args.command](args)
+
+    return run(body)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import check_homogeneous, check_labels, check_matrix, check_nonsingular, check_segments
+from ._checks import (
+    as_array,
+    as_integer_array,
+    check_homogeneous,
+    check_labels,
+    check_matrix,
+    check_nonsingular,
+    check_segments,
+    describe,
+    is_empty,
+    rescaled,
+)
 from .errors import InvalidInput
 from .frame import Frame
 from .vanishing import intersect_segments
@@ -49,8 +60,12 @@ class Cues:
 def check_cues(n: int, frame: Frame, plane, parallel, vp_i, vp_j, seg_i, seg_j, P_i, P_j) -> Cues:
     """Validate the cues of N correspondences (pixels) and map them into ``frame``.
 
-    Vanishing points absent but segments given: each vanishing point is the intersection of
-    its segments (in the frame)."""
+    An empty cue (None, or an array or list with no element: ``parallel`` (0, 2), ``vp_i``
+    (0, 3), segments (0, L, 2, 2)…) is absent. Vanishing points absent but segments given:
+    each vanishing point is the intersection of its segments (in the frame)."""
+    plane, parallel, vp_i, vp_j, seg_i, seg_j, P_i, P_j = (
+        None if is_empty(v) else v for v in (plane, parallel, vp_i, vp_j, seg_i, seg_j, P_i, P_j)
+    )
     labels = None if plane is None else check_labels(plane, "plane", n)
     pairs = None if parallel is None else _check_pairs(parallel, labels)
     if (seg_i is None) != (seg_j is None):
@@ -82,27 +97,38 @@ def check_cues(n: int, frame: Frame, plane, parallel, vp_i, vp_j, seg_i, seg_j, 
 
 
 def _check_camera(P, name: str) -> np.ndarray:
-    P = check_matrix(P, name, (3, 4))
+    P = rescaled(check_matrix(P, name, (3, 4)))  # a camera's scale does not matter
     check_nonsingular(P[:, :3], f"{name}[:, :3]")
     return P
 
 
 def _segment_sets(segments, name: str) -> list:
-    if isinstance(segments, np.ndarray) and segments.ndim == 4:
+    """V segment sets: a (V, L, 2, 2) array, or a list or tuple of V (L_v, 2, 2) arrays."""
+    if isinstance(segments, np.ndarray) and (segments.ndim == 4 or (segments.ndim == 1 and segments.dtype.kind == "O")):
         segments = list(segments)
+    if not isinstance(segments, (list, tuple)):
+        raise InvalidInput(
+            f"{name}: expected V sets of (L, 2, 2) segments (a (V, L, 2, 2) array or a list of V arrays), "
+            f"got {describe(segments)}"
+        )
     return [check_segments(s, f"{name}[{k}]") for k, s in enumerate(segments)]
 
 
 def _check_pairs(parallel, labels) -> np.ndarray:
-    pairs = np.asarray(parallel)
+    pairs = as_array(parallel, "parallel")
     if pairs.ndim == 1 and pairs.size == 2:
         pairs = pairs[None, :]
-    if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.shape[0] == 0 or pairs.dtype.kind not in "iu":
-        raise InvalidInput(
-            f"parallel: expected (P, 2) integer plane labels, got shape {pairs.shape} dtype {pairs.dtype}"
-        )
+    if pairs.ndim != 2 or pairs.shape[1] != 2:
+        raise InvalidInput(f"parallel: expected (P, 2) pairs of plane labels, got shape {pairs.shape}")
+    pairs = as_integer_array(pairs, "parallel")
     if labels is None:
         raise InvalidInput("parallel: given without plane labels (plane)")
+    if np.any(pairs < 0):
+        row, col = (int(i) for i in np.argwhere(pairs < 0)[0])
+        raise InvalidInput(
+            f"parallel[{row}, {col}]: label {int(pairs[row, col])} is no plane (plane labels are >= 0; -1 marks "
+            "correspondences off the planes)"
+        )
     present = sorted(set(labels[labels >= 0].tolist()))
     for (row, col), label in np.ndenumerate(pairs):
         count = int(np.sum(labels == label))

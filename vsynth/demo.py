@@ -15,13 +15,16 @@ import os
 import numpy as np
 from tqdm import tqdm
 
-from ._io import atomic_path
+from ._checks import check_choice, check_integer, check_positive, check_seed
+from ._io import atomic_path, check_output_dir, staged_outputs
 from .montecarlo import Config, Tally, device_transfer, run_trials
 from .reports import pyplot, save
 from .synthetic import Scene, paper_scene
 
 #: Display order of the A∞ sources.
 DEMO_METHODS = ("ppm", "vp3", "plnvp", "pln")
+#: What the demo writes in its folder.
+DEMO_FILES = ("demo_rmse.csv", "demo_rmse.png")
 
 
 def synthetic_errors(
@@ -56,7 +59,12 @@ def run_demo(
     device=None,
     progress: bool = True,
 ) -> dict[str, Tally]:
-    """Run the demo, print its table, write ``demo_rmse.csv`` and ``demo_rmse.png``."""
+    """Run the demo, print its table, write ``demo_rmse.csv`` and ``demo_rmse.png`` to
+    ``out_dir`` (created if needed; both files appear together, at the end, or neither)."""
+    out_dir = check_output_dir(out_dir, "out", DEMO_FILES)
+    trials = check_integer(trials, "trials", low=1, what="integer count")
+    sigma, seed = check_positive(sigma, "sigma", "pixels"), check_seed(seed)
+    motion = check_choice(motion, "motion", ("closed", "correspondences"))
     t = np.linspace(0.0, 1.0, 11)
     scene = paper_scene()
     errors = synthetic_errors(
@@ -70,16 +78,15 @@ def run_demo(
         device=device,
         progress=progress,
     )
+    with staged_outputs(out_dir) as stage:
+        write_csv(stage(DEMO_FILES[0]), t, errors, sigma)
+        plot_rmse(stage(DEMO_FILES[1]), t, errors, f"Paper scene, σ = {sigma:g} px, {trials} trials, D {motion}")
     print(
         f"Paper scene (Sec. 6.1), σ = {sigma:g} px, {trials} trials, seed {seed}, D {motion}: RMSE of the "
         f"{len(scene.object_index)} object points (px)"
     )
     print(format_table(t, errors))
-    os.makedirs(out_dir, exist_ok=True)
-    csv_path = os.path.join(out_dir, "demo_rmse.csv")
-    png_path = os.path.join(out_dir, "demo_rmse.png")
-    write_csv(csv_path, t, errors, sigma)
-    plot_rmse(png_path, t, errors, f"Paper scene, σ = {sigma:g} px, {trials} trials, D {motion}")
+    csv_path, png_path = (os.path.join(out_dir, name) for name in DEMO_FILES)
     print(f"wrote {csv_path} and {png_path}")
     return errors
 

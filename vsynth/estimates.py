@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import check_correspondences, check_positive
+from ._checks import check_correspondences, check_flag, check_positive, check_seed
 from .conventions import apply_homography
 from .cues import Cues
 from .errors import DegenerateConfiguration, InvalidInput
@@ -88,13 +88,14 @@ def estimate_epipolar(x_i, x_j, *, refine: bool = False, threshold: float | None
         generator is advanced, as by any robust fit).
     """
     x_i, x_j = check_correspondences(x_i, x_j, min_n=8)
+    refine, seed = check_flag(refine, "refine"), check_seed(seed)
     if threshold is not None:
         threshold = check_positive(threshold, "threshold", "pixels")
     if rng is not None and not isinstance(rng, np.random.Generator):
         raise InvalidInput(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
     frame = Frame.of(x_i, x_j)
-    rng = np.random.default_rng(int(seed)) if rng is None else rng
-    return epipolar_fit(frame, frame.points(x_i), frame.points(x_j), bool(refine), threshold, rng)
+    rng = np.random.default_rng(seed) if rng is None else rng
+    return epipolar_fit(frame, frame.points(x_i), frame.points(x_j), refine, threshold, rng)
 
 
 def epipolar_fit(frame: Frame, p_i, p_j, refine: bool, threshold: float | None, rng) -> EpipolarFit:

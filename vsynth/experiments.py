@@ -26,15 +26,17 @@ With ``refine`` every experiment also runs the refined pipeline on the same obse
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import time
-from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 
 import numpy as np
 from tqdm import tqdm
 
-from ._io import atomic_path
+from ._checks import check_flag, check_integer, check_seed
+from ._io import check_output_dir, staged_outputs
 from .errors import InvalidInput
 from .montecarlo import Config, Tally, run_trials
 from .pipeline import ViewSynthesis
@@ -58,10 +60,12 @@ def spec_trials(spec: Spec, configs, level_index: int, trials: range, seed: int)
     return run_trials(scene, observations(), configs, spec.t, all_references=spec.all_references)
 
 
-def _worker_init() -> None:
+def _worker_init(pool_worker: bool = True) -> None:
     import warp as wp
     from threadpoolctl import threadpool_limits
 
+    if pool_worker:  # Ctrl-C reaches the whole process group: the parent alone handles it (it
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # terminates the pool), no worker traceback
     wp.config.log_level = wp.LOG_WARNING
     threadpool_limits(1, user_api="blas")
 
@@ -72,7 +76,10 @@ def _chunk(args):
 
 
 def monte_carlo(spec: Spec, configs, trials: int, seed: int, workers: int | None = None, progress: bool = True) -> dict:
-    """Tallies[config][level_index] over ``trials`` trials per level, on ``workers`` processes."""
+    """Tallies[config][level_index] over ``trials`` trials per level, on ``workers`` processes.
+
+    Interrupted (any exception, SIGINT and SIGTERM included), the worker processes are
+    terminated at once."""
     workers = workers or os.cpu_count() or 1
     chunk = max(1, min(25, trials // (2 * workers) or 1))
     tasks = [
@@ -81,27 +88,27 @@ def monte_carlo(spec: Spec, configs, trials: int, seed: int, workers: int | None
         for s in range(0, trials, chunk)
     ]
     out = {c: [Tally.zeros(len(spec.t)) for _ in spec.levels] for c in configs}
-    bar = tqdm(total=trials * len(spec.levels), desc=spec.name, unit="trial", disable=not progress)
-    if workers == 1:
-        _worker_init()
-        results = map(_chunk, tasks)
-    else:
-        pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init)
-        results = pool.map(_chunk, tasks)
-    try:
+    with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(tqdm(total=trials * len(spec.levels), desc=spec.name, unit="trial",
+                                       disable=not progress, leave=False))  # fmt: skip
+        if workers == 1:
+            _worker_init(pool_worker=False)
+            results = map(_chunk, tasks)
+        else:
+            pool = get_context("spawn").Pool(workers, initializer=_worker_init)
+            stack.callback(pool.join)
+            stack.callback(pool.terminate)  # runs first: no worker outlives the run, however it ends
+            results = pool.imap(_chunk, tasks)
         for task, (li, tallies) in zip(tasks, results):
             for c, tally in tallies.items():
                 out[c][li].add(tally)
             bar.update(task[4] - task[3])
-    finally:
-        bar.close()
-        if workers != 1:
-            pool.shutdown(cancel_futures=True)
     return out
 
 
-def run_fig9(out: str, seed: int, refine: bool) -> str:
-    """Nine virtual views, ground truth vs synthesis at σ = 1, 2, 3 px (pln, D closed form)."""
+def run_fig9(path: str, seed: int, refine: bool) -> str:
+    """Nine virtual views, ground truth vs synthesis at σ = 1, 2, 3 px (pln, D closed form),
+    drawn to the PNG ``path``."""
     plt = pyplot()
     scene = paper_scene()
     t = np.linspace(0, 1, 9)
@@ -137,7 +144,7 @@ def run_fig9(out: str, seed: int, refine: bool) -> str:
                 ax.set_ylabel(name, fontsize=9)
     fig.suptitle("Fig. 9: virtual views (pln, D closed form); grey: ground truth", fontsize=11)
     fig.tight_layout()
-    save(fig, os.path.join(out, "fig9.png"))
+    save(fig, path)
     return "RMSE of all 411 points per view (px), one realisation per row:\n\n" + "\n".join(table) + "\n"
 
 
@@ -145,29 +152,38 @@ def run_experiment(name: str, *, trials: int = 1000, seed: int = 0, out: str = "
                    workers: int | None = None, progress: bool = True, command: str = "") -> str:  # fmt: skip
     """Run one experiment, write ``<name>.csv``, ``<name>.png`` and ``<name>.md`` to ``out``;
     return the markdown summary."""
-    if name not in EXPERIMENTS:
+    if not isinstance(name, str) or name not in EXPERIMENTS:
         raise InvalidInput(f"experiment: expected one of {EXPERIMENTS}, got {name!r}")
-    if trials < 1:
-        raise InvalidInput(f"trials: expected a positive count, got {trials}")
-    os.makedirs(out, exist_ok=True)
+    trials = check_integer(trials, "trials", low=1, what="integer count")
+    seed, refine = check_seed(seed), check_flag(refine, "refine")
+    if workers is not None:
+        workers = check_integer(workers, "workers", low=1, what="integer count")
+    out = check_output_dir(out, "out", _outputs(name))
     command = command or f"vsynth experiment {name} --trials {trials} --seed {seed}" + (" --refine" if refine else "")
     started = time.perf_counter()
-    if name == "fig9":
-        text = f"# Fig. 9: virtual views\n\nCommand: `{command}`.\n\n" + run_fig9(out, seed, refine)
-    else:
-        spec = SPECS[name]
-        configs = list(spec.configs)
-        if refine or spec.always_refined:
-            configs += [Config(c.method, c.motion, True) for c in spec.configs]
-        tallies = monte_carlo(spec, configs, trials, seed, workers, progress)
-        write_csv(os.path.join(out, f"{name}.csv"), spec, tallies)
-        if name == "fig6":
-            plot_fig6(os.path.join(out, "fig6.png"), os.path.join(out, "fig6_curves.png"), spec, tallies, refine)
+    with staged_outputs(out) as stage:
+        if name == "fig9":
+            text = f"# Fig. 9: virtual views\n\nCommand: `{command}`.\n\n" + run_fig9(stage("fig9.png"), seed, refine)
         else:
-            plot_levels(os.path.join(out, f"{name}.png"), spec, tallies)
-        seconds = time.perf_counter() - started
-        text = summary(spec, tallies, command=command, trials=trials, seed=seed, seconds=seconds,
-                       refine=refine or spec.always_refined)  # fmt: skip
-    with atomic_path(os.path.join(out, f"{name}.md")) as tmp, open(tmp, "w") as f:
-        f.write(text)
+            spec = SPECS[name]
+            configs = list(spec.configs)
+            if refine or spec.always_refined:
+                configs += [Config(c.method, c.motion, True) for c in spec.configs]
+            tallies = monte_carlo(spec, configs, trials, seed, workers, progress)
+            write_csv(stage(f"{name}.csv"), spec, tallies)
+            if name == "fig6":
+                plot_fig6(stage("fig6.png"), stage("fig6_curves.png"), spec, tallies, refine)
+            else:
+                plot_levels(stage(f"{name}.png"), spec, tallies)
+            seconds = time.perf_counter() - started
+            text = summary(spec, tallies, command=command, trials=trials, seed=seed, seconds=seconds,
+                           refine=refine or spec.always_refined)  # fmt: skip
+        with open(stage(f"{name}.md"), "w") as f:
+            f.write(text)
     return text
+
+
+def _outputs(name: str) -> tuple[str, ...]:
+    """The files an experiment writes in its folder."""
+    figures = ("fig6.png", "fig6_curves.png") if name == "fig6" else (f"{name}.png",)
+    return (*(() if name == "fig9" else (f"{name}.csv",)), *figures, f"{name}.md")

@@ -31,7 +31,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dense
-from ._checks import check_correspondences, check_index, check_positive
+from ._checks import (
+    check_choice,
+    check_correspondences,
+    check_flag,
+    check_index,
+    check_positive,
+    check_seed,
+    describe,
+)
 from ._guards import require_off_epipole
 from .cues import check_cues
 from .errors import InvalidInput, VSynthError
@@ -168,18 +176,19 @@ class ViewSynthesis:
         sharing F, the corrections and the plane homographies. Returns, per configuration,
         a :class:`ViewSynthesis` or the :class:`~vsynth.errors.VSynthError` it raised (input
         errors common to all configurations are raised)."""
+        configurations = _check_configurations(configurations)
         x_i, x_j = check_correspondences(x_i, x_j, min_n=8)
-        if homography not in HOMOGRAPHIES:
-            raise InvalidInput(f"homography: expected one of {HOMOGRAPHIES}, got {homography!r}")
+        homography = check_choice(homography, "homography", HOMOGRAPHIES)
+        refine, seed = check_flag(refine, "refine"), check_seed(seed)
         if threshold is not None:
             threshold = check_positive(threshold, "threshold", "pixels")
         frame = Frame.of(x_i, x_j)
         cues = check_cues(len(x_i), frame, plane, parallel, vp_i, vp_j, vp_segments_i, vp_segments_j, P_i, P_j)
         if epipolar is None:
-            rng = np.random.default_rng(int(seed))
-            epipolar = epipolar_fit(frame, frame.points(x_i), frame.points(x_j), bool(refine), threshold, rng)
+            rng = np.random.default_rng(seed)
+            epipolar = epipolar_fit(frame, frame.points(x_i), frame.points(x_j), refine, threshold, rng)
         else:
-            _check_epipolar(epipolar, frame, len(x_i), bool(refine), threshold)
+            _check_epipolar(epipolar, frame, len(x_i), refine, threshold)
         est = Estimates(frame, cues, epipolar, PlaneHomographies(epipolar, cues.plane, homography, seed))
         infinite: dict = {}  # A∞ per (method, reference) algebraic, per method refined
         results = []
@@ -227,6 +236,22 @@ class ViewSynthesis:
         return x_i, x_j
 
 
+def _check_configurations(configurations) -> list:
+    """A non-empty sequence of ``(method, motion, reference)`` triples (each value checked
+    when its configuration is built)."""
+    if isinstance(configurations, (str, bytes, dict)) or not hasattr(configurations, "__iter__"):
+        raise InvalidInput(
+            f"configurations: expected a sequence of (method, motion, reference) triples, got {describe(configurations)}"
+        )
+    items = list(configurations)
+    if not items:
+        raise InvalidInput("configurations: expected at least one (method, motion, reference) triple, got none")
+    for k, c in enumerate(items):
+        if not isinstance(c, (tuple, list)) or len(c) != 3:
+            raise InvalidInput(f"configurations[{k}]: expected a (method, motion, reference) triple, got {describe(c)}")
+    return [tuple(c) for c in items]
+
+
 def _check_epipolar(epipolar, frame: Frame, n: int, refine: bool, threshold) -> None:
     if not isinstance(epipolar, EpipolarFit):
         raise InvalidInput(f"epipolar: expected an EpipolarFit (vsynth.estimates), got {type(epipolar).__name__}")
@@ -252,8 +277,7 @@ def _infinite_homography(est: Estimates, source: Source, ref: int, cache: dict):
 
 
 def _build(est: Estimates, x_i, x_j, method, motion, reference, cache: dict) -> ViewSynthesis:
-    if motion not in MOTIONS:
-        raise InvalidInput(f"motion: expected one of {MOTIONS}, got {motion!r}")
+    motion = check_choice(motion, "motion", MOTIONS)
     epi, f = est.epipolar, est.frame
     source = source_for(method, est.cues)
     ref = _reference(reference, len(x_i), est.cues.plane, source.planes(est.cues), epi.x_j, epi.e_ji, epi.inliers)

@@ -19,14 +19,15 @@
 from __future__ import annotations
 
 import itertools
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._checks import check_choice, check_flag, check_real, check_seed
+from ._io import check_output_dir, staged_outputs
 from .conventions import homogeneous, normalizing_similarity
 from .datasets import VGGSet
-from .errors import DegenerateConfiguration, InvalidInput, NotParallel, VSynthError
+from .errors import DegenerateConfiguration, NotParallel, VSynthError
 from .estimates import estimate_epipolar
 from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_planes, pencil_residual
 from .parallel import MAX_NORMAL_ANGLE_DEG, MAX_VANISHING_LINE_SINE, normal_angle_deg, parallel_pairs
@@ -146,10 +147,11 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     """Run and evaluate the pipeline on views a, b of the set at ``path``.
 
     Returns the evaluation and what a figure needs (points, labels, transfers)."""
-    if planes not in ("3d", "auto"):
-        raise InvalidInput(f"planes: expected '3d' or 'auto', got {planes!r}")
-    if method not in ("pln", "plnvp", "ppm"):
-        raise InvalidInput(f"method: expected pln, plnvp or ppm, got {method!r}")
+    planes, method = (
+        check_choice(planes, "planes", ("3d", "auto")),
+        check_choice(method, "method", ("pln", "plnvp", "ppm")),
+    )
+    t, refine, seed = check_real(t, "t"), check_flag(refine, "refine"), check_seed(seed)
     data = VGGSet(path)
     ia, ib = data.index(a), data.index(b)
     a, b = data.views[ia], data.views[ib]
@@ -223,8 +225,9 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
         ik = data.index(k)
         C_a, C_b, C_k = data.centre(a), data.centre(b), data.centre(data.views[ik])
         tk = float((C_k - C_a) @ (C_b - C_a) / ((C_b - C_a) @ (C_b - C_a)))  # where C_k lies along the path
-        seen = data.corner_table[ids, ik] >= 0
-        observed = data.corners(data.views[ik])[data.corner_table[ids[seen], ik]]
+        corner_ids = data.corner_ids(data.views[ik])[ids]
+        seen = corner_ids >= 0
+        observed = data.corners(data.views[ik])[corner_ids[seen]]
         error = lambda x, observed=observed: _stats(np.linalg.norm(x - observed, axis=1))  # noqa: E731
         ideal = error(ground_truth(P_a, P_b, X[seen], [tk])[0])  # the ideal camera on the path, Eq. 22
         with_cameras = error(floor.transfer(tk, dtype=np.float64)[0][seen])
@@ -331,11 +334,13 @@ def plot_pair(path: str, ev: Evaluation, fig_data: dict, dpi: int = 110) -> None
 def run_real(
     path: str, a: str, b: str, *, t: float, planes: str, method: str, refine: bool, seed: int, heldout, out: str | None
 ) -> str:
+    if out is not None:
+        out = check_output_dir(out, "out")
     ev, fig = evaluate_pair(path, a, b, t=t, planes=planes, method=method, refine=refine, seed=seed, heldout=heldout)
     text = format_evaluation(ev)
-    if out:
-        os.makedirs(out, exist_ok=True)
-        plot_pair(os.path.join(out, f"{ev.set_name}_{ev.views[0]}-{ev.views[1]}_{method}_{planes}.png"), ev, fig)
+    if out is not None:
+        with staged_outputs(out) as stage:
+            plot_pair(stage(f"{ev.set_name}_{ev.views[0]}-{ev.views[1]}_{method}_{planes}.png"), ev, fig)
     return text
 
 

@@ -18,17 +18,20 @@ vp_segments_i, vp_segments_j
 OUT.npz keys: ``t`` (K,), ``x_t`` (K, N, 2), ``mu`` (N,), ``A_inf`` (3, 3), ``M`` (4, 4),
 ``F`` (3, 3), ``e_ij``, ``e_ji``, ``epipole`` (3,), ``reference`` (), ``method`` and
 ``motion`` (strings), ``inliers`` (N,) bool (inliers of F; all True without ``--refine``).
+
+Every array of SCENE.npz holds real numbers (integers or floating point); an optional key
+whose array is empty is absent.
 """
 
 from __future__ import annotations
 
 import os
-import zipfile
 
 import numpy as np
 
 from ._io import atomic_path
-from .errors import InvalidInput
+from .errors import DegenerateConfiguration, InvalidInput
+from .npzfile import read_npz
 
 SCENE_KEYS = (
     "x_i",
@@ -46,29 +49,44 @@ SCENE_KEYS = (
 REQUIRED_KEYS = ("x_i", "x_j")
 
 
+#: Optional keys whose empty array (no element) means "absent".
+OPTIONAL_KEYS = tuple(k for k in SCENE_KEYS if k not in REQUIRED_KEYS)
+#: The most one SCENE.npz member may declare (bytes).
+MAX_MEMBER_BYTES = 1 << 32
+
+
 def load_scene(path: str) -> dict:
-    """Read SCENE.npz into keyword arguments of :meth:`vsynth.ViewSynthesis.fit` (unchecked
-    values; ``fit`` validates them and names the key in its errors)."""
-    name = os.path.basename(path)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
-    except FileNotFoundError:
-        raise InvalidInput(f"{path}: no such file") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise InvalidInput(f"{path}: not a readable .npz file without pickled objects ({exc})") from None
+    """Read SCENE.npz into keyword arguments of :meth:`vsynth.ViewSynthesis.fit`.
+
+    The file is read by :func:`vsynth.npzfile.read_npz` (real-number members only, each
+    header checked against the bytes it holds before its data is read). Unknown keys and
+    missing required keys are refused; an empty optional array is dropped (absent); the
+    ``reference`` becomes an int. ``fit`` validates the values and names the key in its
+    errors."""
+    name = os.path.basename(path) or path
+    arrays = read_npz(path, max_bytes=MAX_MEMBER_BYTES)
     unknown = sorted(set(arrays) - set(SCENE_KEYS))
     if unknown:
         raise InvalidInput(f"{name}: unknown key(s) {unknown}; expected some of {list(SCENE_KEYS)}")
     for key in REQUIRED_KEYS:
         if key not in arrays:
             raise InvalidInput(f"{name}: missing key '{key}'")
+    arrays = {k: v for k, v in arrays.items() if k in REQUIRED_KEYS or v.size > 0}
     if "reference" in arrays:
         ref = arrays["reference"]
         if ref.shape not in ((), (1,)) or ref.dtype.kind not in "iu":
             raise InvalidInput(f"reference: expected one integer index, got shape {ref.shape} dtype {ref.dtype}")
         arrays["reference"] = int(ref.reshape(()))
     return arrays
+
+
+def require_finite_outputs(arrays: dict) -> None:
+    """DegenerateConfiguration naming the first output array holding a NaN or inf (nothing
+    non-finite is ever written)."""
+    for key, a in arrays.items():
+        a = np.asarray(a)
+        if a.dtype.kind in "fc" and not np.isfinite(a).all():
+            raise DegenerateConfiguration(f"{key}: the result is not finite (the input does not determine it)")
 
 
 def save_atomically(path: str, **arrays) -> None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import describe
 from .cues import Cues
 from .errors import DegenerateConfiguration, InvalidInput, NotParallel
 from .estimates import Estimates
@@ -129,8 +130,8 @@ def source_for(method: str | None, cues: Cues) -> Source:
                 "vanishing point, or three vanishing points)"
             )
         return available[0]
-    if method not in SOURCES:
-        raise InvalidInput(f"method: expected one of {METHODS}, got {method!r}")
+    if not isinstance(method, str) or method not in SOURCES:
+        raise InvalidInput(f"method: expected one of {METHODS} or None, got {describe(method)}")
     source = SOURCES[method]
     if not source.available(cues):
         raise InvalidInput(f"method: {method!r} needs cues that were not given ({source.needs})")
