@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import TRANSFER_TOL
 
 from vsynth import InvalidInput
 from vsynth.cues import check_cues
@@ -37,3 +38,49 @@ def test_choosing_a_source(paper):
         source_for("pln", one_pair)
     with pytest.raises(InvalidInput, match="method: expected one of"):
         source_for("best", one_pair)
+
+
+def _minimal_cues(obs, method: str, form: str) -> dict:
+    """The cues ``method`` needs and nothing else; ``form``: vanishing points as points
+    (``vp``) or as the segments meeting in them (``segments``)."""
+    if form == "vp":
+        vanishing = dict(vp_i=obs.vp_i, vp_j=obs.vp_j)
+    else:  # SCENE.npz holds (V, L, 2, 2): the same number of segments per vanishing point
+        L = min(len(s) for s in obs.segments_i)
+        vanishing = {f"vp_segments_{v}": np.array([s[:L] for s in segs])
+                     for v, segs in (("i", obs.segments_i), ("j", obs.segments_j))}  # fmt: skip
+    return {
+        "ppm": dict(P_i=obs.P_i, P_j=obs.P_j),
+        "pln": dict(plane=obs.plane, parallel=obs.parallel),
+        "plnvp": dict(plane=obs.plane, parallel=obs.parallel[:1], **vanishing),
+        "vp3": vanishing,
+    }[method]
+
+
+MINIMAL = [(m, f) for m in METHODS for f in (("vp", "segments") if m in ("plnvp", "vp3") else ("-",))]
+
+
+@pytest.mark.parametrize("refine", [False, True], ids=["algebraic", "refine"])
+@pytest.mark.parametrize(("method", "form"), MINIMAL)
+def test_every_source_fits_from_only_the_cues_it_needs(tmp_path, paper, method, form, refine):
+    """Issue 13, item 5: every source × {algebraic, refine} on a noise-free scene carrying only
+    its own cues, through the API and through ``vsynth synth`` (vp3 + refine once crashed on
+    the absent parallel pairs). Tolerance: TRANSFER_TOL[float64]; worst error seen 2.8e-11 px
+    algebraic (vp3 from segments), 3.9e-12 px refined."""
+    from vsynth import ViewSynthesis
+    from vsynth.cli import main
+
+    obs = paper.observe(0.0)
+    cues = _minimal_cues(obs, method, form)
+    options = dict(refine=True, seed=0) if refine else {}
+    vs = ViewSynthesis.fit(obs.x_i, obs.x_j, method=method, **options, **cues)
+    t = np.array([0.0, 0.5, 1.0])
+    truth = paper.ground_truth(t)
+    assert vs.method == method and vs.refine == refine
+    assert np.abs(vs.transfer(t, dtype=np.float64) - truth).max() < TRANSFER_TOL[np.float64]
+    np.savez(tmp_path / "scene.npz", x_i=obs.x_i, x_j=obs.x_j, **cues)
+    out = tmp_path / "out.npz"
+    argv = ["synth", str(tmp_path / "scene.npz"), "-t", "0", "0.5", "1", "-o", str(out), "--dtype", "float64"]
+    assert main(argv + (["--refine"] if refine else [])) == 0
+    with np.load(out) as r:
+        assert str(r["method"]) == method and np.abs(r["x_t"] - truth).max() < TRANSFER_TOL[np.float64]
