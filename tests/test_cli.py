@@ -5,19 +5,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import TIMES
+from conftest import TIMES, write_scene
 
 from vsynth.cli import main
-
-
-def write_scene(path, obs, drop=(), **changes):
-    arrays = dict(x_i=obs.x_i, x_j=obs.x_j, plane=obs.plane, parallel=obs.parallel, vp_i=obs.vp_i, vp_j=obs.vp_j,
-                  reference=np.int64(obs.reference), P_i=obs.P_i, P_j=obs.P_j)  # fmt: skip
-    arrays.update(changes)
-    for key in drop:
-        del arrays[key]
-    np.savez(path, **arrays)
-    return str(path)
 
 
 @pytest.mark.parametrize("method", ["ppm", "vp3", "plnvp", "pln"])

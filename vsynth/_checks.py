@@ -261,7 +261,7 @@ def as_integer_array(value, name: str) -> np.ndarray:
         whole[whole] = a[whole] == np.round(a[whole])
         if not whole.all():
             bad = tuple(int(i) for i in np.argwhere(~whole)[0])
-            raise InvalidInput(f"{name}: expected integers, got {a[bad]!r} at index {bad}")
+            raise InvalidInput(f"{name}: expected integers, got {float(a[bad]):.6g} at index {bad}")
     return a.astype(np.int64, copy=False)
 
 

@@ -83,6 +83,8 @@ def _member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, kinds: s
                 RecursionError,
             ) as exc:
                 raise InvalidInput(f"{name}: not a valid .npy member ({_short(exc)})") from None
+            if any(not isinstance(d, int) or d < 0 for d in shape):
+                raise InvalidInput(f"{name}: not a valid .npy member (shape {shape} has a negative dimension)")
             if dtype.kind not in kinds or dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None:
                 raise InvalidInput(f"{name}: expected {_describe(kinds)}, got {_KIND_NAMES.get(dtype.kind, dtype.str)}")
             count = int(np.prod(shape, dtype=object))
