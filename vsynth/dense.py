@@ -30,7 +30,7 @@ import numpy as np
 import warp as wp
 
 from . import twins
-from ._checks import check_matrix, check_points, check_times
+from ._checks import as_array, check_matrix, check_points, check_times
 from ._layout import points, views
 from .errors import DegenerateConfiguration, InvalidInput
 from .motion import transfer_matrices
@@ -86,9 +86,7 @@ def _same_kind(named: dict) -> bool:
 def _host(value, name: str, shape: tuple) -> np.ndarray:
     """``value`` as a C-contiguous float32/float64 NumPy array of ``shape`` (-1: any size),
     without a copy when it already is one. Values are not inspected here."""
-    a = np.asarray(value)
-    if a.dtype.kind not in "iuf":
-        raise InvalidInput(f"{name}: expected real numbers (integer or floating), got dtype {a.dtype}")
+    a = as_array(value, name)  # real numbers only; ragged or odd sequences refused by name
     if a.ndim != len(shape) or any(s not in (-1, d) for s, d in zip(shape, a.shape)):
         want = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
         raise InvalidInput(f"{name}: expected shape {want}, got {a.shape}")

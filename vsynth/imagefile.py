@@ -38,7 +38,8 @@ def read_image(path: str, name: str | None = None, *, grey: bool = False) -> np.
     if not os.path.isfile(path):
         raise InvalidInput(f"{name}: {'is a directory' if os.path.isdir(path) else 'no such file'}, not an image")
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(path) as img:
                 w, h = img.size
@@ -50,6 +51,9 @@ def read_image(path: str, name: str | None = None, *, grey: bool = False) -> np.
                     raise InvalidInput(f"{name}: unsupported image mode {img.mode!r}")
                 img.load()  # decode everything now: a truncated file fails here
                 converted = _convert(img, grey)
+        truncated = [w for w in caught if "runcated" in str(w.message)]
+        if truncated:  # Pillow decoded what was there and warned (TIFF): a partial image is no image
+            raise InvalidInput(f"{name}: truncated or corrupt image ({_short(truncated[0].message)})")
     except InvalidInput:
         raise
     except (UnidentifiedImageError, Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:

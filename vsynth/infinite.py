@@ -94,7 +94,7 @@ def solve_vp3(vp_i: np.ndarray, vp_j: np.ndarray, e_ij: np.ndarray, e_ji: np.nda
             "vp_i, vp_j: the vanishing points and the epipole do not determine A∞ "
             "(three of them are collinear, e.g. the three directions are coplanar)"
         ) from None
-    return _unit_determinant_checked(A, "vanishing points")
+    return _unit_determinant_checked(A, "vp_i, vp_j")
 
 
 def normalized_plane_homography(A_pi, e_ji, x0_i, x0_j) -> np.ndarray:
@@ -161,7 +161,7 @@ def solve_plnvp(A_pi, A_omega, e, x0_i, x0_j, vp_i, vp_j, min_sine: float = MIN_
     _, _, vt = np.linalg.svd(B / scale)
     X, Y = vt[-1] / scale
     A = X * A1 + Y * G  # Eq. 37 up to the scale k of Eq. 38
-    return _unit_determinant_checked(A, "plane pair and vanishing point")
+    return _unit_determinant_checked(A, "vp_i, vp_j (with the parallel pair)")
 
 
 def infinite_homography_from_parallel_planes(
@@ -191,15 +191,16 @@ def infinite_homography_from_parallel_planes(
     return f.homography_to_pixels(solve_pln(((H[0], H[1]), (H[2], H[3])), e, x0_i, x0_j, max_residual))
 
 
-def solve_pln(pairs, e, x0_i, x0_j, max_residual: float = MAX_PENCIL_RESIDUAL) -> np.ndarray:
-    """Worker of :func:`infinite_homography_from_parallel_planes` (conditioned coordinates)."""
-    A, residual = pencils_meeting(pairs, e, x0_i, x0_j)
+def solve_pln(pairs, e, x0_i, x0_j, max_residual: float = MAX_PENCIL_RESIDUAL, name: str = "pairs") -> np.ndarray:
+    """Worker of :func:`infinite_homography_from_parallel_planes` (conditioned coordinates);
+    ``name``: what the errors call the pairs (the pipeline's are the rows of ``parallel``)."""
+    A, residual = pencils_meeting(pairs, e, x0_i, x0_j, name)
     if residual > max_residual:
         raise DegenerateConfiguration(
-            f"pairs: the two pencils of plane homographies do not meet in one A∞ (relative residual "
+            f"{name}: the two pencils of plane homographies do not meet in one A∞ (relative residual "
             f"{residual:.2e} > {max_residual:g} of the Sec. 5.2.2 system): a pair labelled parallel is not parallel"
         )
-    return _unit_determinant_checked(A, "two parallel pairs")
+    return _unit_determinant_checked(A, name)
 
 
 def pencil_residual(pairs, e_ji, x0_i, x0_j, *, frame=None) -> float:
@@ -209,14 +210,14 @@ def pencil_residual(pairs, e_ji, x0_i, x0_j, *, frame=None) -> float:
     return pencils_meeting(((H[0], H[1]), (H[2], H[3])), e, x0_i, x0_j)[1]
 
 
-def pencils_meeting(pairs, e, x0_i, x0_j) -> tuple[np.ndarray, float]:
+def pencils_meeting(pairs, e, x0_i, x0_j, name: str = "pairs") -> tuple[np.ndarray, float]:
     """Worker: least-squares meeting point of the two pencils (Eqs. 37, 40-42), κ A∞, and the
     relative residual of the system (conditioned coordinates)."""
     (A_pi, A_omega), (A_pi2, A_omega2) = pairs
     A1, A2 = (normalized_plane_homography(A, e, x0_i, x0_j) for A in (A_pi, A_omega))
     B1, B2 = (normalized_plane_homography(A, e, x0_i, x0_j) for A in (A_pi2, A_omega2))
-    G = _pencil_direction(A1, A2, e, "pairs[0]")  # P Δ = ē dᵀ, Eq. 37
-    _pencil_direction(B1, B2, e, "pairs[1]")  # P Δ' = ē d'ᵀ, Eq. 40 (checked, used through d')
+    G = _pencil_direction(A1, A2, e, f"{name}[0]")  # P Δ = ē dᵀ, Eq. 37
+    _pencil_direction(B1, B2, e, f"{name}[1]")  # P Δ' = ē d'ᵀ, Eq. 40 (checked, used through d')
     ee = e @ e
     d, d2 = e @ (A1 - A2) / ee, e @ (B1 - B2) / ee
     rhs = e @ (A1 - B1) / ee  # A1 + u P Δ = B1 + u' P Δ'  ⇒  −u d + u' d' = eᵀ(A1 − B1)/‖ē‖²
@@ -225,7 +226,7 @@ def pencils_meeting(pairs, e, x0_i, x0_j) -> tuple[np.ndarray, float]:
     s = np.linalg.svd(unit, compute_uv=False)
     if s[1] < 1e-6:
         raise DegenerateConfiguration(
-            "pairs: the two parallel pairs have the same vanishing line (all four planes parallel); they do not fix A∞"
+            f"{name}: the two parallel pairs have the same vanishing line (all four planes parallel); they do not fix A∞"
         )
     (u, u2), *_ = np.linalg.lstsq(system, rhs, rcond=None)
     residual = np.linalg.norm(system @ [u, u2] - rhs) / max(np.linalg.norm(rhs), 1e-300)

@@ -240,8 +240,12 @@ def powers(M: np.ndarray, t: np.ndarray) -> np.ndarray:
     # evens out pixel-scale entries (10³) against projective ones (10⁻⁴).
     B, (d, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
     L = principal_logarithm(B)
-    with _BLAS.limit(limits=1, user_api="blas"):
-        return d[:, None] * scipy.linalg.expm(t[:, None, None] * L) / d
+    with _BLAS.limit(limits=1, user_api="blas"), np.errstate(over="ignore", invalid="ignore"):
+        P = d[:, None] * scipy.linalg.expm(t[:, None, None] * L) / d
+    bad = ~np.isfinite(P).all(axis=(1, 2))
+    if bad.any():  # |t| so large that M^t overflows float64
+        raise InvalidInput(f"t: M^t overflows at t = {t[np.argmax(bad)]:g} (too far beyond the two views)")
+    return P
 
 
 def transfer_matrices(M, t) -> np.ndarray:

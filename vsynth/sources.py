@@ -101,7 +101,7 @@ def _solve_pln(est: Estimates, ref: int):
     x0_i, x0_j = _reference_point(est, ref)
     pairs = [tuple(est.planes.homography(k) for k in pair) for pair in _pairs(est.cues, 2)]
     max_residual = np.inf if est.refined else MAX_PENCIL_RESIDUAL  # refined: the fit of every plane decides
-    return solve_pln(pairs, est.epipolar.e_ji, x0_i, x0_j, max_residual), None
+    return solve_pln(pairs, est.epipolar.e_ji, x0_i, x0_j, max_residual, name="parallel"), None
 
 
 SOURCES: dict[str, Source] = {
