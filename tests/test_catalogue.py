@@ -832,3 +832,28 @@ def test_output_paths_are_checked_before_any_work(tmp_path, paper, monkeypatch, 
     assert main(["experiment", "fig6", "--out", scene]) == 2
     assert main(["real", str(tmp_path), "--views", "0", "1", "--out", scene]) == 2
     assert len(capsys.readouterr().err.splitlines()) == 4
+
+
+def test_a_progress_bar_leaves_one_line(tmp_path, monkeypatch, capsys):
+    """stderr class: the demo's progress bar (drawn only on a terminal, erased when it closes)
+    is not left above the error line. Here stderr claims to be a terminal and the figure fails
+    after the trials: what remains on the terminal is the bar erased by its carriage returns,
+    then exactly one line."""
+    import sys
+
+    import vsynth.demo
+
+    def failing_plot(*args, **kwargs):
+        raise InvalidInput("out: the figure could not be drawn")
+
+    monkeypatch.setattr(vsynth.demo, "plot_rmse", failing_plot)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(["demo", "--trials", "2", "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert "trial" in err  # the bar was drawn
+    assert err.count("\n") == 1 and err.endswith("\n")
+    assert err.rstrip("\n").split("\r")[-1] == "vsynth: error: out: the figure could not be drawn"
+    assert not (tmp_path / "d").exists()
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    assert main(["demo", "--trials", "2", "--out", str(tmp_path / "d")]) == 2
+    assert capsys.readouterr().err == "vsynth: error: out: the figure could not be drawn\n"
