@@ -428,6 +428,12 @@ REAL_CASES = [
         "real_lines_short_rows", r"2D/s\.000\.lines: expected at least 4 numbers", _write("2D/s.000.lines", "1 2 3\n")
     ),  # fmt: skip
     real_case("real_unknown_view", r"views: '007' is not a view", views=("0", "7")),
+    Case(
+        "real_unknown_heldout",
+        "real",
+        lambda tmp, obs: _real(tmp, "--heldout", "1", "5"),
+        pattern=r"heldout: '005' is not a view",
+    ),  # fmt: skip
 ]
 
 DTYPE_CASES = [

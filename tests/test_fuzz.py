@@ -141,6 +141,27 @@ def test_fit_with_one_wild_argument(argument, value, refine):
     assert np.isfinite(vs.M).all() and np.isfinite(vs.mu).all()
 
 
+@fuzz_settings(100)
+@given(
+    configurations=st.one_of(
+        wild_value(), st.lists(st.one_of(wild_value(), st.tuples(wild_value(), wild_value(), wild_value())), max_size=3)
+    )
+)
+def test_fit_many_with_wild_configurations(configurations):
+    from vsynth import ViewSynthesis
+
+    arrays = {k: v for k, v in bases()[0][1].items() if k != "reference"}
+    try:
+        results = ViewSynthesis.fit_many(arrays.pop("x_i"), arrays.pop("x_j"), configurations, **arrays)
+    except VSynthError as exc:
+        TALLY["fit_many"]["error"] += 1
+        assert str(exc).startswith("configurations"), str(exc)
+        return
+    TALLY["fit_many"]["results"] += 1
+    for r in results:
+        assert isinstance(r, VSynthError) and names_something(str(r)) or np.isfinite(r.M).all(), r
+
+
 @fuzz_settings(200)
 @given(which=st.sampled_from(["structure", "transfer", "correction", "t"]), slot=st.integers(0, 4), value=wild_value())
 def test_kernel_wrappers_with_one_wild_argument(which, slot, value):

@@ -128,10 +128,12 @@ class VGGSet:
     def _file(self, folder: str, name: str) -> str:
         return os.path.join(self.path, folder, self.prefix + name)
 
-    def index(self, view: str) -> int:
+    def index(self, view: str, name: str = "views") -> int:
+        """The position of ``view`` (e.g. "3" or "003") among the set's views; InvalidInput
+        naming ``name`` if it is none of them."""
         view = str(view).zfill(len(self.views[0]))
         if view not in self.views:
-            raise InvalidInput(f"views: {view!r} is not a view of {self.name} (views {self.views})")
+            raise InvalidInput(f"{name}: {view!r} is not a view of {self.name} (views {self.views})")
         return self.views.index(view)
 
     # ------------------------------------------------------------------ raw tables

@@ -239,11 +239,15 @@ class ViewSynthesis:
 def _check_configurations(configurations) -> list:
     """A non-empty sequence of ``(method, motion, reference)`` triples (each value checked
     when its configuration is built)."""
-    if isinstance(configurations, (str, bytes, dict)) or not hasattr(configurations, "__iter__"):
-        raise InvalidInput(
-            f"configurations: expected a sequence of (method, motion, reference) triples, got {describe(configurations)}"
-        )
-    items = list(configurations)
+    expected = (
+        f"configurations: expected a sequence of (method, motion, reference) triples, got {describe(configurations)}"
+    )
+    if isinstance(configurations, (str, bytes, dict)):
+        raise InvalidInput(expected)
+    try:
+        items = list(configurations)
+    except TypeError:  # not iterable (a number, a 0-d array…)
+        raise InvalidInput(expected) from None
     if not items:
         raise InvalidInput("configurations: expected at least one (method, motion, reference) triple, got none")
     for k, c in enumerate(items):

@@ -154,6 +154,8 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     t, refine, seed = check_real(t, "t"), check_flag(refine, "refine"), check_seed(seed)
     data = VGGSet(path)
     ia, ib = data.index(a), data.index(b)
+    for k in heldout or []:  # every view named before any work
+        data.index(k, "heldout")
     a, b = data.views[ia], data.views[ib]
     corr = data.correspondences(a, b)
     x_i, x_j, ids = corr.x_a, corr.x_b, corr.ids
@@ -222,7 +224,7 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
         ev.rmse, ev.median, ev.p95 = _stats(np.linalg.norm(x_t - truth, axis=1))
         figure["x_t"] = x_t
     for k in heldout or []:
-        ik = data.index(k)
+        ik = data.index(k, "heldout")
         C_a, C_b, C_k = data.centre(a), data.centre(b), data.centre(data.views[ik])
         tk = float((C_k - C_a) @ (C_b - C_a) / ((C_b - C_a) @ (C_b - C_a)))  # where C_k lies along the path
         corner_ids = data.corner_ids(data.views[ik])[ids]
