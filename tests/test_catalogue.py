@@ -540,6 +540,14 @@ NONSENSE_CASES = [
         x_i=np.arange(822.0).reshape(411, 2) * 1e-300,
     ),  # fmt: skip
     synth_case("coordinates_inf", "nonsense", pattern="x_j: contains NaN or inf", x_j=np.full((411, 2), np.inf)),
+    Case(
+        "refine_threshold_tiny",
+        "nonsense",
+        lambda tmp, obs: _synth(
+            _scene(tmp, _paper().observe(0.5, np.random.default_rng(0))), "--refine", "--threshold", "1e-40"
+        ),
+        pattern="F: only 0 inliers within the threshold, at least 8 are needed",
+    ),  # fmt: skip
     synth_case("too_many_t", "nonsense", pattern="-t: at most 10,000 values", options=("-t", *["0.5"] * 10_001)),
     synth_case(
         "reference_out_of_range", "nonsense", pattern="reference: index 411 is out of range", reference=np.int64(411)

@@ -206,3 +206,15 @@ def test_refine_rejects_a_pair_that_is_not_parallel(paper, rng):
     with pytest.raises(NotParallel, match="does not fit as parallel") as info:
         ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True, **args)
     assert info.value.label in (0, 1, 2, 3)
+
+
+def test_too_few_inliers_after_the_refit_is_degenerate():
+    """A threshold far below the data's precision: the minimal sample's exact zeros make it
+    through MSAC, but fewer stay within the threshold after the refit — DegenerateConfiguration
+    naming F (it was scipy's ValueError from the ML refinement, found by the fuzz suite)."""
+    from vsynth.errors import DegenerateConfiguration
+    from vsynth.synthetic import random_scene
+
+    obs = random_scene(np.random.default_rng(1), grid=3, n_object=6).observe(0.0)
+    with pytest.raises(DegenerateConfiguration, match=r"^F: only \d inliers within the threshold, at least 8"):
+        ViewSynthesis.fit(obs.x_i, obs.x_j, P_i=obs.P_i, P_j=obs.P_j, refine=True, threshold=1.6e-45)

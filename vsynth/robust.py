@@ -137,12 +137,19 @@ def _robust(n, sample_size, hypotheses, residuals, refit, threshold, rng, min_in
         r = residuals(refit(inliers, None)[None])[0][inliers]
         threshold = float(np.clip(quantile * np.median(r) / median_factor, 1e-3 * initial, initial))
     model, inliers, drawn = msac(n, sample_size, hypotheses, residuals, refit, threshold, rng)
-    if inliers.sum() < min_inliers:
-        raise DegenerateConfiguration(f"{what}: only {int(inliers.sum())} inliers, at least {min_inliers} are needed")
+    _require_inliers(inliers, min_inliers, what)
     model = refit(inliers, model)
     r = residuals(model[None])[0]
     inliers = r < threshold
+    _require_inliers(inliers, min_inliers, what)  # the refit may leave fewer within the threshold
     return RobustFit(model, inliers, threshold, float(np.median(r[inliers])) / median_factor, drawn)
+
+
+def _require_inliers(inliers: np.ndarray, min_inliers: int, what: str) -> None:
+    if inliers.sum() < min_inliers:
+        raise DegenerateConfiguration(
+            f"{what}: only {int(inliers.sum())} inliers within the threshold, at least {min_inliers} are needed"
+        )
 
 
 def sampson_distances(F: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
