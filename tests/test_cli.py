@@ -5,19 +5,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import TIMES
+from conftest import TIMES, write_scene
 
 from vsynth.cli import main
-
-
-def write_scene(path, obs, drop=(), **changes):
-    arrays = dict(x_i=obs.x_i, x_j=obs.x_j, plane=obs.plane, parallel=obs.parallel, vp_i=obs.vp_i, vp_j=obs.vp_j,
-                  reference=np.int64(obs.reference), P_i=obs.P_i, P_j=obs.P_j)  # fmt: skip
-    arrays.update(changes)
-    for key in drop:
-        del arrays[key]
-    np.savez(path, **arrays)
-    return str(path)
 
 
 @pytest.mark.parametrize("method", ["ppm", "vp3", "plnvp", "pln"])
@@ -82,7 +72,7 @@ def test_degenerate_scene_and_unreadable_file(tmp_path, paper, capsys):
     assert "lies on the planes" in capsys.readouterr().err
     (tmp_path / "junk.npz").write_text("not a zip")
     assert main(["synth", str(tmp_path / "junk.npz"), "-t", "0.5", "-o", str(tmp_path / "o.npz")]) == 2
-    assert "not a readable .npz" in capsys.readouterr().err
+    assert "not an .npz archive" in capsys.readouterr().err
     assert main(["synth", str(tmp_path / "missing.npz"), "-t", "0.5", "-o", str(tmp_path / "o.npz")]) == 2
     assert "no such file" in capsys.readouterr().err
     assert not (tmp_path / "o.npz").exists()

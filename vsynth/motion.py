@@ -250,9 +250,15 @@ def balanced_logarithm(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def powers_of_logarithm(L: np.ndarray, d: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """``M^t = D expm(t L) D⁻¹`` for every t → (K, n, n), from :func:`balanced_logarithm`."""
-    with _BLAS.limit(limits=1, user_api="blas"):
-        return d[:, None] * scipy.linalg.expm(t[:, None, None] * L) / d
+    """``M^t = D expm(t L) D⁻¹`` for every t → (K, n, n), from :func:`balanced_logarithm`.
+
+    Raises InvalidInput naming t when |t| is so large that M^t overflows float64."""
+    with _BLAS.limit(limits=1, user_api="blas"), np.errstate(over="ignore", invalid="ignore"):
+        P = d[:, None] * scipy.linalg.expm(t[:, None, None] * L) / d
+    bad = ~np.isfinite(P).all(axis=(1, 2))
+    if bad.any():  # |t| so large that M^t overflows float64
+        raise InvalidInput(f"t: M^t overflows at t = {t[np.argmax(bad)]:g} (too far beyond the two views)")
+    return P
 
 
 def transfer_matrices(M, t) -> np.ndarray:
