@@ -1,0 +1,342 @@
+"""How far to trust a fitted :class:`~vsynth.ViewSynthesis`: necessary conditions of its
+geometry, and its predicted error, from the data alone.
+
+:func:`assess` takes a fit and the data it was fitted to (the same keywords as
+``ViewSynthesis.fit``) and
+
+1. **resamples** the data (a bootstrap of the whole estimate: correspondences with
+   replacement within each plane label and off the planes, the segments of each vanishing
+   point), refits each replicate with the fit's own method, and transfers the fit's
+   correspondences with every replicate to t (default 0.5). The spread of x(t) around the
+   fit's own is the **model error** of each point; the **noise term** is the spread of x(t)
+   under the fitted model when the correspondences themselves are perturbed by the noise
+   measured from their epipolar residuals (σ̂ = 1.4826 · median Sampson distance). The
+   predicted RMSE is their quadrature sum, per point and over the inliers of F.
+2. **tests** residuals that vanish for the true geometry, each against its own bootstrap
+   covariance C (χ² with 2 degrees of freedom, ``rᵀ C⁻¹ r``, refused above
+   :data:`CHI2_LIMIT`, p = 10⁻³):
+
+   * *rotation*: with equal intrinsics ``A∞ = K R K⁻¹``; at det 1 its eigenvalues are
+     1, e^{±iθ}, so the logarithms of their moduli (smallest, largest) are 0;
+   * *vanishing point k*: ``v_j ≅ A∞ v_i`` (tangent coordinates of A∞ v_i about v_j, on
+     the unit sphere of the normalised frame);
+   * *parallel pair (a, b)*: planes a and b have one vanishing line under A∞ (that of b in
+     tangent coordinates about that of a) — the homology ``A(b)⁻¹ A(a)`` of two planes is
+     always planar; what parallelism adds is that its axis is the line A∞ says is at
+     infinity.
+
+   A fit also fails when more than :data:`MAX_FAILED_FRACTION` of its replicates cannot be
+   fitted at all (the cues hold only by luck).
+3. **refuses** (``accepted = False`` with a one-line ``reason``) a fit that fails a test or
+   whose predicted model error exceeds ``max_error``; :meth:`Assessment.raise_if_refused`
+   turns that into :class:`UnreliableFit`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import DegenerateConfiguration, InvalidInput, VSynthError
+from .planes import vanishing_line
+from .robust import sampson_distances
+from .vanishing import vanishing_point_from_segments
+
+#: Default largest predicted model RMSE of x(t) (pixels) over the inliers for a fit to be
+#: accepted: a synthesised point uncertain by more than half a pixel is visibly misplaced
+#: (ghosting, crawling edges), and it is the margin of the issue's "within 0.5 px of the
+#: camera-matrix floor".
+MAX_ERROR_PX = 0.5
+#: χ² limit (2 degrees of freedom, p = 10⁻³) of the geometric tests.
+CHI2_LIMIT = 13.82
+#: Replicates of the bootstrap.
+REPLICATES = 24
+#: Largest fraction of replicates that may fail to fit.
+MAX_FAILED_FRACTION = 0.2
+#: Gaussian factor of the median absolute Sampson distance (a 1-D residual).
+_MAD = 1.4826
+
+
+class UnreliableFit(DegenerateConfiguration):
+    """A fit refused by :func:`assess`: a necessary condition of its geometry fails, or its
+    predicted error exceeds the limit. ``assessment`` holds the details."""
+
+    def __init__(self, message: str, assessment=None):
+        super().__init__(message)
+        self.assessment = assessment
+
+
+@dataclass
+class Test:
+    """One necessary condition: its residual, the χ² against its bootstrap covariance."""
+
+    name: str
+    residual: np.ndarray
+    chi2: float
+    passed: bool
+    detail: str = ""
+
+
+@dataclass
+class Assessment:
+    """What :func:`assess` found. Pixels; per-point arrays (N,) over the fit's correspondences."""
+
+    accepted: bool
+    reason: str
+    t: float
+    predicted_rmse: float  # model and noise, over the inliers of F
+    model_rmse: float  # the spread of the replicates alone
+    noise_rmse: float  # the correspondences' own noise through the fitted model
+    per_point: np.ndarray  # predicted RMSE of each point (model and noise)
+    per_point_model: np.ndarray
+    sigma: float  # measured noise of the correspondences (σ̂, px per coordinate)
+    tests: list = field(default_factory=list)
+    replicates: int = 0
+    failed: int = 0
+    failures: list = field(default_factory=list)  # messages of failed replicates (distinct)
+    max_error: float = MAX_ERROR_PX
+    models: list = field(default_factory=list, repr=False)  # the replicate fits
+
+    def raise_if_refused(self) -> Assessment:
+        if not self.accepted:
+            raise UnreliableFit(self.reason, self)
+        return self
+
+    def predict(self, fit, x_i, x_j) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted model error and predicted RMSE (with the noise term σ̂) at t of other
+        correspondences (N, 2) transferred by ``fit`` → two (N,) arrays, pixels."""
+        x_i, x_j = np.asarray(x_i, np.float64), np.asarray(x_j, np.float64)
+        model = _model_spread(fit, self.models, x_i, x_j, self.t)
+        noise = _noise_spread(fit, x_i, x_j, self.sigma, self.t, np.random.default_rng(0))
+        return model, np.sqrt(model**2 + noise**2)
+
+    def summary(self) -> str:
+        verdict = "accepted" if self.accepted else f"REFUSED: {self.reason}"
+        tests = "; ".join(f"{k.name} χ² {k.chi2:.1f}{'' if k.passed else ' FAIL'}" for k in self.tests)
+        return (f"predicted RMSE at t = {self.t:g}: {self.predicted_rmse:.3f} px (model {self.model_rmse:.3f}, noise "
+                f"{self.noise_rmse:.3f}; σ̂ {self.sigma:.3f} px; {self.replicates - self.failed}/{self.replicates} "
+                f"replicates); tests: {tests or 'none'}; {verdict}")  # fmt: skip
+
+
+def _resample(rng, labels: np.ndarray) -> np.ndarray:
+    """Indices drawn with replacement within each label (so every plane keeps its size)."""
+    out = np.empty(len(labels), dtype=np.int64)
+    for lab in np.unique(labels):
+        idx = np.flatnonzero(labels == lab)
+        out[idx] = rng.choice(idx, len(idx), replace=True)
+    return out
+
+
+#: A vanishing point's segments are resampled when it has at least this many; fewer (two
+#: edges of a box) cannot be (a repeated segment leaves one line), and their endpoints are
+#: perturbed by the measured noise instead (a parametric bootstrap).
+MIN_RESAMPLED_SEGMENTS = 8
+
+
+def _resample_segments(rng, segments, sigma: float) -> np.ndarray:
+    s = np.asarray(segments, dtype=np.float64)
+    if len(s) >= MIN_RESAMPLED_SEGMENTS:
+        return s[rng.choice(len(s), len(s), replace=True)]
+    return s + rng.normal(0.0, sigma, s.shape)
+
+
+def _replicate_arguments(rng, n, cues: dict, sigma: float) -> tuple[np.ndarray, dict]:
+    labels = cues.get("plane")
+    idx = _resample(rng, np.zeros(n, int) if labels is None else np.asarray(labels))
+    out = {k: v for k, v in cues.items() if k != "reference"}
+    if labels is not None:
+        out["plane"] = np.asarray(labels)[idx]
+    for key in ("vp_segments_i", "vp_segments_j"):
+        if cues.get(key) is not None:
+            out[key] = [_resample_segments(rng, s, sigma) for s in cues[key]]
+    return idx, out
+
+
+def _transfer(fit, x_i, x_j, t) -> np.ndarray:
+    return fit.transfer([t], x_i, x_j, dtype=np.float64)[0]
+
+
+def _model_spread(fit, models, x_i, x_j, t) -> np.ndarray:
+    if not models:
+        return np.full(len(x_i), np.inf)
+    ref = _transfer(fit, x_i, x_j, t)
+    d2 = np.mean([np.sum((_transfer(m, x_i, x_j, t) - ref) ** 2, axis=1) for m in models], axis=0)
+    return np.sqrt(d2)
+
+
+def _noise_spread(fit, x_i, x_j, sigma, t, rng, draws: int = 8) -> np.ndarray:
+    ref = _transfer(fit, x_i, x_j, t)
+    d2 = np.mean(
+        [
+            np.sum((_transfer(fit, x_i + rng.normal(0, sigma, x_i.shape), x_j + rng.normal(0, sigma, x_j.shape), t) - ref) ** 2, axis=1)
+            for _ in range(draws)
+        ],
+        axis=0,
+    )  # fmt: skip
+    return np.sqrt(d2)
+
+
+def measured_sigma(fit, x_i, x_j) -> float:
+    """σ̂ per coordinate (pixels) of the correspondences, from their Sampson distances to the
+    fit's F over its inliers."""
+    p = np.column_stack([x_i, np.ones(len(x_i))])[fit.inliers]
+    q = np.column_stack([x_j, np.ones(len(x_j))])[fit.inliers]
+    d = sampson_distances(fit.F[None], p, q)[0]
+    return float(_MAD * np.median(d))
+
+
+# ---------------------------------------------------------------- the necessary conditions
+
+
+def rotation_residual(A_inf: np.ndarray) -> np.ndarray:
+    """(smallest, largest) log-modulus of the eigenvalues of A∞ scaled to det 1: both 0 when
+    A∞ is similar to a rotation (equal intrinsics)."""
+    A = A_inf / np.cbrt(np.linalg.det(A_inf))
+    m = np.sort(np.log(np.abs(np.linalg.eigvals(A))))
+    return np.array([m[0], m[-1]])
+
+
+def _tangent(p: np.ndarray, about: np.ndarray) -> np.ndarray:
+    """Tangent coordinates (2,) of the unit direction p about the unit direction ``about``
+    (sign-free: p is flipped to the hemisphere of ``about``)."""
+    p = p / np.linalg.norm(p)
+    about = about / np.linalg.norm(about)
+    if p @ about < 0:
+        p = -p
+    basis = np.linalg.svd(about[None, :])[2][1:]  # (2,3)
+    return basis @ p
+
+
+def vanishing_residual(A_inf, seg_i, seg_j, frame) -> np.ndarray:
+    """A∞ v_i against v_j (tangent coordinates about v_j, normalised frame); v from segments."""
+    v_i, v_j = vanishing_point_from_segments(seg_i), vanishing_point_from_segments(seg_j)
+    return _tangent(frame @ (A_inf @ v_i), frame @ v_j)
+
+
+def parallel_residual(A_inf, F, e_ji, x_i, x_j, on_a, on_b, frame) -> np.ndarray:
+    """Vanishing line of plane b against plane a's under A∞ (tangent coordinates, normalised
+    frame); each plane's homography compatible with F from its inliers."""
+    from .homography import homography_from_fundamental
+
+    T, T_inv = frame, np.linalg.inv(frame)
+    lines = []
+    for on in (on_a, on_b):
+        H = homography_from_fundamental(F, e_ji, x_i[on], x_j[on])
+        lines.append(vanishing_line(T @ A_inf @ T_inv, T @ H @ T_inv, T @ e_ji))
+    return _tangent(lines[1], lines[0])
+
+
+def _chi2(r: np.ndarray, samples: np.ndarray, floor: float) -> float:
+    """rᵀ C⁻¹ r with C the covariance of the replicate residuals about r (floor² added)."""
+    d = samples - r
+    C = d.T @ d / max(len(d) - 1, 1) + floor**2 * np.eye(len(r))
+    return float(r @ np.linalg.solve(C, r))
+
+
+def _tests(fit, models, used, cues, checks, x_i, x_j, sigma) -> list[Test]:
+    """The necessary conditions of ``fit`` against their replicate spreads."""
+    tests = []
+    r = rotation_residual(fit.A_inf)
+    samples = np.array([rotation_residual(m.A_inf) for m in models])
+    chi2 = _chi2(r, samples, 1e-5)
+    tests.append(Test("rotation", r, chi2, chi2 <= CHI2_LIMIT,
+                      f"eigenvalue log-moduli of A∞ {r[0]:+.4f}, {r[1]:+.4f} (0 for equal intrinsics)"))  # fmt: skip
+    for k, (seg_i, seg_j) in enumerate(checks):
+        try:
+            r = vanishing_residual(fit.A_inf, seg_i, seg_j, fit.frame)
+            samples = []
+            for m, (_, rng_seed) in zip(models, used):
+                rng = np.random.default_rng([rng_seed, 7, k])
+                si, sj = _resample_segments(rng, seg_i, sigma), _resample_segments(rng, seg_j, sigma)
+                samples.append(vanishing_residual(m.A_inf, si, sj, fit.frame))
+        except VSynthError:
+            continue
+        chi2 = _chi2(r, np.array(samples), 1e-5)
+        angle = np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(r)))))
+        tests.append(Test(f"vanishing point {k}", r, chi2, chi2 <= CHI2_LIMIT,
+                          f"A∞ maps it {angle:.2f}° from its match in image j"))  # fmt: skip
+    labels, parallel = cues.get("plane"), cues.get("parallel")
+    if fit.method in ("pln", "plnvp") and labels is not None and parallel is not None:
+        pairs = np.atleast_2d(np.asarray(parallel))[: (None if fit.method == "pln" else 1)]
+        for a, b in pairs:
+            on = [fit.plane_inliers.get(int(k), np.asarray(labels) == k) for k in (a, b)]
+            try:
+                r = parallel_residual(fit.A_inf, fit.F, fit.e_ji, x_i, x_j, *on, fit.frame)
+                samples = np.array([parallel_residual(m.A_inf, m.F, m.e_ji, x_i, x_j, *on, fit.frame) for m in models])
+            except (VSynthError, np.linalg.LinAlgError):
+                continue
+            chi2 = _chi2(r, samples, 1e-5)
+            angle = np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(r)))))
+            tests.append(Test(f"parallel {int(a)}-{int(b)}", r, chi2, chi2 <= CHI2_LIMIT,
+                              f"their vanishing lines under A∞ {angle:.2f}° apart"))  # fmt: skip
+    return tests
+
+
+def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
+           resample_seed: int = 0, check_vanishing=(), progress=None, **cues) -> Assessment:  # fmt: skip
+    """Test and bootstrap a fitted ViewSynthesis (see the module docstring).
+
+    Parameters
+    ----------
+    fit : the :class:`~vsynth.ViewSynthesis`, fitted to ``x_i, x_j`` and ``cues``.
+    x_i, x_j : (N, 2) the correspondences given to ``fit`` (pixels, uncorrected).
+    cues : the other keywords given to ``ViewSynthesis.fit`` (``plane``, ``parallel``,
+        ``vp_segments_i``…, ``refine``, ``threshold``, ``seed``…).
+    t : where the error is predicted. max_error : largest predicted model RMSE (pixels).
+    replicates : bootstrap size (>= 4). resample_seed : of the resampling.
+    check_vanishing : further (seg_i (L, 2, 2), seg_j) vanishing points to test A∞ against
+        (those of ``vp_segments_i/j`` are tested too).
+    progress : optional callable ``progress(k)`` after each replicate (a progress bar).
+    """
+    from .pipeline import ViewSynthesis
+
+    if int(replicates) < 4:
+        raise InvalidInput(f"replicates: expected at least 4, got {replicates!r}")
+    if not (np.isfinite(max_error) and max_error > 0):
+        raise InvalidInput(f"max_error: expected a positive number of pixels, got {max_error!r}")
+    x_i, x_j = np.asarray(x_i, np.float64), np.asarray(x_j, np.float64)
+    n = len(x_i)
+    cues = {k: v for k, v in cues.items() if v is not None}
+    fit_cues = {k: v for k, v in cues.items() if k not in ("method", "motion")}
+    sigma = measured_sigma(fit, x_i, x_j)
+    models, used, failures = [], [], []
+    for b in range(int(replicates)):
+        rng = np.random.default_rng([resample_seed, b])
+        idx, args = _replicate_arguments(rng, n, fit_cues, sigma)
+        args["seed"] = int(args.get("seed", 0)) * 1000 + b + 1
+        try:
+            models.append(ViewSynthesis.fit(x_i[idx], x_j[idx], method=fit.method, motion=fit.motion, **args))
+            used.append((idx, b))
+        except VSynthError as exc:
+            failures.append(str(exc))
+        if progress is not None:
+            progress(b + 1)
+    inl = fit.inliers
+    model = _model_spread(fit, models, x_i, x_j, t)
+    noise = _noise_spread(fit, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
+    total = np.sqrt(model**2 + noise**2)
+    rms = lambda a: float(np.sqrt(np.mean(a[inl] ** 2)))  # noqa: E731
+    checks = list(check_vanishing)
+    if cues.get("vp_segments_i") is not None:
+        checks = [(np.asarray(a), np.asarray(b)) for a, b in zip(cues["vp_segments_i"], cues["vp_segments_j"])] + checks
+    tests = _tests(fit, models, used, cues, checks, x_i, x_j, sigma) if len(models) >= 4 else []
+    out = Assessment(True, "", float(t), rms(total), rms(model), rms(noise), total, model, sigma, tests,
+                     int(replicates), len(failures), sorted(set(failures)), float(max_error), models)  # fmt: skip
+    failed = [k for k in tests if not k.passed]
+    if len(failures) > MAX_FAILED_FRACTION * replicates:
+        out.accepted = False
+        out.reason = (f"unstable: {len(failures)} of {replicates} resampled data sets give no fit "
+                      f"({out.failures[0] if out.failures else ''})")  # fmt: skip
+    elif failed:
+        worst = max(failed, key=lambda k: k.chi2)
+        out.accepted = False
+        out.reason = f"{worst.name} test fails (χ² {worst.chi2:.1f} > {CHI2_LIMIT}): {worst.detail}"
+    elif out.model_rmse > max_error:
+        out.accepted = False
+        out.reason = (f"predicted error too large: model RMSE {out.model_rmse:.3f} px at t = {t:g} "
+                      f"> {max_error:g} px")  # fmt: skip
+    return out
+
+
+__all__ = ["Assessment", "MAX_ERROR_PX", "Test", "UnreliableFit", "assess", "measured_sigma", "rotation_residual"]

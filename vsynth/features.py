@@ -1,0 +1,201 @@
+"""Images in, point matches out: loading, SIFT, ratio test and mutual check (OpenCV).
+
+* :func:`load_image` — a path (any format OpenCV or imageio reads) or an array, grey or
+  colour, to an 8-bit grey image (what SIFT and the line-segment detector take) and the
+  colour original for figures;
+* :func:`match_points` — SIFT keypoints of both images (``cv2.SIFT_create``), RootSIFT
+  descriptors, nearest neighbours both ways by a FLANN k-d forest, kept when the nearest is
+  clearly nearer than the second (Lowe's ratio test) and the match is mutual.
+
+Positions are OpenCV's: the centre of the top-left pixel is (0, 0), u to the right, v down —
+the convention of the VGG sets' corners too.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DegenerateConfiguration, InvalidInput
+
+#: Lowe's ratio: a match is kept when its nearest descriptor distance is below this fraction
+#: of the second nearest (Lowe 2004 used 0.8; fewer, surer matches below).
+RATIO = 0.8
+#: Keypoints kept per image (the strongest by response); bounds the matching time on large
+#: photographs (1024 × 768 gives ~9000 without a bound).
+MAX_FEATURES = 6000
+
+
+@dataclass(frozen=True)
+class Image:
+    """An input photograph: ``grey`` (H, W) uint8 for the detectors, ``rgb`` (H, W, 3) uint8
+    for figures, and where it came from."""
+
+    grey: np.ndarray
+    rgb: np.ndarray
+    source: str
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return self.grey.shape[1], self.grey.shape[0]
+
+
+def _to_uint8(a: np.ndarray, name: str) -> np.ndarray:
+    if a.dtype == np.uint8:
+        return a
+    if a.dtype == bool:
+        return a.astype(np.uint8) * 255
+    if a.dtype.kind in "iu":
+        top = 65535 if a.max(initial=0) > 255 else 255
+        return np.clip(a.astype(np.float64) * (255.0 / top), 0, 255).round().astype(np.uint8)
+    if a.dtype.kind == "f":
+        if not np.isfinite(a).all():
+            raise InvalidInput(f"{name}: the image contains NaN or inf")
+        scale = 255.0 if a.max(initial=0.0) <= 1.0 else 1.0  # floats in [0, 1], or already 0-255
+        return np.clip(a * scale, 0, 255).round().astype(np.uint8)
+    raise InvalidInput(f"{name}: expected a numeric image array, got dtype {a.dtype}")
+
+
+def _read(path: str, name: str) -> np.ndarray:
+    import cv2
+
+    if not os.path.exists(path):
+        raise InvalidInput(f"{name}: {path}: no such file")
+    if os.path.isdir(path):
+        raise InvalidInput(f"{name}: {path}: is a folder, not an image")
+    a = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    if a is not None:
+        if a.ndim == 3:  # OpenCV reads BGR(A)
+            a = a[..., [2, 1, 0, 3][: a.shape[2]]] if a.shape[2] in (3, 4) else a
+        return a
+    try:  # formats OpenCV lacks
+        import imageio.v3 as iio
+
+        return np.asarray(iio.imread(path))
+    except Exception as exc:  # noqa: BLE001 (any reader failure is an unreadable file)
+        raise InvalidInput(f"{name}: {path}: not a readable image ({type(exc).__name__})") from None
+
+
+def load_image(image, name: str = "image") -> Image:
+    """A path or an array (H, W), (H, W, 1), (H, W, 3) RGB or (H, W, 4) RGBA, of any integer
+    or float dtype (floats in [0, 1] or 0-255) → :class:`Image`."""
+    import cv2
+
+    if isinstance(image, Image):
+        return image
+    if isinstance(image, str | os.PathLike):
+        source = os.fspath(image)
+        a = _read(source, name)
+    else:
+        source = "<array>"
+        try:
+            a = np.asarray(image)
+        except Exception as exc:  # noqa: BLE001
+            raise InvalidInput(f"{name}: expected a path or an image array, got {type(image).__name__}") from exc
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (3, 4)):
+        raise InvalidInput(f"{name}: expected an image of shape (H, W), (H, W, 3) or (H, W, 4), got {a.shape}")
+    if min(a.shape[:2]) < 32:
+        raise InvalidInput(f"{name}: image of {a.shape[1]}×{a.shape[0]} pixels is too small (at least 32×32)")
+    a = _to_uint8(a, name)
+    if a.ndim == 3:
+        rgb = np.ascontiguousarray(a[..., :3])
+        grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    else:
+        grey = np.ascontiguousarray(a)
+        rgb = np.repeat(grey[..., None], 3, axis=2)
+    return Image(grey, rgb, source)
+
+
+def load_pair(image_i, image_j) -> tuple[Image, Image]:
+    """Both images, checked to have one size (one camera: equal intrinsics)."""
+    a, b = load_image(image_i, "image_i"), load_image(image_j, "image_j")
+    if a.size != b.size:
+        raise InvalidInput(
+            f"image_j: {b.size[0]}×{b.size[1]} pixels, image_i {a.size[0]}×{a.size[1]}: the two views must come from "
+            "one camera at one resolution (equal intrinsics)"
+        )
+    return a, b
+
+
+@dataclass(frozen=True)
+class PointMatches:
+    """Matched keypoints of two images.
+
+    ``x_i``, ``x_j`` (N, 2) float64 pixel positions; ``scale_i``, ``scale_j`` (N,) keypoint
+    sizes (pixels); ``ratio`` (N,) nearest / second-nearest descriptor distance (lower is
+    surer); ``n_keypoints`` (keypoints in image i, in image j); ``n_candidates``: matches
+    before the ratio test and mutual check."""
+
+    x_i: np.ndarray
+    x_j: np.ndarray
+    scale_i: np.ndarray
+    scale_j: np.ndarray
+    ratio: np.ndarray
+    n_keypoints: tuple[int, int]
+    n_candidates: int
+
+    def __len__(self) -> int:
+        return len(self.x_i)
+
+
+def sift_features(grey: np.ndarray, max_features: int = MAX_FEATURES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """SIFT keypoints of a grey uint8 image → positions (K, 2), sizes (K,), RootSIFT
+    descriptors (K, 128) float32 (L1-normalised, square-rooted: Arandjelović & Zisserman)."""
+    import cv2
+
+    sift = cv2.SIFT_create(nfeatures=max_features)
+    keypoints, desc = sift.detectAndCompute(grey, None)
+    if not keypoints:
+        return np.zeros((0, 2)), np.zeros(0), np.zeros((0, 128), np.float32)
+    xy = np.array([k.pt for k in keypoints], dtype=np.float64)
+    size = np.array([k.size for k in keypoints], dtype=np.float64)
+    desc = desc / np.maximum(desc.sum(axis=1, keepdims=True), 1e-12)
+    return xy, size, np.sqrt(desc).astype(np.float32)
+
+
+def _nearest_two(query: np.ndarray, train: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices and distances (Q, 2) of the two nearest train descriptors of each query."""
+    import cv2
+
+    if len(train) < 2 or len(query) == 0:
+        return np.zeros((len(query), 2), int), np.full((len(query), 2), np.inf)
+    if len(query) * len(train) <= 4e6:  # exact search is faster than building a forest
+        matcher = cv2.BFMatcher(cv2.NORM_L2)
+    else:
+        matcher = cv2.FlannBasedMatcher(dict(algorithm=1, trees=4), dict(checks=64))
+    found = matcher.knnMatch(query, train, k=2)
+    idx = np.array([[m[0].trainIdx, m[1].trainIdx] if len(m) == 2 else [m[0].trainIdx, -1] for m in found])
+    dist = np.array([[m[0].distance, m[1].distance] if len(m) == 2 else [m[0].distance, np.inf] for m in found])
+    return idx, dist
+
+
+def match_points(grey_i: np.ndarray, grey_j: np.ndarray, *, ratio: float = RATIO,
+                 max_features: int = MAX_FEATURES) -> PointMatches:  # fmt: skip
+    """SIFT matches of two grey uint8 images with the ratio test and a mutual check.
+
+    ``ratio``: Lowe's threshold (:data:`RATIO`); ``max_features``: keypoints kept per image.
+    Raises DegenerateConfiguration when an image has fewer than 8 keypoints."""
+    if not 0 < ratio <= 1:
+        raise InvalidInput(f"ratio: expected a number in (0, 1], got {ratio!r}")
+    if int(max_features) < 8:
+        raise InvalidInput(f"max_features: expected at least 8, got {max_features!r}")
+    p_i, s_i, d_i = sift_features(grey_i, int(max_features))
+    p_j, s_j, d_j = sift_features(grey_j, int(max_features))
+    for name, p in (("image_i", p_i), ("image_j", p_j)):
+        if len(p) < 8:
+            raise DegenerateConfiguration(f"{name}: only {len(p)} SIFT keypoints (a blank or textureless image?)")
+    fwd, fwd_d = _nearest_two(d_i, d_j)
+    bwd, _ = _nearest_two(d_j, d_i)
+    r = fwd_d[:, 0] / np.maximum(fwd_d[:, 1], 1e-12)
+    q = np.arange(len(d_i))
+    keep = (r < ratio) & (bwd[fwd[:, 0], 0] == q)  # ratio test, mutual nearest neighbours
+    a, b = q[keep], fwd[keep, 0]
+    return PointMatches(p_i[a], p_j[b], s_i[a], s_j[b], r[keep], (len(p_i), len(p_j)), len(d_i))
+
+
+__all__ = ["Image", "PointMatches", "load_image", "load_pair", "match_points", "sift_features"]

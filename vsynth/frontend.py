@@ -1,0 +1,363 @@
+"""Two photographs in, a :class:`~vsynth.ViewSynthesis` and every cue it rests on out.
+
+:func:`from_images` runs, on the two images alone:
+
+1. SIFT matches with the ratio test and a mutual check (:mod:`vsynth.features`);
+2. F by MSAC and its maximum-likelihood refinement (:mod:`vsynth.robust`,
+   :mod:`vsynth.refine`), refused where one homography explains the matches as well (a
+   rotation about the centre, or a single plane: F undetermined);
+3. line segments (LSD) matched under F (:mod:`vsynth.segments`) and their vanishing-point
+   pairs (:mod:`vsynth.directions`);
+4. planes (homographies compatible with F whose hypotheses follow the scene's orientations,
+   :func:`vsynth.planes.planes_from_images`) and the parallel-pair test
+   (:func:`vsynth.planes.parallel_pairs`);
+5. every source of A∞ the cues support — ``pln`` (two parallel pairs whose pencils meet, and
+   the pairs consistent with them), ``plnvp`` (the strongest pair and the vanishing points),
+   ``vp3`` (three vanishing points) — each fitted in the refined mode and screened by
+   :func:`vsynth.confidence.assess`; the one with the smallest predicted error among those
+   that pass is kept and assessed in full;
+
+and records, in :class:`Cues`, what it found and why each candidate was dropped.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .confidence import MAX_ERROR_PX, REPLICATES, Assessment, UnreliableFit, assess
+from .errors import DegenerateConfiguration, InvalidInput, NotParallel, VSynthError
+from .features import MAX_FEATURES, RATIO, PointMatches, load_pair, match_points
+from .frontplanes import choose_pairs, segment_planes
+from .planes import labels_of
+from .refine import refine_fundamental
+from .robust import fundamental_matrix_msac
+
+#: Fewest matches (inliers of F) to go on with.
+MIN_MATCHES = 30
+#: Plane inlier threshold in multiples of F's inlier threshold (as ``vsynth real --planes auto``),
+#: and at least MIN_PLANE_THRESHOLD pixels (real planes are planar to a pixel or so, and lens
+#: distortion bends them by 0.2-0.8 px in the corridor).
+PLANE_THRESHOLD, MIN_PLANE_THRESHOLD = 1.6, 1.5
+#: A homography explaining this fraction of F's inliers (at twice F's threshold, a transfer
+#: distance in one image) means F is undetermined: a rotation about the camera centre or a
+#: planar scene.
+MAX_HOMOGRAPHY_FRACTION = 0.9
+#: Segmentations sampled until a candidate passes (random restarts).
+SEGMENTATION_ATTEMPTS = 3
+#: Replicates of the screening bootstrap of each candidate (the kept one gets ``replicates``).
+SCREEN_REPLICATES = 8
+METHODS = ("pln", "plnvp", "vp3")
+
+
+@dataclass
+class Candidate:
+    """One way of fitting A∞ from the cues: what it used, and what became of it."""
+
+    method: str
+    description: str
+    arguments: dict  # keywords of ViewSynthesis.fit beyond x_i, x_j
+    check_vanishing: list = field(default_factory=list, repr=False)  # (seg_i, seg_j) tested, not fitted
+    fit: object = None
+    assessment: Assessment | None = None
+    reason: str = ""  # why it was refused or failed; "" when it passed
+
+    @property
+    def passed(self) -> bool:
+        return self.fit is not None and self.assessment is not None and self.assessment.accepted
+
+
+@dataclass
+class Cues:
+    """Everything :func:`from_images` found, with the reasons for what it rejected.
+
+    Pixels throughout. ``matches`` (:class:`~vsynth.features.PointMatches`, N) with
+    ``inliers`` (N,) of the front end's F (``F``, noise ``sigma`` and inlier ``threshold``,
+    px); ``segments_i`` / ``segments_j`` every detected segment (L, 2, 2);
+    ``segment_matches`` (:class:`~vsynth.segments.SegmentMatches`); ``vanishing``
+    (:class:`~vsynth.planes.VanishingPair`, indices into the matched segments); ``planes``
+    (:class:`~vsynth.planes.Plane`, members index the matches) and ``labels`` (N,);
+    ``decisions`` (:class:`~vsynth.planes.PairDecision` per pair of planes); ``candidates``
+    (:class:`Candidate`) and ``chosen`` (index or None); ``notes`` (the choices made, in
+    order); ``timings`` (stage → seconds)."""
+
+    image_size: tuple
+    matches: PointMatches
+    inliers: np.ndarray
+    F: np.ndarray
+    sigma: float
+    threshold: float
+    homography_fraction: float
+    segments_i: np.ndarray
+    segments_j: np.ndarray
+    segment_matches: object
+    vanishing: list
+    planes: list = field(default_factory=list)
+    labels: np.ndarray | None = None
+    decisions: list = field(default_factory=list)
+    candidates: list = field(default_factory=list)
+    chosen: int | None = None
+    attempts: int = 0
+    notes: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def choice(self) -> Candidate | None:
+        return None if self.chosen is None else self.candidates[self.chosen]
+
+    def vanishing_segments(self) -> tuple[list, list]:
+        """The matched segments of each vanishing point, image i and image j."""
+        sm = self.segment_matches
+        return [sm.seg_i[v.segments] for v in self.vanishing], [sm.seg_j[v.segments] for v in self.vanishing]
+
+
+class _Clock:
+    def __init__(self, timings: dict, bar):
+        self.timings, self.bar, self.t = timings, bar, time.perf_counter()
+
+    def __call__(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.timings[stage] = self.timings.get(stage, 0.0) + now - self.t
+        self.t = now
+        if self.bar is not None:
+            self.bar.set_postfix_str(stage)
+            self.bar.update(1)
+
+
+def _epipolar(x_i, x_j, rng) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """F (refined), inliers, σ̂ and the inlier threshold (pixels) of matches (N, 2).
+
+    MSAC's own threshold comes from the residuals of its first, generous pass, inflated
+    where that pass's F is poor (5.3 px for σ̂ = 0.38 px on corridor 000-004); here σ̂ is
+    re-measured on the refined F (1.4826 · median Sampson distance of its inliers), the
+    inliers re-selected at 3σ̂ and F refined again."""
+    from .robust import sampson_distances
+
+    robust = fundamental_matrix_msac(x_i, x_j, rng)
+    F, inliers = robust.model, robust.inliers
+    p, q = np.column_stack([x_i, np.ones(len(x_i))]), np.column_stack([x_j, np.ones(len(x_j))])
+    for _ in range(2):
+        F = refine_fundamental(F, x_i[inliers], x_j[inliers])
+        d = sampson_distances(F[None], p, q)[0]
+        sigma = 1.4826 * float(np.median(d[inliers]))
+        threshold = max(3.0 * sigma, 0.3)  # 0.3 px: no sharper than the detector's quantisation
+        inliers = d < threshold
+    return F, inliers, sigma, threshold
+
+
+def _homography_fraction(x_i, x_j, threshold: float) -> float:
+    """Fraction of the matches one homography explains within ``2 threshold`` px (RANSAC)."""
+    import cv2
+
+    H, mask = cv2.findHomography(x_i, x_j, cv2.RANSAC, ransacReprojThreshold=2.0 * threshold, maxIters=2000)
+    return 0.0 if H is None else float(mask.ravel().astype(bool).mean())
+
+
+def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_features: int = MAX_FEATURES,
+              progress: bool = False) -> Cues:  # fmt: skip
+    """Matches, F, segments, vanishing points of two images (no planes yet): steps 1-3."""
+    from tqdm import tqdm
+
+    from .directions import vanishing_point_pairs
+    from .segments import detect_segments, match_segments
+
+    timings: dict = {}
+    bar = tqdm(total=5, desc="cues", unit="step", disable=not progress, leave=False)
+    clock = _Clock(timings, bar)
+    img_i, img_j = load_pair(image_i, image_j)
+    clock("load")
+    matches = match_points(img_i.grey, img_j.grey, ratio=ratio, max_features=max_features)
+    clock("SIFT matches")
+    if len(matches) < MIN_MATCHES:
+        raise DegenerateConfiguration(
+            f"matches: only {len(matches)} SIFT matches pass the ratio test and mutual check; at least "
+            f"{MIN_MATCHES} are needed (different scenes, or too little texture?)"
+        )
+    rng = np.random.default_rng(seed)
+    F, inliers, sigma, threshold = _epipolar(matches.x_i, matches.x_j, rng)
+    if inliers.sum() < MIN_MATCHES:
+        raise DegenerateConfiguration(
+            f"matches: only {int(inliers.sum())} of {len(matches)} matches fit one epipolar geometry; at least "
+            f"{MIN_MATCHES} are needed"
+        )
+    x_i, x_j = matches.x_i[inliers], matches.x_j[inliers]
+    fraction = _homography_fraction(x_i, x_j, threshold)
+    if fraction >= MAX_HOMOGRAPHY_FRACTION:
+        raise DegenerateConfiguration(
+            f"motion: one homography explains {100 * fraction:.0f} % of the {len(x_i)} matches (a rotation about "
+            "the camera centre, or a single plane): F, and with it the synthesis, is undetermined"
+        )
+    clock("F")
+    seg_i, seg_j = detect_segments(img_i.grey), detect_segments(img_j.grey)
+    sm = match_segments(img_i.grey, img_j.grey, seg_i, seg_j, F, x_i, x_j)
+    clock("segments")
+    vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, rng)
+    clock("vanishing points")
+    bar.close()
+    return Cues(img_i.size, matches, inliers, F, float(sigma), float(threshold), fraction, seg_i, seg_j, sm,
+                vanishing, timings=timings)  # fmt: skip
+
+
+def _segment_planes(cues: Cues, rng) -> None:
+    """Step 4: planes and the parallel-pair decisions (on the inliers of F), into ``cues``."""
+    inl = np.flatnonzero(cues.inliers)
+    x_i, x_j = cues.matches.x_i[inl], cues.matches.x_j[inl]
+    sm = cues.segment_matches
+    threshold = max(PLANE_THRESHOLD * cues.threshold, MIN_PLANE_THRESHOLD)
+    found, cues.decisions = segment_planes(x_i, x_j, cues.F, sm.seg_i, sm.seg_j, cues.vanishing, rng,
+                                           threshold=threshold)  # fmt: skip
+    for p in found:
+        p.members = inl[p.members]  # index the matches, not the inliers
+    cues.planes = found
+    cues.labels = labels_of(found, len(cues.matches))
+
+
+def candidates(cues: Cues, methods=METHODS) -> list[Candidate]:
+    """Step 5: every A∞ source the cues support, as fit arguments (reasons for the others in
+    ``cues.notes``)."""
+    vp_i, vp_j = cues.vanishing_segments()
+    vp_all = list(zip(vp_i, vp_j))
+    base = dict(plane=cues.labels, refine=True)
+    out = []
+    accepted = sorted((d for d in cues.decisions if d.accepted), key=lambda d: -d.strength)
+    if "pln" in methods:
+        m = cues.matches
+        pairs, notes = choose_pairs(cues.planes, cues.decisions, m.x_i, m.x_j, cues.labels, cues.F)
+        cues.notes += notes
+        if pairs:
+            out.append(Candidate("pln", f"pln, parallel pairs {pairs}", dict(base, parallel=np.array(pairs)),
+                                 check_vanishing=vp_all))  # fmt: skip
+    if "plnvp" in methods:
+        if not accepted:
+            cues.notes.append("plnvp: no accepted parallel pair")
+        elif not vp_all:
+            cues.notes.append("plnvp: no vanishing point")
+        for d in accepted[:2] if vp_all else []:
+            args = dict(base, parallel=np.array([[d.a, d.b]]), vp_segments_i=vp_i, vp_segments_j=vp_j)
+            out.append(
+                Candidate("plnvp", f"plnvp, parallel pair ({d.a}, {d.b}) and {len(vp_all)} vanishing points", args)
+            )
+    if "vp3" in methods:
+        labels = [p.label for p in cues.planes if len(p.members) >= 4]
+        if len(vp_all) < 3:
+            cues.notes.append(f"vp3: {len(vp_all)} vanishing point(s), three are needed")
+        elif len(labels) < 2:
+            # the refined vp3 of vsynth.pipeline reads `parallel` (a bug: the lead's patch list)
+            cues.notes.append("vp3: the refined vp3 fit needs two plane labels present (pipeline limitation)")
+        else:
+            args = dict(base, parallel=np.array([labels[:2]]), vp_segments_i=vp_i[:3], vp_segments_j=vp_j[:3])
+            out.append(
+                Candidate("vp3", "vp3, the three best-supported vanishing points", args, check_vanishing=vp_all[3:])
+            )
+    return out
+
+
+def _evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None) -> None:
+    from .pipeline import ViewSynthesis
+
+    args = dict(c.arguments, seed=seed)
+    while True:
+        try:
+            c.fit = ViewSynthesis.fit(x_i, x_j, method=c.method, **args)
+            break
+        except NotParallel as exc:  # refined pln: a plane that does not fit its family
+            pairs = [tuple(p) for p in args["parallel"]]
+            extra = [p for p in pairs[2:] if exc.label in p]
+            if not extra:
+                c.reason = f"fit failed: {exc}"
+                return
+            args["parallel"] = np.array([p for p in pairs if p not in extra])
+            c.description += f"; pairs {extra} dropped ({exc})"
+        except VSynthError as exc:
+            c.reason = f"fit failed: {exc}"
+            return
+    c.arguments = {k: v for k, v in args.items() if k != "seed"}
+    c.assessment = assess(c.fit, x_i, x_j, max_error=max_error, replicates=replicates, resample_seed=seed,
+                          check_vanishing=c.check_vanishing, progress=progress, **args)  # fmt: skip
+    c.reason = "" if c.assessment.accepted else c.assessment.reason
+
+
+def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
+                methods=METHODS, refuse: bool = True, progress: bool = False, ratio: float = RATIO,
+                max_features: int = MAX_FEATURES):  # fmt: skip
+    """View synthesis from two photographs alone → ``(ViewSynthesis, Cues)``.
+
+    Parameters
+    ----------
+    image_i, image_j : paths (any format OpenCV or imageio reads) or arrays (H, W) grey,
+        (H, W, 3) RGB or (H, W, 4) RGBA; one size.
+    seed : of every random sampling (results are reproducible).
+    max_error : largest predicted model RMSE of x(0.5) in pixels (default
+        :data:`~vsynth.confidence.MAX_ERROR_PX`, see there why).
+    replicates : bootstrap size of the kept fit's assessment.
+    methods : the A∞ sources to try, a subset of ``("pln", "plnvp", "vp3")``.
+    refuse : raise :class:`~vsynth.confidence.UnreliableFit` when no candidate passes
+        (default); with False, return the best refused one (``cues.choice.assessment``
+        says why it failed).
+    progress : show progress bars (stderr).
+    ratio, max_features : of the SIFT matching (:func:`vsynth.features.match_points`).
+
+    Raises
+    ------
+    InvalidInput : unreadable or missing image, two sizes.
+    DegenerateConfiguration : too few matches, F undetermined (rotation, one plane), no
+        source of A∞ applies (e.g. fewer than two planes and three vanishing points).
+    UnreliableFit : (a DegenerateConfiguration) every candidate is refused by its tests or
+        its predicted error; the message gives the reason of the best.
+    """
+    from tqdm import tqdm
+
+    methods = tuple(methods)
+    bad = [m for m in methods if m not in METHODS]
+    if bad or not methods:
+        raise InvalidInput(f"methods: expected a non-empty subset of {METHODS}, got {methods!r}")
+    cues = find_cues(image_i, image_j, seed=seed, ratio=ratio, max_features=max_features, progress=progress)
+    clock = _Clock(cues.timings, None)
+    x_i, x_j = cues.matches.x_i, cues.matches.x_j
+    rng = np.random.default_rng([seed, 1])
+    all_candidates = []
+    for attempt in range(1, SEGMENTATION_ATTEMPTS + 1):
+        cues.attempts = attempt
+        cues.notes.append(f"segmentation {attempt}:")
+        _segment_planes(cues, rng)
+        clock("planes")
+        found = candidates(cues, methods)
+        if len(cues.planes) < 2 and len(cues.vanishing) < 3:
+            cues.notes.append(f"{len(cues.planes)} plane(s) and {len(cues.vanishing)} vanishing point(s)")
+        bar = tqdm(found, desc=f"fits (segmentation {attempt})", unit="fit", disable=not progress, leave=False)
+        for c in bar:
+            _evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES)
+            c.description += f" [segmentation {attempt}]"
+        clock("fits (screening)")
+        all_candidates += found
+        if any(c.passed for c in found):
+            break
+    cues.candidates = all_candidates
+    if not all_candidates:
+        raise DegenerateConfiguration(
+            f"planes: {len(cues.planes)} plane(s), {sum(d.accepted for d in cues.decisions)} parallel pair(s) and "
+            f"{len(cues.vanishing)} vanishing point(s) in {cues.attempts} segmentations: no source of A∞ applies "
+            f"({'; '.join(n for n in cues.notes if ':' in n and not n.startswith('segmentation'))[:300]})"
+        )
+    ranked = sorted(
+        (k for k, c in enumerate(all_candidates) if c.assessment is not None),
+        key=lambda k: (not all_candidates[k].passed, all_candidates[k].assessment.model_rmse),
+    )
+    if not ranked:
+        raise DegenerateConfiguration(
+            "fit: every candidate failed: " + "; ".join(c.reason for c in all_candidates)[:400]
+        )
+    cues.chosen = ranked[0]
+    c = cues.choice
+    with tqdm(total=replicates, desc="bootstrap", unit="fit", disable=not progress, leave=False) as bar:
+        _evaluate(c, x_i, x_j, seed, max_error, replicates, progress=lambda k: bar.update(1))
+    clock("fit and bootstrap (kept)")
+    cues.notes.append(f"kept: {c.description}: {c.assessment.summary() if c.assessment else c.reason}")
+    if refuse and not c.passed:
+        raise UnreliableFit(f"no candidate passes; the best, {c.method}: {c.reason}", c.assessment)
+    return c.fit, cues
+
+
+__all__ = ["Candidate", "Cues", "candidates", "find_cues", "from_images"]
