@@ -167,6 +167,7 @@ def _nearest_two(query: np.ndarray, train: np.ndarray) -> tuple[np.ndarray, np.n
     if len(query) * len(train) <= 4e6:  # exact search is faster than building a forest
         matcher = cv2.BFMatcher(cv2.NORM_L2)
     else:
+        cv2.setRNGSeed(0)  # the k-d forest is randomised: one seed, reproducible matches
         matcher = cv2.FlannBasedMatcher(dict(algorithm=1, trees=4), dict(checks=64))
     found = matcher.knnMatch(query, train, k=2)
     idx = np.array([[m[0].trainIdx, m[1].trainIdx] if len(m) == 2 else [m[0].trainIdx, -1] for m in found])
@@ -195,7 +196,11 @@ def match_points(grey_i: np.ndarray, grey_j: np.ndarray, *, ratio: float = RATIO
     q = np.arange(len(d_i))
     keep = (r < ratio) & (bwd[fwd[:, 0], 0] == q)  # ratio test, mutual nearest neighbours
     a, b = q[keep], fwd[keep, 0]
-    return PointMatches(p_i[a], p_j[b], s_i[a], s_j[b], r[keep], (len(p_i), len(p_j)), len(d_i))
+    # SIFT gives a keypoint one descriptor per dominant orientation: keep one match per place
+    _, first = np.unique(np.round(np.column_stack([p_i[a], p_j[b]]), 2), axis=0, return_index=True)
+    first = np.sort(first)
+    a, b = a[first], b[first]
+    return PointMatches(p_i[a], p_j[b], s_i[a], s_j[b], r[keep][first], (len(p_i), len(p_j)), len(d_i))
 
 
 __all__ = ["Image", "PointMatches", "load_image", "load_pair", "match_points", "sift_features"]

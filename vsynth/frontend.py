@@ -349,11 +349,23 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
         raise DegenerateConfiguration(
             "fit: every candidate failed: " + "; ".join(c.reason for c in all_candidates)[:400]
         )
-    cues.chosen = ranked[0]
-    c = cues.choice
-    with tqdm(total=replicates, desc="bootstrap", unit="fit", disable=not progress, leave=False) as bar:
-        _evaluate(c, x_i, x_j, seed, max_error, replicates, progress=lambda k: bar.update(1))
+    # the best screened candidate gets the full bootstrap; if that refuses it, the next one
+    for rank, k in enumerate(ranked):
+        c = all_candidates[k]
+        if rank > 0 and not c.passed:
+            break  # the rest failed their screening already
+        with tqdm(
+            total=replicates, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress, leave=False
+        ) as bar:
+            _evaluate(c, x_i, x_j, seed, max_error, replicates, progress=lambda _: bar.update(1))
+        c.description += f" [{replicates} replicates]"
+        if cues.chosen is None or c.passed:
+            cues.chosen = k
+        if c.passed:
+            break
+        cues.notes.append(f"refused in full: {c.description}: {c.reason}")
     clock("fit and bootstrap (kept)")
+    c = cues.choice
     cues.notes.append(f"kept: {c.description}: {c.assessment.summary() if c.assessment else c.reason}")
     if refuse and not c.passed:
         raise UnreliableFit(f"no candidate passes; the best, {c.method}: {c.reason}", c.assessment)
