@@ -4,9 +4,10 @@ geometry, and its predicted error, from the data alone.
 :func:`assess` takes a fit and the data it was fitted to (the same keywords as
 ``ViewSynthesis.fit``) and
 
-1. **resamples** the data (a bootstrap of the whole estimate: correspondences with
-   replacement within each plane label and off the planes, the segments of each vanishing
-   point), refits each replicate with the fit's own method, and transfers the fit's
+1. **resamples** the data (a bootstrap of the whole estimate: each plane's
+   correspondences in spatial blocks, so that errors alike in a neighbourhood — a "plane"
+   that is two surfaces, lens distortion — are resampled together; the points off the
+   planes one by one; the segments of each vanishing point), refits each replicate with the fit's own method, and transfers the fit's
    correspondences with every replicate to t (default 0.5). The spread of x(t) around the
    fit's own is the **model error** of each point; the **noise term** is the spread of x(t)
    under the fitted model when the correspondences themselves are perturbed by the noise
@@ -124,12 +125,45 @@ class Assessment:
                 f"replicates); tests: {tests or 'none'}; {verdict}")  # fmt: skip
 
 
-def _resample(rng, labels: np.ndarray) -> np.ndarray:
-    """Indices drawn with replacement within each label (so every plane keeps its size)."""
+#: Points per spatial block of the block bootstrap (and at most BLOCKS blocks per plane).
+BLOCK_POINTS, BLOCKS = 8, 8
+
+
+def spatial_blocks(x: np.ndarray, labels: np.ndarray, seed: int = 0) -> np.ndarray:
+    """(N,) block id of each point: each plane's points (label >= 0) split into compact
+    spatial blocks by k-means on their image positions (x (N, 2)); points off the planes
+    (-1) are blocks of their own. Errors that are alike in a neighbourhood — a plane that is
+    two surfaces, lens distortion — then stay together in the resampling."""
+    from scipy.cluster.vq import kmeans2
+
+    block = np.full(len(x), -1, dtype=np.int64)
+    next_id = 0
+    for lab in np.unique(labels):
+        idx = np.flatnonzero(labels == lab)
+        k = 1 if lab < 0 else int(np.clip(len(idx) // BLOCK_POINTS, 2, BLOCKS))
+        if lab < 0 or len(idx) < 2 * k:
+            ids = np.arange(len(idx)) if lab < 0 else np.zeros(len(idx), int)
+        else:
+            _, ids = kmeans2(x[idx], k, minit="++", seed=seed)
+        block[idx] = next_id + ids
+        next_id += int(ids.max()) + 1
+    return block
+
+
+def _resample(rng, labels: np.ndarray, blocks: np.ndarray | None = None) -> np.ndarray:
+    """Indices drawn with replacement within each label, each label keeping its size: whole
+    spatial ``blocks`` drawn until it is full (truncated), or single points without blocks."""
     out = np.empty(len(labels), dtype=np.int64)
     for lab in np.unique(labels):
         idx = np.flatnonzero(labels == lab)
-        out[idx] = rng.choice(idx, len(idx), replace=True)
+        if blocks is None or lab < 0:
+            out[idx] = rng.choice(idx, len(idx), replace=True)
+            continue
+        groups = [idx[blocks[idx] == b] for b in np.unique(blocks[idx])]
+        drawn = []
+        while sum(len(g) for g in drawn) < len(idx):
+            drawn.append(groups[rng.integers(len(groups))])
+        out[idx] = np.concatenate(drawn)[: len(idx)]
     return out
 
 
@@ -146,9 +180,9 @@ def _resample_segments(rng, segments, sigma: float) -> np.ndarray:
     return s + rng.normal(0.0, sigma, s.shape)
 
 
-def _replicate_arguments(rng, n, cues: dict, sigma: float) -> tuple[np.ndarray, dict]:
+def _replicate_arguments(rng, n, cues: dict, sigma: float, blocks=None) -> tuple[np.ndarray, dict]:
     labels = cues.get("plane")
-    idx = _resample(rng, np.zeros(n, int) if labels is None else np.asarray(labels))
+    idx = _resample(rng, np.zeros(n, int) if labels is None else np.asarray(labels), blocks)
     out = {k: v for k, v in cues.items() if k != "reference"}
     if labels is not None:
         out["plane"] = np.asarray(labels)[idx]
@@ -274,9 +308,13 @@ def transfer_with(fit, A_n: np.ndarray, t: float) -> np.ndarray:
 
 
 def implied_shift(fit, constraint, t: float, valid: np.ndarray) -> float:
-    """How far (RMS pixels over ``valid``) x(t) moves when A∞ is changed, least in its
-    compatible family ``A∞ + e vᵀ`` (normalised frame), until ``constraint(A) = 0`` holds:
-    the size, in the image, of a violated necessary condition."""
+    """The distance, in the image, from the fit to the models that satisfy ``constraint``:
+    the smallest RMS displacement of x(t) over ``valid`` points among the A∞ of its
+    compatible family ``A∞ + e vᵀ`` (normalised frame) with ``constraint(A) = 0`` — the size
+    of a violated necessary condition where it matters (a violation along directions of A∞
+    that x(t) hardly depends on costs nothing)."""
+    from scipy.optimize import least_squares
+
     T = fit.frame
     A = T @ fit.A_inf @ np.linalg.inv(T)
     A /= np.cbrt(np.linalg.det(A))
@@ -288,7 +326,7 @@ def implied_shift(fit, constraint, t: float, valid: np.ndarray) -> float:
         return B / np.cbrt(np.linalg.det(B))
 
     v = np.zeros(3)
-    for _ in range(8):  # Gauss-Newton, minimum-norm steps
+    for _ in range(8):  # Gauss-Newton, minimum-norm steps: onto the constraint
         c = constraint(family(v))
         h = 1e-6
         J = np.column_stack([(constraint(family(v + h * np.eye(3)[k])) - c) / h for k in range(3)])
@@ -296,9 +334,19 @@ def implied_shift(fit, constraint, t: float, valid: np.ndarray) -> float:
         v += step
         if np.linalg.norm(step) < 1e-10:
             break
-    moved = transfer_with(fit, family(v), t) - transfer_with(fit, A, t)
-    d = np.linalg.norm(moved, axis=1)[valid]
-    return float(np.sqrt(np.mean(d**2))) if np.isfinite(d).all() else np.inf
+    x0 = transfer_with(fit, A, t)[valid]
+    n = max(int(valid.sum()), 1)
+
+    def residuals(v):  # displacement (px, RMS-scaled) and the constraint, held by a large weight
+        d = (transfer_with(fit, family(v), t)[valid] - x0).ravel() / np.sqrt(n)
+        return np.concatenate([d, 1e4 * constraint(family(v))])
+
+    with np.errstate(all="ignore"):
+        r0 = residuals(v)
+        if np.isfinite(r0).all():
+            v = least_squares(residuals, v, method="lm", max_nfev=200).x
+    moved = np.linalg.norm(transfer_with(fit, family(v), t)[valid] - x0, axis=1)
+    return float(np.sqrt(np.mean(moved**2))) if np.isfinite(moved).all() else np.inf
 
 
 def _chi2(r: np.ndarray, samples: np.ndarray, floor: float) -> float:
@@ -410,10 +458,12 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     cues = {k: v for k, v in cues.items() if v is not None}
     fit_cues = {k: v for k, v in cues.items() if k not in ("method", "motion")}
     sigma = measured_sigma(fit, x_i, x_j)
+    labels = cues.get("plane")
+    blocks = spatial_blocks(x_i, np.asarray(labels), resample_seed) if labels is not None else None
     models, used, failures = [], [], []
     for b in range(int(replicates)):
         rng = np.random.default_rng([resample_seed, b])
-        idx, args = _replicate_arguments(rng, n, fit_cues, sigma)
+        idx, args = _replicate_arguments(rng, n, fit_cues, sigma, blocks)
         args["seed"] = int(args.get("seed", 0)) * 1000 + b + 1
         try:
             models.append(ViewSynthesis.fit(x_i[idx], x_j[idx], method=fit.method, motion=fit.motion, **args))

@@ -307,5 +307,7 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     if not (_finite(y_i) and _finite(y_j)):
         check_points(xi, "x_i"), check_points(xj, "x_j")  # names the first non-finite input
         bad = _first_non_finite(y_i if not _finite(y_i) else y_j)
-        raise DegenerateConfiguration(f"x_i[{bad[0]}]: the correspondence sits at both epipoles, it cannot be corrected")
+        raise DegenerateConfiguration(
+            f"x_i[{bad[0]}]: the correspondence sits at both epipoles, it cannot be corrected"
+        )
     return y_i, y_j

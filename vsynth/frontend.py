@@ -22,6 +22,7 @@ and records, in :class:`Cues`, what it found and why each candidate was dropped.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 
@@ -254,6 +255,40 @@ def candidates(cues: Cues, methods=METHODS) -> list[Candidate]:
     return out
 
 
+#: Two sources of A∞ that pass disagree when their x(0.5) differ (RMS over the points both
+#: trust) by more than this many times their combined predicted model error, plus
+#: AGREEMENT_SLACK_PX: then at least one is biased, and neither is trusted.
+AGREEMENT_FACTOR, AGREEMENT_SLACK_PX = 3.0, 0.1
+
+
+def _cross_check(found: list, x_i, x_j, notes: list) -> None:
+    """Refuse the passing candidates that disagree with another passing candidate (a
+    necessary condition too: the cues describe one scene)."""
+    from .confidence import structure_inliers
+
+    ok = [c for c in found if c.passed]
+    x_t = {id(c): c.fit.transfer([0.5], x_i, x_j, dtype=np.float64)[0] for c in ok}
+    worst: dict = {}
+    for a, b in itertools.combinations(ok, 2):
+        valid = structure_inliers(a.fit) & structure_inliers(b.fit)
+        d = float(np.sqrt(np.mean(np.sum((x_t[id(a)] - x_t[id(b)])[valid] ** 2, axis=1))))
+        allowed = (
+            AGREEMENT_FACTOR * float(np.hypot(a.assessment.model_rmse, b.assessment.model_rmse)) + AGREEMENT_SLACK_PX
+        )
+        if d > allowed:
+            for c, other in ((a, b), (b, a)):
+                if d > worst.get(id(c), (0.0,))[0]:
+                    worst[id(c)] = (d, allowed, other)
+    for c in ok:
+        if id(c) in worst:
+            d, allowed, other = worst[id(c)]
+            c.reason = (f"disagrees with {other.method} ({other.description.split(' [')[0]}): x(0.5) {d:.2f} px RMS "
+                        f"apart, more than {allowed:.2f} px from their predicted errors")  # fmt: skip
+            c.assessment.accepted = False
+            c.assessment.reason = c.reason
+            notes.append(f"{c.description}: {c.reason}")
+
+
 def _evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None) -> None:
     from .pipeline import ViewSynthesis
 
@@ -303,17 +338,28 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
     ------
     InvalidInput : unreadable or missing image, two sizes.
     DegenerateConfiguration : too few matches, F undetermined (rotation, one plane), no
-        source of A∞ applies (e.g. fewer than two planes and three vanishing points).
+        source of A∞ applies (e.g. fewer than two planes and three vanishing points). Raised
+        after step 3, it carries the :class:`Cues` found so far as ``exc.cues``.
     UnreliableFit : (a DegenerateConfiguration) every candidate is refused by its tests or
         its predicted error; the message gives the reason of the best.
     """
-    from tqdm import tqdm
 
     methods = tuple(methods)
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
         raise InvalidInput(f"methods: expected a non-empty subset of {METHODS}, got {methods!r}")
     cues = find_cues(image_i, image_j, seed=seed, ratio=ratio, max_features=max_features, progress=progress)
+    try:
+        return _fit_cues(cues, seed, max_error, replicates, methods, refuse, progress)
+    except VSynthError as exc:
+        exc.cues = cues  # what was found, for a report of why not
+        raise
+
+
+def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress):
+    """Steps 4-5 of :func:`from_images` on the cues of steps 1-3."""
+    from tqdm import tqdm
+
     clock = _Clock(cues.timings, None)
     x_i, x_j = cues.matches.x_i, cues.matches.x_j
     rng = np.random.default_rng([seed, 1])
@@ -341,6 +387,7 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
             f"{len(cues.vanishing)} vanishing point(s) in {cues.attempts} segmentations: no source of A∞ applies "
             f"({'; '.join(n for n in cues.notes if ':' in n and not n.startswith('segmentation'))[:300]})"
         )
+    _cross_check(all_candidates, cues.matches.x_i, cues.matches.x_j, cues.notes)
     ranked = sorted(
         (k for k, c in enumerate(all_candidates) if c.assessment is not None),
         key=lambda k: (not all_candidates[k].passed, all_candidates[k].assessment.model_rmse),
@@ -350,18 +397,16 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
             "fit: every candidate failed: " + "; ".join(c.reason for c in all_candidates)[:400]
         )
     # the best screened candidate gets the full bootstrap; if that refuses it, the next one
-    for rank, k in enumerate(ranked):
+    cues.chosen = ranked[0]
+    for k in [k for k in ranked if all_candidates[k].passed]:
         c = all_candidates[k]
-        if rank > 0 and not c.passed:
-            break  # the rest failed their screening already
         with tqdm(
             total=replicates, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress, leave=False
         ) as bar:
             _evaluate(c, x_i, x_j, seed, max_error, replicates, progress=lambda _: bar.update(1))
         c.description += f" [{replicates} replicates]"
-        if cues.chosen is None or c.passed:
-            cues.chosen = k
         if c.passed:
+            cues.chosen = k
             break
         cues.notes.append(f"refused in full: {c.description}: {c.reason}")
     clock("fit and bootstrap (kept)")

@@ -248,9 +248,17 @@ class TransferPlan:
             def work(a, b):  # one vectorised launch per view (the CPU kernels read host matrices)
                 for k, m in enumerate(matrices):
                     if rows:
-                        kernel, inputs, outputs = kernels.transfer_view_rows, [p.rows[2 * a : 2 * b]], [out.rows[k, 2 * a : 2 * b]]
+                        kernel, inputs, outputs = (
+                            kernels.transfer_view_rows,
+                            [p.rows[2 * a : 2 * b]],
+                            [out.rows[k, 2 * a : 2 * b]],
+                        )
                     else:
-                        kernel, inputs, outputs = kernels.transfer_view, [p.u[a:b], p.v[a:b]], [out.u[k, a:b], out.v[k, a:b]]
+                        kernel, inputs, outputs = (
+                            kernels.transfer_view,
+                            [p.u[a:b], p.v[a:b]],
+                            [out.u[k, a:b], out.v[k, a:b]],
+                        )
                     wp.launch(kernel, dim=b - a, inputs=[*inputs, mu[a:b], m], outputs=outputs, device=device)
 
             _run(_split(p.n, device, threads), work)
