@@ -12,6 +12,7 @@ from .errors import InvalidInput as InvalidInput
 from .errors import NoPrincipalLogarithm as NoPrincipalLogarithm
 from .errors import NotParallel as NotParallel
 from .errors import VSynthError as VSynthError
+from .frontend import from_images as from_images
 from .pipeline import ViewSynthesis as ViewSynthesis
 
 __version__ = "0.1.0"

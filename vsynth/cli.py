@@ -1,4 +1,4 @@
-"""The ``vsynth`` command line: ``demo``, ``experiment`` and ``synth``.
+"""The ``vsynth`` command line: ``demo``, ``experiment``, ``real``, ``synth`` and ``fit``.
 
 Invalid input or a degenerate configuration ends the run with one line on stderr naming the
 key or the problem, exit status 2, and no output file.
@@ -72,7 +72,22 @@ def _parser() -> argparse.ArgumentParser:
     synth.add_argument(
         "--threshold", type=float, default=None, help="refine: inlier threshold, px (default: estimated)"
     )
-    synth.add_argument("--seed", type=int, default=0, help="refine: seed of the random sampling")
+    synth.add_argument(
+        "--seed", type=int, default=None, help="refine: seed of the random sampling (default: the file's, or 0)"
+    )
+    synth.add_argument("--points", default=None, metavar="PTS.npz",
+                       help="transfer these correspondences (keys x_i, x_j) with the fitted model instead of its own")  # fmt: skip
+
+    fit = sub.add_parser("fit", help="find the cues in two photographs and write the SCENE.npz that synth reads")
+    fit.add_argument("image_i", metavar="IMAGE_I")
+    fit.add_argument("image_j", metavar="IMAGE_J")
+    fit.add_argument("-o", "--out", required=True, metavar="SCENE.npz")
+    fit.add_argument("--report", default=None, metavar="DIR", help="also write cues.png and report.md there")
+    fit.add_argument("--max-error", type=float, default=None, metavar="PX",
+                     help="largest predicted model RMSE of x(0.5), px (default: vsynth.confidence.MAX_ERROR_PX)")  # fmt: skip
+    fit.add_argument("--methods", nargs="+", choices=("pln", "plnvp", "vp3"), default=None, help="sources of A∞ to try")
+    fit.add_argument("--seed", type=int, default=0)
+    fit.add_argument("--quiet", action="store_true", help="no progress bars")
     return parser
 
 
@@ -82,16 +97,67 @@ def _synth(args) -> None:
 
     scene = load_scene(args.scene)
     x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
-    options = dict(refine=True, threshold=args.threshold, seed=args.seed, device=args.device) if args.refine else {}
-    vs = ViewSynthesis.fit(x_i, x_j, method=args.method, motion=args.motion, **options, **scene)
+    method = args.method or scene.pop("method", None)
+    scene.pop("method", None)
+    seed = scene.pop("seed", 0) if args.seed is None else args.seed
+    scene.pop("seed", None)
+    refine = args.refine or bool(scene.pop("refine", False))
+    scene.pop("refine", None)
+    options = dict(refine=True, threshold=args.threshold, seed=seed, device=args.device) if refine else {}
+    points = _load_points(args.points) if args.points else None
+    vs = ViewSynthesis.fit(x_i, x_j, method=method, motion=args.motion, **options, **scene)
     t = np.asarray(args.t, dtype=np.float64)
-    x_t = vs.transfer(t, device=args.device, dtype=args.dtype)
+    if points is None:
+        x_t, mu = vs.transfer(t, device=args.device, dtype=args.dtype), vs.mu
+    else:  # their own μ, from the correspondences corrected onto F in refine mode
+        p_i, p_j = vs.correct(*points, args.device, dtype=np.float64) if vs.refine else points
+        mu = vs.structure(p_i, p_j, args.device, dtype=np.float64)
+        x_t = vs.transfer(t, *points, device=args.device, dtype=args.dtype)
     save_atomically(
-        args.out, t=t, x_t=x_t, mu=vs.mu, A_inf=vs.A_inf, M=vs.M, F=vs.F, e_ij=vs.e_ij, e_ji=vs.e_ji,
+        args.out, t=t, x_t=x_t, mu=mu, A_inf=vs.A_inf, M=vs.M, F=vs.F, e_ij=vs.e_ij, e_ji=vs.e_ji,
         epipole=vs.epipole, reference=vs.reference, method=vs.method, motion=vs.motion, inliers=vs.inliers,
     )  # fmt: skip
     refined = ", refined" if vs.refine else ""
     print(f"{args.out}: {len(t)} views × {x_t.shape[1]} points, method {vs.method}, D {vs.motion}{refined}")
+
+
+def _load_points(path: str):
+    """x_i, x_j of PTS.npz (N, 2) each, checked."""
+    import zipfile
+
+    from ._checks import check_correspondences
+    from .errors import InvalidInput
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {key: data[key] for key in data.files}
+    except FileNotFoundError:
+        raise InvalidInput(f"--points: {path}: no such file") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise InvalidInput(f"--points: {path}: not a readable .npz file without pickled objects ({exc})") from None
+    for key in ("x_i", "x_j"):
+        if key not in arrays:
+            raise InvalidInput(f"--points: {path}: missing key '{key}'")
+    return check_correspondences(arrays["x_i"], arrays["x_j"], names=("--points x_i", "--points x_j"))
+
+
+def _fit(args) -> None:
+    from .confidence import MAX_ERROR_PX
+    from .fitreport import scene_arrays, write_report
+    from .frontend import METHODS, from_images
+    from .scenefile import save_atomically
+
+    vs, cues = from_images(
+        args.image_i, args.image_j, seed=args.seed, methods=tuple(args.methods or METHODS),
+        max_error=MAX_ERROR_PX if args.max_error is None else args.max_error, progress=not args.quiet and sys.stderr.isatty(),
+    )  # fmt: skip
+    save_atomically(args.out, **scene_arrays(vs, cues))
+    if args.report:
+        write_report(args.report, args.image_i, args.image_j, cues, fit=vs, command="vsynth " + " ".join(sys.argv[1:]))
+    a = cues.choice.assessment
+    print(f"{args.out}: {len(cues.matches)} matches, {len(cues.planes)} planes, {len(cues.vanishing)} vanishing points; "
+          f"{cues.choice.description.split(' [')[0]}; predicted RMSE of x(0.5) {a.predicted_rmse:.2f} px "
+          f"(model {a.model_rmse:.2f} px)")  # fmt: skip
 
 
 def main(argv=None) -> int:
@@ -124,6 +190,8 @@ def main(argv=None) -> int:
 
             print(run_real(args.path, *args.views, t=args.t, planes=args.planes, method=args.method, refine=args.refine,
                            seed=args.seed, heldout=args.heldout, out=args.out))  # fmt: skip
+        elif args.command == "fit":
+            _fit(args)
         else:
             _synth(args)
     except VSynthError as exc:

@@ -162,6 +162,34 @@ def report_text(cues, *, fit=None, command: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def scene_arrays(fit, cues) -> dict:
+    """The SCENE.npz of ``vsynth fit``: the arguments the kept fit was made with (so that
+    ``vsynth synth`` refits it exactly), and the cues under ``cue_`` keys."""
+    c = cues.choice
+    args = c.arguments
+    out = dict(x_i=cues.matches.x_i, x_j=cues.matches.x_j, method=np.str_(c.method), refine=np.bool_(True),
+               seed=np.int64(args.get("seed", 0)), reference=np.int64(fit.reference))  # fmt: skip
+    if args.get("plane") is not None:
+        out["plane"] = np.asarray(args["plane"], dtype=np.int64)
+    if args.get("parallel") is not None:
+        out["parallel"] = np.asarray(args["parallel"], dtype=np.int64)
+    for side in "ij":
+        for k, seg in enumerate(args.get(f"vp_segments_{side}") or []):
+            out[f"vp_segments_{side}_{k}"] = np.asarray(seg, dtype=np.float64)
+    a, sm = c.assessment, cues.segment_matches
+    cue = dict(
+        inliers=cues.inliers, F=cues.F, sigma=np.float64(cues.sigma), segments_i=cues.segments_i,
+        segments_j=cues.segments_j, segment_pairs=sm.pairs, segment_scores=sm.score,
+        vp_i=np.array([v.vp_i for v in cues.vanishing]).reshape(-1, 3),
+        vp_j=np.array([v.vp_j for v in cues.vanishing]).reshape(-1, 3),
+        labels=cues.labels, predicted_rmse=np.float64(a.predicted_rmse), model_rmse=np.float64(a.model_rmse),
+        predicted_per_point=a.per_point, accepted=np.bool_(c.passed), reason=np.str_(c.reason),
+        description=np.str_(c.description),
+    )  # fmt: skip
+    out.update({f"cue_{k}": v for k, v in cue.items()})
+    return out
+
+
 def write_report(folder: str, image_i, image_j, cues, *, fit=None, command: str | None = None) -> list[str]:
     """``cues.png`` and ``report.md`` into ``folder`` (created) → the paths written."""
     from .features import load_pair
@@ -175,4 +203,4 @@ def write_report(folder: str, image_i, image_j, cues, *, fit=None, command: str 
     return [png, md]
 
 
-__all__ = ["plot_cues", "report_text", "write_report"]
+__all__ = ["plot_cues", "report_text", "scene_arrays", "write_report"]

@@ -308,7 +308,7 @@ def _evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None
         except VSynthError as exc:
             c.reason = f"fit failed: {exc}"
             return
-    c.arguments = {k: v for k, v in args.items() if k != "seed"}
+    c.arguments = args
     c.assessment = assess(c.fit, x_i, x_j, max_error=max_error, replicates=replicates, resample_seed=seed,
                           check_vanishing=c.check_vanishing, progress=progress, **args)  # fmt: skip
     c.reason = "" if c.assessment.accepted else c.assessment.reason

@@ -27,6 +27,8 @@ from .twins import relative_affine_structure
 
 #: Shortest segment kept, as a fraction of the image diagonal (~11 px at 512 × 512).
 MIN_LENGTH_FRACTION = 0.015
+#: Most segments kept per image, the longest (matching compares every pair: time ~ L²).
+MAX_SEGMENTS = 600
 #: Half-width of the image strip compared along a matched pair of lines, pixels.
 STRIP_HALF_WIDTH = 6
 #: Samples along the shared stretch of a candidate pair.
@@ -42,11 +44,14 @@ MIN_EPIPOLAR_ANGLE_DEG = 4.0
 MIN_OVERLAP_PX, MIN_OVERLAP_FRACTION = 8.0, 0.3
 
 
-def detect_segments(grey: np.ndarray, *, min_length: float | None = None) -> np.ndarray:
+def detect_segments(
+    grey: np.ndarray, *, min_length: float | None = None, max_segments: int = MAX_SEGMENTS
+) -> np.ndarray:
     """LSD segments of a grey uint8 image → (L, 2, 2) float64 endpoints, brighter on the
     left of each (from endpoint 0 to endpoint 1, image axes u right, v down), longest first.
 
-    ``min_length`` (pixels): default :data:`MIN_LENGTH_FRACTION` of the image diagonal."""
+    ``min_length`` (pixels): default :data:`MIN_LENGTH_FRACTION` of the image diagonal;
+    ``max_segments``: the longest kept."""
     import cv2
 
     if min_length is None:
@@ -58,7 +63,7 @@ def detect_segments(grey: np.ndarray, *, min_length: float | None = None) -> np.
     seg = found.reshape(-1, 2, 2).astype(np.float64)
     length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
     seg = seg[length >= min_length]
-    seg = seg[np.argsort(-np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1), kind="stable")]
+    seg = seg[np.argsort(-np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1), kind="stable")][:max_segments]
     # polarity: sample 2 px either side of the middle third; flip so the left side is brighter
     img = grey.astype(np.float32)
     d = seg[:, 1] - seg[:, 0]
