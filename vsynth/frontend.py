@@ -382,10 +382,11 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
             break
     cues.candidates = all_candidates
     if not all_candidates:
+        why = list(dict.fromkeys(n for n in cues.notes if n.split(":")[0] in METHODS))  # distinct, in order
         raise DegenerateConfiguration(
-            f"planes: {len(cues.planes)} plane(s), {sum(d.accepted for d in cues.decisions)} parallel pair(s) and "
-            f"{len(cues.vanishing)} vanishing point(s) in {cues.attempts} segmentations: no source of A∞ applies "
-            f"({'; '.join(n for n in cues.notes if ':' in n and not n.startswith('segmentation'))[:300]})"
+            f"planes: no source of A∞ applies ({len(cues.planes)} plane(s), {sum(d.accepted for d in cues.decisions)} "
+            f"parallel pair(s), {len(cues.vanishing)} vanishing point(s) after {cues.attempts} segmentations): "
+            + "; ".join(why)
         )
     _cross_check(all_candidates, cues.matches.x_i, cues.matches.x_j, cues.notes)
     ranked = sorted(

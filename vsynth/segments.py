@@ -180,8 +180,10 @@ def match_segments(grey_i, grey_j, seg_i, seg_j, F, x_i=None, x_j=None, *, min_s
 
 def _parallax_plausible(F, e_ji, seg, hit, x_i, x_j, k) -> np.ndarray:
     """(I, J) bool: the transferred ends of segment i on line j have a parallax (μ₀ with
-    respect to ``[e]× F``) within the range of the k nearest point matches, widened by its
-    span plus a quarter of the global span."""
+    respect to ``[e]× F``) within the range of the k nearest point matches, widened by a
+    quarter of that range and 2 % of the global span. (Wider gates let more wrong lines in and
+    more true matches fail the ambiguity test: a quarter of the range and a quarter of the
+    span matched 66 segments of corridor 000-004, this 132, 37 of 39 checked right.)"""
     A0 = skew(e_ji) @ F
     with np.errstate(divide="ignore", invalid="ignore"):
         mu = relative_affine_structure(A0, e_ji, x_i, x_j)
@@ -193,7 +195,7 @@ def _parallax_plausible(F, e_ji, seg, hit, x_i, x_j, k) -> np.ndarray:
     mid = seg.mean(axis=1)
     near = np.argsort(np.linalg.norm(mid[:, None] - x_i[None], axis=2), axis=1)[:, :k]  # (I,k)
     lo, hi = mu[near].min(axis=1), mu[near].max(axis=1)
-    margin = (hi - lo) + 0.25 * span
+    margin = 0.25 * (hi - lo) + 0.02 * span
     n_i, n_j = hit.shape[:2]
     ends = np.broadcast_to(seg[:, None], (n_i, n_j, 2, 2)).reshape(-1, 2)
     with np.errstate(divide="ignore", invalid="ignore"):

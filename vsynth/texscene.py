@@ -26,8 +26,9 @@ from .synthetic import Scene, camera_matrix, look_at
 HALF_WIDTH, HALF_HEIGHT, NEAR, DEPTH = 1.6, 1.1, 2.8, 9.0
 #: Tile size (scene units) and grout width (fraction of the tile).
 TILE, GROUT = 0.55, 0.1
-#: Face labels: 0 floor, 1 ceiling, 2 left wall, 3 right wall, 4 far wall; parallel pairs.
-FACES = ("floor", "ceiling", "left wall", "right wall", "far wall")
+#: Face labels: 0 floor, 1 ceiling, 2 the wall x = −HALF_WIDTH (on the right of the images:
+#: the cameras' x axis is the world's −x), 3 the wall x = +HALF_WIDTH, 4 far wall; parallel pairs.
+FACES = ("floor", "ceiling", "right wall", "left wall", "far wall")
 PARALLEL = np.array([[0, 1], [2, 3]])
 
 
@@ -111,29 +112,44 @@ def _warp(img, labels, P, tex, origin, u, v, ext_u, ext_v, label):
     labels[y0:y1, x0:x1][alpha[..., 0] > 0.5] = label
 
 
-def _floating_squares(rng, n: int) -> list:
-    """(centre, u, v) of n squares floating in the room, facing its far wall (half-side 0.18)."""
+def _floating_squares(rng, n: int, tilted: bool) -> list:
+    """(centre, u, v) of n squares floating in the room (half-side 0.18), facing its far wall,
+    or each turned at random (``tilted``: no two parallel, no common directions)."""
     centres = np.column_stack([rng.uniform(-1.0, 1.0, n), rng.uniform(-0.6, 0.6, n), rng.uniform(4.5, 7.0, n)])
-    return [(c, 0.18 * np.array([1.0, 0.0, 0.0]), 0.18 * np.array([0.0, 1.0, 0.0])) for c in centres]
+    out = []
+    for c in centres:
+        u, v = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+        if tilted:
+            from scipy.spatial.transform import Rotation
+
+            R = Rotation.from_rotvec(rng.normal(0.0, 0.6, 3)).as_matrix()
+            u, v = R @ u, R @ v
+        out.append((c, 0.18 * u, 0.18 * v))
+    return out
 
 
-def render_room(*, size=(640, 480), focal: float = 420.0, seed: int = 0, objects: int = 6,
-                tile_px: int = 96) -> RenderedPair:  # fmt: skip
+#: The two cameras (centre, target): a step forward and sideways, turning by ~10°.
+POSES = (((-0.45, 0.15, 0.6), (0.35, -0.05, 8.0)), ((0.55, -0.25, 1.2), (-0.4, 0.15, 8.5)))
+
+
+def render_room(*, size=(640, 480), focal: float = 420.0, seed: int = 0, objects: int = 6, tile_px: int = 96,
+                poses=POSES, room: bool = True) -> RenderedPair:  # fmt: skip
     """The room seen by two cameras (module docstring), rendered without noise.
 
     size : (width, height) of both images. focal : pixels (principal point at the centre).
     seed : of the textures and floating squares. objects : floating squares.
-    tile_px : texels per tile."""
+    tile_px : texels per tile. poses : ((centre, target) of camera i, of camera j).
+    room : False renders the floating squares alone, each turned at random (a scene of no
+    parallel planes and no common directions)."""
     rng = np.random.default_rng(seed)
     w, h = size
     K = np.array([[focal, 0.0, w / 2], [0.0, focal, h / 2], [0.0, 0.0, 1.0]])
-    poses = (((-0.45, 0.15, 0.6), (0.35, -0.05, 8.0)), (((0.55, -0.25, 1.2), (-0.4, 0.15, 8.5))))
     P_i, P_j = (camera_matrix(K, *look_at(c, target)) for c, target in poses)
     quads = []
-    for label, origin, u, v, eu, ev in _faces():
+    for label, origin, u, v, eu, ev in _faces() if room else []:
         n_u, n_v = max(1, int(round(eu / TILE))), max(1, int(round(ev / TILE)))
         quads.append((label, origin, u, v, eu, ev, _tile_texture(rng, n_u, n_v, tile_px)))
-    floating = _floating_squares(rng, objects)
+    floating = _floating_squares(rng, objects, tilted=not room)
     for k, (c, u, v) in enumerate(floating):
         tex = _tile_texture(rng, 1, 1, tile_px)[2:-2, 2:-2]  # one tile, no grout
         quads.append((100 + k, c - u - v, u / np.linalg.norm(u), v / np.linalg.norm(v), 2 * np.linalg.norm(u),
@@ -148,17 +164,17 @@ def render_room(*, size=(640, 480), focal: float = 420.0, seed: int = 0, objects
             _warp(img, labels, P, tex, origin, u, v, eu, ev, label)
         images.append(np.clip(np.round(img), 0, 255).astype(np.uint8))
         label_maps.append(labels)
-    points, plane = _visible_points(P_i, P_j, label_maps, size, floating)
+    points, plane = _visible_points(P_i, P_j, label_maps, size, floating, room)
     obj = np.flatnonzero(plane == -1)
     scene = Scene(K, P_i, P_j, points, plane, np.zeros((8, 3)), obj, int(obj[0]), (w, h), PARALLEL.copy())
     return RenderedPair(scene, images[0], images[1], label_maps[0], label_maps[1], np.eye(3))
 
 
-def _visible_points(P_i, P_j, label_maps, size, floating):
+def _visible_points(P_i, P_j, label_maps, size, floating, room=True):
     """A grid of points on each face, and the floating squares' centres, kept where both
     views see that very surface (the label maps agree), for scoring transfers."""
     pts, lab = [], []
-    for label, origin, u, v, eu, ev in _faces():
+    for label, origin, u, v, eu, ev in _faces() if room else []:
         a, b = np.meshgrid(np.linspace(0.05, 0.95, 24) * eu, np.linspace(0.05, 0.95, 24) * ev)
         X = origin + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
         pts.append(X)
@@ -180,4 +196,4 @@ def _visible_points(P_i, P_j, label_maps, size, floating):
     return X[keep], np.where(lab[keep] >= 0, lab[keep], -1)
 
 
-__all__ = ["FACES", "PARALLEL", "RenderedPair", "render_room"]
+__all__ = ["FACES", "PARALLEL", "POSES", "RenderedPair", "render_room"]

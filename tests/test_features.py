@@ -1,0 +1,89 @@
+"""Images in, SIFT matches out (vsynth.features)."""
+
+import numpy as np
+import pytest
+
+from vsynth import DegenerateConfiguration, InvalidInput
+from vsynth.features import load_image, load_pair, match_points
+from vsynth.texscene import render_room
+
+
+@pytest.fixture(scope="module")
+def room():
+    return render_room()
+
+
+def _true_match(room, x_i):
+    """The exact correspondent in image j of pixels of image i on the room's faces (by the
+    face's homography), and which face each is on (-1: elsewhere)."""
+    sc = room.scene
+    r = np.clip(np.round(x_i).astype(int), 0, (sc.image_size[0] - 1, sc.image_size[1] - 1))
+    face = room.labels_i[r[:, 1], r[:, 0]]
+    from vsynth.texscene import _faces
+
+    x_j = np.full_like(x_i, np.nan)
+    for label, origin, u, v, _, _ in _faces():
+        on = face == label
+        basis = np.column_stack([np.r_[u, 0.0], np.r_[v, 0.0], np.r_[origin, 1.0]])
+        H = (sc.P_j @ basis) @ np.linalg.inv(sc.P_i @ basis)  # plane homography i → j
+        y = np.column_stack([x_i[on], np.ones(on.sum())]) @ H.T
+        x_j[on] = y[:, :2] / y[:, 2:]
+    return x_j, face
+
+
+def test_load_image_reads_paths_and_arrays(tmp_path, room):
+    import imageio.v3 as iio
+
+    rgb = room.image_i
+    for name in ("a.png", "a.jpg", "a.pgm"):
+        data = rgb if name != "a.pgm" else rgb.mean(axis=2).astype(np.uint8)
+        iio.imwrite(tmp_path / name, data)
+        img = load_image(tmp_path / name)
+        assert img.grey.shape == rgb.shape[:2] and img.grey.dtype == np.uint8 and img.rgb.shape == rgb.shape
+        assert img.size == (rgb.shape[1], rgb.shape[0]) and img.source.endswith(name)
+    grey = load_image(rgb[..., 0])
+    assert np.array_equal(grey.grey, rgb[..., 0]) and grey.rgb.shape == rgb.shape
+    as_float = load_image(rgb.astype(np.float64) / 255.0)  # floats in [0, 1]
+    assert np.abs(as_float.rgb.astype(int) - rgb).max() <= 1
+    rgba = np.concatenate([rgb, np.full(rgb.shape[:2] + (1,), 255, np.uint8)], axis=2)
+    assert np.array_equal(load_image(rgba).rgb, rgb)
+    sixteen = load_image(rgb[..., 1].astype(np.uint16) * 257)  # 16-bit scaled down
+    assert np.abs(sixteen.grey.astype(int) - rgb[..., 1]).max() <= 1
+
+
+def test_load_image_refuses_bad_input(tmp_path):
+    (tmp_path / "junk.png").write_bytes(b"not an image at all")
+    cases = [
+        (tmp_path / "missing.png", "no such file"),
+        (tmp_path, "is a folder"),
+        (tmp_path / "junk.png", "not a readable image"),
+        (np.zeros((40, 40, 2)), r"shape \(H, W\)"),
+        (np.zeros((10, 10)), "too small"),
+        (np.full((40, 40), np.nan), "NaN"),
+    ]
+    for value, message in cases:
+        with pytest.raises(InvalidInput, match=message):
+            load_image(value, "image_i")
+    with pytest.raises(InvalidInput, match="image_j: 64×48 pixels, image_i 48×64"):
+        load_pair(np.zeros((64, 48)), np.zeros((48, 64)))
+
+
+def test_match_points_finds_true_correspondences(room):
+    m = match_points(load_image(room.image_i).grey, load_image(room.image_j).grey)
+    assert len(m) > 250 and m.n_candidates >= len(m)
+    assert np.all(m.ratio < 0.8) and len(np.unique(np.column_stack([m.x_i, m.x_j]), axis=0)) == len(m)
+    x_j, face = _true_match(room, m.x_i)
+    on = (face >= 0) & (face < 100)  # on the room's faces
+    err = np.linalg.norm(m.x_j[on] - x_j[on], axis=1)
+    # exactly warped textures, no noise. Measured: 80 % of the matches within 1 px of the
+    # truth, median error of those 0.17 px (SIFT's own localisation under perspective); the others pair look-alike grout crossings of
+    # different tiles (repeated structure passing the ratio test), which F's MSAC removes
+    good = err < 1.0
+    assert good.mean() > 0.7 and np.median(err[good]) < 0.25
+
+
+def test_blank_images_have_too_few_keypoints():
+    with pytest.raises(DegenerateConfiguration, match="image_i: only 0 SIFT keypoints"):
+        match_points(np.full((64, 64), 128, np.uint8), np.full((64, 64), 128, np.uint8))
+    with pytest.raises(InvalidInput, match="ratio"):
+        match_points(np.zeros((64, 64), np.uint8), np.zeros((64, 64), np.uint8), ratio=1.5)
