@@ -90,7 +90,7 @@ def test_vanishing_point_pairs_are_the_room_axes(room):
     assert len(found) >= 3
     K = sc.K
     truth = {}
-    for view, P, vps in (("i", sc.P_i, [v.vp_i for v in found]), ("j", sc.P_j, [v.vp_j for v in found])):
+    for _view, P, vps in (("i", sc.P_i, [v.vp_i for v in found]), ("j", sc.P_j, [v.vp_j for v in found])):
         R = np.linalg.solve(K, P[:, :3])
         for k, v in enumerate(vps[:3]):
             d = np.linalg.solve(K, v)

@@ -72,9 +72,13 @@ def _read(path: str, name: str) -> np.ndarray:
             a = a[..., [2, 1, 0, 3][: a.shape[2]]] if a.shape[2] in (3, 4) else a
         return a
     try:  # formats OpenCV lacks
+        import warnings
+
         import imageio.v3 as iio
 
-        return np.asarray(iio.imread(path))
+        with warnings.catch_warnings():  # imageio's plugins warn about themselves while trying
+            warnings.simplefilter("ignore")
+            return np.asarray(iio.imread(path))
     except Exception as exc:  # noqa: BLE001 (any reader failure is an unreadable file)
         raise InvalidInput(f"{name}: {path}: not a readable image ({type(exc).__name__})") from None
 

@@ -184,7 +184,7 @@ def scene_arrays(fit, cues) -> dict:
         vp_j=np.array([v.vp_j for v in cues.vanishing]).reshape(-1, 3),
         labels=cues.labels, predicted_rmse=np.float64(a.predicted_rmse), model_rmse=np.float64(a.model_rmse),
         predicted_per_point=a.per_point, accepted=np.bool_(c.passed), reason=np.str_(c.reason),
-        description=np.str_(c.description),
+        description=np.str_(c.description), A_inf=fit.A_inf, M=fit.M, fit_F=fit.F,
     )  # fmt: skip
     out.update({f"cue_{k}": v for k, v in cue.items()})
     return out

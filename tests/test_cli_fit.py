@@ -1,0 +1,100 @@
+"""``vsynth fit`` and ``vsynth synth --points``: two photographs to SCENE.npz and back."""
+
+import os
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from vsynth.cli import main
+from vsynth.texscene import render_room
+
+
+@pytest.fixture(scope="module")
+def photos(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("photos")
+    r = render_room()
+    paths = [str(folder / "i.png"), str(folder / "j.jpg")]
+    iio.imwrite(paths[0], r.image_i)
+    iio.imwrite(paths[1], r.image_j, quality=97)  # another format, slightly lossy
+    return r, paths
+
+
+def _leftovers(folder):
+    return [p for p in os.listdir(folder) if p.startswith(".vsynth-")]
+
+
+def test_fit_then_synth_reproduces_the_fit(photos, tmp_path, capsys):
+    r, (img_i, img_j) = photos
+    scene, report = tmp_path / "scene.npz", tmp_path / "report"
+    assert main(["fit", img_i, img_j, "-o", str(scene), "--report", str(report), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "predicted RMSE of x(0.5)" in printed
+    assert (report / "cues.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    text = (report / "report.md").read_text()
+    assert "## Sources of A∞ tried" in text and "**kept**" in text and "## Where the time went" in text
+    with np.load(scene) as s:
+        assert str(s["method"]) in ("pln", "plnvp", "vp3") and bool(s["refine"]) and bool(s["cue_accepted"])
+        assert s["x_i"].shape == s["x_j"].shape and s["plane"].shape == (len(s["x_i"]),)
+        A_fit, M_fit = s["cue_A_inf"], s["cue_M"]
+        n = len(s["x_i"])
+    out = tmp_path / "out.npz"
+    assert main(["synth", str(scene), "-t", "0.5", "-o", str(out), "--dtype", "float64"]) == 0
+    with np.load(out) as o:
+        assert np.array_equal(o["A_inf"], A_fit) and np.array_equal(o["M"], M_fit)  # the same fit, bit for bit
+        assert o["x_t"].shape == (1, n, 2) and o["F"].shape == (3, 3) and o["mu"].shape == (n,)
+    # --points: the scene's exact correspondences, their own μ, against Eq. 22
+    sc = r.scene
+    pts = tmp_path / "pts.npz"
+    np.savez(pts, x_i=sc.project(sc.points, sc.P_i), x_j=sc.project(sc.points, sc.P_j))
+    out = tmp_path / "out_points.npz"
+    assert main(["synth", str(scene), "-t", "0.5", "-o", str(out), "--points", str(pts), "--dtype", "float64"]) == 0
+    with np.load(out) as o:
+        assert o["x_t"].shape == (1, len(sc.points), 2) and o["mu"].shape == (len(sc.points),)
+        err = np.linalg.norm(o["x_t"][0] - sc.ground_truth([0.5])[0], axis=1)
+        assert np.sqrt(np.mean(err**2)) < 0.1  # measured 0.045 px (a JPEG image j: 0.05)
+        assert np.all(o["mu"] > 0)  # every point in front of both cameras
+    assert not _leftovers(tmp_path)
+
+
+def test_bad_points_file(photos, tmp_path, capsys):
+    _, (img_i, img_j) = photos
+    scene = tmp_path / "scene.npz"
+    x = np.zeros((5, 2))
+    np.savez(tmp_path / "one.npz", x_i=x)
+    np.savez(
+        scene, x_i=np.random.default_rng(0).random((20, 2)) * 100, x_j=np.random.default_rng(1).random((20, 2)) * 100
+    )
+    for points, message in ((tmp_path / "none.npz", "no such file"), (tmp_path / "one.npz", "missing key 'x_j'")):
+        out = tmp_path / "out.npz"
+        assert main(["synth", str(scene), "-t", "0.5", "-o", str(out), "--points", str(points)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("vsynth: error: --points") and message in err and "\n" not in err
+        assert not out.exists()
+
+
+def test_bad_photographs_fail_cleanly(photos, tmp_path, capsys):
+    r, (img_i, img_j) = photos
+    (tmp_path / "junk.png").write_bytes(b"no image here")
+    half = tmp_path / "half.png"
+    iio.imwrite(half, r.image_j[::2, ::2])
+    blank = tmp_path / "blank.png"
+    iio.imwrite(blank, np.full((480, 640), 90, np.uint8))
+    turned = render_room(poses=(((0.0, 0.0, 0.8), (0.3, 0.0, 8.0)), ((0.0, 0.0, 0.8), (-0.4, 0.1, 8.0))))
+    rot_i, rot_j = tmp_path / "rot_i.png", tmp_path / "rot_j.png"
+    iio.imwrite(rot_i, turned.image_i)
+    iio.imwrite(rot_j, turned.image_j)
+    cases = [
+        ([str(tmp_path / "none.png"), img_j], "image_i: .*no such file"),
+        ([img_i, str(tmp_path / "junk.png")], "image_j: .*not a readable image"),
+        ([img_i, str(half)], "image_j: 320×240 pixels, image_i 640×480"),
+        ([str(blank), str(blank)], "only 0 SIFT keypoints"),
+        ([str(rot_i), str(rot_j)], "motion: one homography explains"),
+    ]
+    for k, (images, message) in enumerate(cases):
+        scene, report = tmp_path / f"scene{k}.npz", tmp_path / f"report{k}"
+        assert main(["fit", *images, "-o", str(scene), "--report", str(report), "--quiet"]) == 2, message
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and err.startswith("vsynth: error: "), err
+        assert __import__("re").search(message, err), (message, err)
+        assert not scene.exists() and not report.exists() and not _leftovers(tmp_path)

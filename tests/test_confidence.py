@@ -1,0 +1,113 @@
+"""The assessment of a fit: geometric tests and the predicted error (vsynth.confidence)."""
+
+import numpy as np
+import pytest
+
+from vsynth import DegenerateConfiguration, InvalidInput, ViewSynthesis
+from vsynth.confidence import (
+    UnreliableFit,
+    assess,
+    implied_shift,
+    rotation_residual,
+    spatial_blocks,
+    structure_inliers,
+    t2_limit,
+)
+
+
+def _fit(obs, method, parallel, **extra):
+    cues = dict(plane=obs.plane, parallel=parallel, vp_segments_i=obs.segments_i, vp_segments_j=obs.segments_j,
+                refine=True, seed=0, **extra)  # fmt: skip
+    return ViewSynthesis.fit(obs.x_i, obs.x_j, method=method, **cues), cues
+
+
+def test_rotation_residual_is_zero_for_a_conjugate_rotation():
+    from scipy.spatial.transform import Rotation
+
+    K = np.array([[800.0, 2.0, 310.0], [0.0, 790.0, 250.0], [0.0, 0.0, 1.0]])
+    R = Rotation.from_rotvec([0.1, -0.3, 0.2]).as_matrix()
+    assert np.abs(rotation_residual(7.0 * K @ R @ np.linalg.inv(K))).max() < 1e-12
+    homology = np.eye(3) + np.outer([1.0, 0.5, 0.2], [0.0, 0.0, 0.3])  # eigenvalues 1, 1, 1.06
+    assert np.allclose(rotation_residual(homology), np.log(1.06) * np.array([-1 / 3, 2 / 3]))
+    assert 13.8 < t2_limit(1000) < 14.0 and 20.0 < t2_limit(24) < 20.2  # Hotelling → χ²(2)
+
+
+def test_right_angle_planes_labelled_parallel_are_refused(paper):
+    """The issue's case: the paper cube with parallel=[[0, 2], [1, 3]] (faces at right angles)
+    is accepted by the fit and lands 42 px off at t = 0.5 (RMSE over all 411 points at σ = 1;
+    the 80 px of the issue was its worst points). A∞ is then a plane homography of the cube's
+    diagonal plane: eigenvalue log-moduli −0.53, +0.91, where a rotation has 0, 0."""
+    obs = paper.observe(1.0, np.random.default_rng(3))
+    truth = paper.ground_truth([0.5])[0]
+    wrong, cues = _fit(obs, "pln", [[0, 2], [1, 3]])
+    error = np.sqrt(np.mean(np.sum((wrong.transfer(0.5, dtype=np.float64)[0] - truth) ** 2, axis=1)))
+    assert error > 30  # wrong, and the fit itself does not know
+    a = assess(wrong, obs.x_i, obs.x_j, replicates=8, **cues)
+    assert not a.accepted and a.reason.startswith("rotation test fails")
+    with pytest.raises(UnreliableFit, match="rotation test fails") as info:
+        a.raise_if_refused()
+    assert isinstance(info.value, DegenerateConfiguration) and info.value.assessment is a
+    vp = {t.name: t for t in a.tests}
+    assert not vp["vanishing point 0"].passed and not vp["vanishing point 2"].passed  # x and z are mapped wrong
+    assert vp["vanishing point 1"].passed  # the vertical direction lies in the diagonal plane
+    right, cues = _fit(obs, "pln", [[0, 1], [2, 3]])
+    a = assess(right, obs.x_i, obs.x_j, max_error=1.0, replicates=8, **cues)
+    assert a.accepted and all(t.passed for t in a.tests), a.summary()
+
+
+@pytest.mark.parametrize(("method", "parallel", "low", "high"), [("pln", [[0, 1], [2, 3]], 0.5, 2.0),
+                                                                  ("plnvp", [[0, 1]], 0.5, 2.5)])  # fmt: skip
+def test_predicted_error_is_calibrated(paper, method, parallel, low, high):
+    """Predicted model RMSE of x(0.5) against the real one (the fit's model transferring the
+    exact correspondences, against Eq. 22), σ = 1 px, five noise realisations. Measured
+    (seeds 100-104; 12 replicates): pln 0.537 px real RMS against 0.503 predicted on average
+    (ratio 1.07; 1.33 over ten seeds); plnvp 2.08 against 1.22 (1.70; 1.43 over ten seeds —
+    its two-segment vanishing points are bootstrapped parametrically, and under-predicted)."""
+    exact = paper.observe(0.0)
+    truth = paper.ground_truth([0.5])[0]
+    real, predicted = [], []
+    for seed in range(100, 105):
+        obs = paper.observe(1.0, np.random.default_rng(seed))
+        fit, cues = _fit(obs, method, parallel)
+        a = assess(fit, obs.x_i, obs.x_j, replicates=12, max_error=5.0, **cues)
+        x_t = fit.transfer([0.5], exact.x_i, exact.x_j, dtype=np.float64)[0]
+        real.append(np.sqrt(np.mean(np.sum((x_t - truth) ** 2, axis=1))))
+        predicted.append(a.model_rmse)
+        assert a.per_point.shape == (len(obs.x_i),) and np.all(a.per_point >= a.per_point_model)
+        assert abs(a.predicted_rmse - np.hypot(a.model_rmse, a.noise_rmse)) < 0.05 * a.predicted_rmse
+        assert 0.8 < a.sigma < 1.2  # the noise measured from the epipolar residuals (σ = 1)
+    ratio = np.sqrt(np.mean(np.square(real))) / np.mean(predicted)
+    assert low < ratio < high, (real, predicted)
+
+
+def test_assess_refuses_a_large_predicted_error_and_checks_its_arguments(paper):
+    obs = paper.observe(1.0, np.random.default_rng(0))
+    fit, cues = _fit(obs, "plnvp", [[0, 1]])
+    a = assess(fit, obs.x_i, obs.x_j, replicates=6, max_error=0.2, **cues)
+    assert not a.accepted and a.reason.startswith("predicted error too large") and "> 0.2 px" in a.reason
+    model, total = a.predict(fit, obs.x_i[:20], obs.x_j[:20])
+    assert model.shape == total.shape == (20,) and np.all(total >= model)
+    with pytest.raises(InvalidInput, match="replicates"):
+        assess(fit, obs.x_i, obs.x_j, replicates=2, **cues)
+    with pytest.raises(InvalidInput, match="max_error"):
+        assess(fit, obs.x_i, obs.x_j, max_error=-1.0, **cues)
+
+
+def test_structure_inliers_fence_wrong_matches_and_blocks_are_compact(paper, rng):
+    obs = paper.observe(0.5, np.random.default_rng(1))
+    x_j = obs.x_j.copy()
+    x_j[0] = obs.x_j[0] + 40 * (obs.x_j[0] - obs.x_i[0]) / np.linalg.norm(obs.x_j[0] - obs.x_i[0])  # far along
+    fit = ViewSynthesis.fit(obs.x_i, x_j, method="pln", plane=obs.plane, parallel=[[0, 1], [2, 3]])
+    ok = structure_inliers(fit)
+    assert ok.sum() >= len(ok) - 3
+    blocks = spatial_blocks(obs.x_i, obs.plane)
+    for lab in range(4):  # each face of 100 points: 8 compact blocks
+        b = blocks[obs.plane == lab]
+        assert len(np.unique(b)) == 8
+    assert len(np.unique(blocks[obs.plane == -1])) == (obs.plane == -1).sum()
+
+
+def test_implied_shift_is_small_for_a_right_fit(paper):
+    obs = paper.observe(0.5, np.random.default_rng(2))
+    fit, _ = _fit(obs, "pln", [[0, 1], [2, 3]])
+    assert implied_shift(fit, rotation_residual, 0.5, structure_inliers(fit)) < 0.2

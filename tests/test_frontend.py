@@ -1,0 +1,141 @@
+"""Two images in, a fit and its cues out (vsynth.from_images), on the rendered room where
+every cue is known, on bad input, and on the VGG corridor (skipped without the data)."""
+
+import os
+
+import numpy as np
+import pytest
+
+import vsynth
+from vsynth import DegenerateConfiguration, InvalidInput
+from vsynth.confidence import UnreliableFit
+from vsynth.texscene import render_room
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
+CORRIDOR = os.path.join(DATA, "oxford_corridor")
+needs_data = pytest.mark.skipif(not os.path.isdir(CORRIDOR), reason=f"VGG data not found at {os.path.abspath(DATA)}")
+
+
+@pytest.fixture(scope="module")
+def room():
+    r = render_room()
+    fit, cues = vsynth.from_images(r.image_i, r.image_j)
+    return r, fit, cues
+
+
+def _surface(r, x_i):
+    q = np.clip(np.round(x_i).astype(int), 0, (r.labels_i.shape[1] - 1, r.labels_i.shape[0] - 1))
+    return r.labels_i[q[:, 1], q[:, 0]]
+
+
+def test_room_cues_are_the_scene(room):
+    r, fit, cues = room
+    assert len(cues.matches) > 300 and cues.inliers.mean() > 0.7 and cues.sigma < 0.15  # noise-free: 0.08 px
+    # vanishing points: the room's three axes (3D direction of K⁻¹ v; measured 0.008-0.45°)
+    K = r.scene.K
+    R = np.linalg.solve(K, r.scene.P_i[:, :3])
+    axes = []
+    for v in cues.vanishing[:3]:
+        d = np.linalg.solve(K, v.vp_i)
+        cos = np.abs(R.T @ (d / np.linalg.norm(d)))  # against the room's axes x, y, z
+        axes.append(int(np.argmax(cos)))
+        assert np.degrees(np.arccos(min(1.0, cos.max()))) < 1.5
+    assert sorted(axes) == [0, 1, 2]
+    # planes: each one surface of the room (measured: ≥ 98 % of each plane's points), found
+    # with that surface's orientation (the two room axes it holds)
+    surface = _surface(r, cues.matches.x_i)
+    holds = {0: {0, 2}, 1: {0, 2}, 2: {1, 2}, 3: {1, 2}, 4: {0, 1}}  # floating squares (100 + k) face z: {0, 1}
+    main = {}
+    for p in cues.planes:
+        labels, counts = np.unique(surface[p.members], return_counts=True)
+        assert counts.max() / counts.sum() > 0.9, (p.label, dict(zip(labels, counts)))
+        main[p.label] = int(labels[np.argmax(counts)])
+        assert {axes[k] for k in p.orientation} == holds.get(main[p.label], {0, 1}), (p, main[p.label])
+    assert len(cues.planes) >= 4 and {0, 3, 4} <= set(main.values())  # floor, a wall, the far wall
+    # every accepted pair is truly parallel (one orientation), and there is one
+    accepted = [d for d in cues.decisions if d.accepted]
+    assert accepted
+    for d in accepted:
+        assert holds.get(main[d.a], {0, 1}) == holds.get(main[d.b], {0, 1}), d
+    assert any(c.method == "plnvp" for c in cues.candidates) and cues.choice.passed
+    assert set(cues.timings) >= {"SIFT matches", "F", "segments", "planes"}
+
+
+def test_room_fit_is_within_a_tight_tolerance(room):
+    """Noise-free images: the fit transfers the scene's exact correspondences (points on the
+    faces and the squares' centres, seen by both) to t = 0.5 within 0.1 px RMS of Eq. 22
+    (measured 0.045 px, worst point 0.23 px; SIFT's own localisation under perspective is
+    what is left), and its predicted error is of that size (measured 0.078 px model, 0.13 px
+    with the noise term)."""
+    r, fit, cues = room
+    sc = r.scene
+    x_t = fit.transfer([0.5], sc.project(sc.points, sc.P_i), sc.project(sc.points, sc.P_j), dtype=np.float64)[0]
+    err = np.linalg.norm(x_t - sc.ground_truth([0.5])[0], axis=1)
+    assert np.sqrt(np.mean(err**2)) < 0.1 and err.max() < 0.5
+    a = cues.choice.assessment
+    assert a.accepted and a.model_rmse < 0.3 and a.replicates == 24
+    assert 0.3 < a.model_rmse / np.sqrt(np.mean(err**2)) < 10  # the prediction bounds it, no more than 10× over
+
+
+def test_bad_inputs_fail_with_one_reason(tmp_path):
+    r = render_room()
+    with pytest.raises(InvalidInput, match="image_j: 320×240 pixels, image_i 640×480"):
+        vsynth.from_images(r.image_i, r.image_j[::2, ::2])
+    with pytest.raises(InvalidInput, match="image_i: .*no such file"):
+        vsynth.from_images(tmp_path / "none.png", r.image_j)
+    with pytest.raises(DegenerateConfiguration, match="only 0 SIFT keypoints"):
+        vsynth.from_images(np.full((240, 320), 90, np.uint8), np.full((240, 320), 90, np.uint8))
+    from scipy.ndimage import gaussian_filter
+
+    blobs = gaussian_filter(np.random.default_rng(0).random((480, 640)), 3)
+    blobs = (255 * (blobs - blobs.min()) / (blobs.max() - blobs.min())).astype(np.uint8)  # texture of another scene
+    with pytest.raises(DegenerateConfiguration, match=r"only \d+ SIFT matches pass the ratio test"):
+        vsynth.from_images(r.image_i, blobs)
+    with pytest.raises(InvalidInput, match="methods"):
+        vsynth.from_images(r.image_i, r.image_j, methods=("ppm",))
+
+
+def test_a_rotation_about_the_centre_has_no_epipolar_geometry():
+    r = render_room(poses=(((0.0, 0.0, 0.8), (0.3, 0.0, 8.0)), ((0.0, 0.0, 0.8), (-0.4, 0.1, 8.0))))
+    with pytest.raises(DegenerateConfiguration, match="motion: one homography explains 9[0-9] %") as info:
+        vsynth.from_images(r.image_i, r.image_j)
+    assert "F, and with it the synthesis, is undetermined" in str(info.value)
+
+
+def test_no_source_of_the_infinite_homography():
+    """Squares turned at random, no room: planes, but no parallel pair and no three
+    directions. The error carries the cues for a report of why."""
+    r = render_room(room=False, objects=30)
+    with pytest.raises(DegenerateConfiguration, match="planes: no source of A∞ applies") as info:
+        vsynth.from_images(r.image_i, r.image_j)
+    cues = info.value.cues
+    assert len(cues.matches) > 30 and not any(d.accepted for d in cues.decisions)
+
+
+def test_refusal_is_raised_or_flagged(room):
+    r, _, _ = room
+    with pytest.raises(UnreliableFit, match="no candidate passes") as info:
+        vsynth.from_images(r.image_i, r.image_j, max_error=0.01, methods=("vp3",), replicates=4)
+    assert info.value.cues.choice is not None and not info.value.cues.choice.passed
+    fit, cues = vsynth.from_images(r.image_i, r.image_j, max_error=0.01, methods=("vp3",), refuse=False, replicates=4)
+    assert fit is cues.choice.fit and "predicted error too large" in cues.choice.reason
+
+
+@needs_data
+def test_corridor_000_004_from_its_two_images():
+    """The issue's target: corridor 000-004 from its two images alone, t = 0.5, VGG's own
+    correspondences transferred and scored against Eq. 22 from the given cameras.
+    Measured: 0.424 px (A∞ from the cameras: 0.394 px), predicted 0.49 px for those points."""
+    from vsynth.datasets import VGGSet
+    from vsynth.real import ground_truth
+
+    data = VGGSet(CORRIDOR)
+    images = [os.path.join(CORRIDOR, "images", f"bt.{v}.pgm") for v in ("000", "004")]
+    fit, cues = vsynth.from_images(*images)
+    corr = data.correspondences("000", "004")
+    truth = ground_truth(data.metric_cameras[0], data.metric_cameras[4], data.metric_points[corr.ids], [0.5])[0]
+    x_t = fit.transfer([0.5], corr.x_a, corr.x_b, dtype=np.float64)[0]
+    rmse = np.sqrt(np.mean(np.sum((x_t - truth) ** 2, axis=1)))
+    assert rmse <= 0.5 and cues.choice.passed
+    _, predicted = cues.choice.assessment.predict(fit, corr.x_a, corr.x_b)
+    assert 0.5 < np.sqrt(np.mean(predicted**2)) / rmse < 2.0
