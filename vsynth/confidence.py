@@ -104,6 +104,25 @@ class Assessment:
     max_error: float = MAX_ERROR_PX
     models: list = field(default_factory=list, repr=False)  # the replicate fits
 
+    def decide(self, ignore=()) -> Assessment:
+        """Set ``accepted`` and ``reason`` from the replicates, the tests (but those named in
+        ``ignore``: cues found wrong elsewhere) and the predicted error; returns self."""
+        failed = [k for k in self.tests if not k.passed and k.name not in ignore]
+        self.accepted, self.reason = True, ""
+        if self.failed > MAX_FAILED_FRACTION * self.replicates:
+            self.accepted = False
+            self.reason = (f"unstable: {self.failed} of {self.replicates} resampled data sets give no fit "
+                           f"({self.failures[0] if self.failures else ''})")  # fmt: skip
+        elif failed:
+            worst = max(failed, key=lambda k: k.chi2)
+            self.accepted = False
+            self.reason = f"{worst.name} test fails (T² {worst.chi2:.1f} > {worst.limit:.1f}): {worst.detail}"
+        elif self.model_rmse > self.max_error:
+            self.accepted = False
+            self.reason = (f"predicted error too large: model RMSE {self.model_rmse:.3f} px at t = {self.t:g} "
+                           f"> {self.max_error:g} px")  # fmt: skip
+        return self
+
     def raise_if_refused(self) -> Assessment:
         if not self.accepted:
             raise UnreliableFit(self.reason, self)
@@ -393,7 +412,7 @@ def _tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, valid, max_error
     samples = [rotation_residual(m.A_inf) for m in models]
     detail = f"eigenvalue log-moduli of A∞ {r[0]:+.4f}, {r[1]:+.4f} (0 for equal intrinsics)"
     tests = [_test("rotation", fit, r, samples, rotation_residual, detail, t, valid, max_error)]
-    for k, (seg_i, seg_j) in enumerate(checks):
+    for k, (label, seg_i, seg_j) in enumerate(checks):
         try:
             v_i, v_j = T @ vanishing_point_from_segments(seg_i), T @ vanishing_point_from_segments(seg_j)
             basis = tangent_basis(v_j)
@@ -408,7 +427,7 @@ def _tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, valid, max_error
         angle = np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(r)))))
         constraint = lambda A, v_i=v_i, v_j=v_j, basis=basis: _tangent(A @ v_i, v_j, basis)  # noqa: E731
         detail = f"A∞ maps it {angle:.2f}° from its match in image j"
-        tests.append(_test(f"vanishing point {k}", fit, r, samples, constraint, detail, t, valid, max_error))
+        tests.append(_test(f"vanishing point {label}", fit, r, samples, constraint, detail, t, valid, max_error))
     labels, parallel = cues.get("plane"), cues.get("parallel")
     if fit.method in ("pln", "plnvp") and labels is not None and parallel is not None:
         from .homography import homography_from_fundamental
@@ -432,7 +451,7 @@ def _tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, valid, max_error
 
 
 def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
-           resample_seed: int = 0, check_vanishing=(), progress=None, **cues) -> Assessment:  # fmt: skip
+           resample_seed: int = 0, check_vanishing=(), vanishing_labels=None, progress=None, **cues) -> Assessment:  # fmt: skip
     """Test and bootstrap a fitted ViewSynthesis (see the module docstring).
 
     Parameters
@@ -443,8 +462,10 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         ``vp_segments_i``…, ``refine``, ``threshold``, ``seed``…).
     t : where the error is predicted. max_error : largest predicted model RMSE (pixels).
     replicates : bootstrap size (>= 4). resample_seed : of the resampling.
-    check_vanishing : further (seg_i (L, 2, 2), seg_j) vanishing points to test A∞ against
-        (those of ``vp_segments_i/j`` are tested too).
+    check_vanishing : further ``(seg_i (L, 2, 2), seg_j)`` or ``(label, seg_i, seg_j)``
+        vanishing points to test A∞ against (those of ``vp_segments_i/j`` are tested too).
+    vanishing_labels : names of the ``vp_segments`` vanishing points in the tests (default
+        0, 1, …; further checks continue the count unless labelled).
     progress : optional callable ``progress(k)`` after each replicate (a progress bar).
     """
     from .pipeline import ViewSynthesis
@@ -477,26 +498,19 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     noise = _noise_spread(fit, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
     total = np.sqrt(model**2 + noise**2)
     rms = lambda a: float(np.sqrt(np.mean(a[inl] ** 2)))  # noqa: E731
-    checks = list(check_vanishing)
-    if cues.get("vp_segments_i") is not None:
-        checks = [(np.asarray(a), np.asarray(b)) for a, b in zip(cues["vp_segments_i"], cues["vp_segments_j"])] + checks
+    fitted = list(zip(cues["vp_segments_i"], cues["vp_segments_j"])) if cues.get("vp_segments_i") is not None else []
+    labels = list(range(len(fitted))) if vanishing_labels is None else list(vanishing_labels)
+    if len(labels) != len(fitted):
+        raise InvalidInput(
+            f"vanishing_labels: expected {len(fitted)} labels, one per vanishing point, got {len(labels)}"
+        )
+    checks = [(lab, np.asarray(a), np.asarray(b)) for lab, (a, b) in zip(labels, fitted)]
+    for k, c in enumerate(check_vanishing):
+        checks.append(tuple(c) if len(c) == 3 else (len(fitted) + k, *c))
     tests = _tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, inl, max_error) if len(models) >= 4 else []
     out = Assessment(True, "", float(t), rms(total), rms(model), rms(noise), total, model, sigma, tests,
                      int(replicates), len(failures), sorted(set(failures)), float(max_error), models)  # fmt: skip
-    failed = [k for k in tests if not k.passed]
-    if len(failures) > MAX_FAILED_FRACTION * replicates:
-        out.accepted = False
-        out.reason = (f"unstable: {len(failures)} of {replicates} resampled data sets give no fit "
-                      f"({out.failures[0] if out.failures else ''})")  # fmt: skip
-    elif failed:
-        worst = max(failed, key=lambda k: k.chi2)
-        out.accepted = False
-        out.reason = f"{worst.name} test fails (T² {worst.chi2:.1f} > {worst.limit:.1f}): {worst.detail}"
-    elif out.model_rmse > max_error:
-        out.accepted = False
-        out.reason = (f"predicted error too large: model RMSE {out.model_rmse:.3f} px at t = {t:g} "
-                      f"> {max_error:g} px")  # fmt: skip
-    return out
+    return out.decide()
 
 
 __all__ = ["Assessment", "MAX_ERROR_PX", "Test", "UnreliableFit", "assess", "measured_sigma", "rotation_residual"]

@@ -28,8 +28,9 @@ from .vanishing import vanishing_point_from_segments
 SUPPORT_TOLERANCE_PX = 1.5
 #: Largest sine (conditioned frame) by which a hypothesis may miss the epipolar constraint.
 MAX_EPIPOLAR_SINE = 0.02
-#: Fewest matched segments for a vanishing point (5 met by chance on corridor 000-004).
-MIN_SEGMENTS = 6
+#: Fewest matched segments for a vanishing point (5 met by chance on corridor 000-004; real
+#: directions had 11-88 on the VGG pairs, 7 and below were mostly mixed clusters).
+MIN_SEGMENTS = 8
 
 
 def _endpoint_distance(seg: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -22,6 +22,7 @@ and records, in :class:`Cues`, what it found and why each candidate was dropped.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 from dataclasses import dataclass, field
@@ -38,6 +39,10 @@ from .robust import fundamental_matrix_msac
 
 #: Fewest matches (inliers of F) to go on with.
 MIN_MATCHES = 30
+#: Most matches kept (a seeded random subset beyond): every fit of the bootstrap costs time
+#: in proportion (0.5 s per refined fit of 3000 Merton matches), and 1500 well spread
+#: matches fix F and a plane's 3 parameters far better than the cues fix A∞.
+MAX_MATCHES = 1500
 #: Plane inlier threshold in multiples of F's inlier threshold (as ``vsynth real --planes auto``),
 #: and at least MIN_PLANE_THRESHOLD pixels (real planes are planar to a pixel or so, and lens
 #: distortion bends them by 0.2-0.8 px in the corridor).
@@ -60,7 +65,8 @@ class Candidate:
     method: str
     description: str
     arguments: dict  # keywords of ViewSynthesis.fit beyond x_i, x_j
-    check_vanishing: list = field(default_factory=list, repr=False)  # (seg_i, seg_j) tested, not fitted
+    check_vanishing: list = field(default_factory=list, repr=False)  # (label, seg_i, seg_j) tested, not fitted
+    vanishing_labels: list | None = None  # labels of the fitted vanishing points (their index in cues.vanishing)
     fit: object = None
     assessment: Assessment | None = None
     reason: str = ""  # why it was refused or failed; "" when it passed
@@ -101,6 +107,7 @@ class Cues:
     candidates: list = field(default_factory=list)
     chosen: int | None = None
     attempts: int = 0
+    excluded_vanishing: dict = field(default_factory=dict)  # index → why it is not used
     notes: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
 
@@ -177,6 +184,10 @@ def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_feat
             f"{MIN_MATCHES} are needed (different scenes, or too little texture?)"
         )
     rng = np.random.default_rng(seed)
+    if len(matches) > MAX_MATCHES:
+        keep = np.sort(rng.choice(len(matches), MAX_MATCHES, replace=False))
+        matches = dataclasses.replace(matches, x_i=matches.x_i[keep], x_j=matches.x_j[keep], scale_i=matches.scale_i[keep],
+                                      scale_j=matches.scale_j[keep], ratio=matches.ratio[keep])  # fmt: skip
     F, inliers, sigma, threshold = _epipolar(matches.x_i, matches.x_j, rng)
     if inliers.sum() < MIN_MATCHES:
         raise DegenerateConfiguration(
@@ -217,9 +228,11 @@ def _segment_planes(cues: Cues, rng) -> None:
 
 def candidates(cues: Cues, methods=METHODS) -> list[Candidate]:
     """Step 5: every A∞ source the cues support, as fit arguments (reasons for the others in
-    ``cues.notes``)."""
-    vp_i, vp_j = cues.vanishing_segments()
-    vp_all = list(zip(vp_i, vp_j))
+    ``cues.notes``). Vanishing points in ``cues.excluded_vanishing`` are left out."""
+    seg_i, seg_j = cues.vanishing_segments()
+    keep = [k for k in range(len(seg_i)) if k not in cues.excluded_vanishing]
+    vp_i, vp_j = [seg_i[k] for k in keep], [seg_j[k] for k in keep]
+    vp_all = [(k, seg_i[k], seg_j[k]) for k in keep]  # labelled by their index in cues.vanishing
     base = dict(plane=cues.labels, refine=True)
     out = []
     accepted = sorted((d for d in cues.decisions if d.accepted), key=lambda d: -d.strength)
@@ -237,9 +250,8 @@ def candidates(cues: Cues, methods=METHODS) -> list[Candidate]:
             cues.notes.append("plnvp: no vanishing point")
         for d in accepted[:2] if vp_all else []:
             args = dict(base, parallel=np.array([[d.a, d.b]]), vp_segments_i=vp_i, vp_segments_j=vp_j)
-            out.append(
-                Candidate("plnvp", f"plnvp, parallel pair ({d.a}, {d.b}) and {len(vp_all)} vanishing points", args)
-            )
+            out.append(Candidate("plnvp", f"plnvp, parallel pair ({d.a}, {d.b}) and vanishing points {keep}", args,
+                                 vanishing_labels=keep))  # fmt: skip
     if "vp3" in methods:
         labels = [p.label for p in cues.planes if len(p.members) >= 4]
         if len(vp_all) < 3:
@@ -249,10 +261,20 @@ def candidates(cues: Cues, methods=METHODS) -> list[Candidate]:
             cues.notes.append("vp3: the refined vp3 fit needs two plane labels present (pipeline limitation)")
         else:
             args = dict(base, parallel=np.array([labels[:2]]), vp_segments_i=vp_i[:3], vp_segments_j=vp_j[:3])
-            out.append(
-                Candidate("vp3", "vp3, the three best-supported vanishing points", args, check_vanishing=vp_all[3:])
-            )
+            out.append(Candidate("vp3", f"vp3, vanishing points {keep[:3]}", args, check_vanishing=vp_all[3:],
+                                 vanishing_labels=keep[:3]))  # fmt: skip
     return out
+
+
+def _spurious_vanishing(found: list) -> list[str]:
+    """Names of the vanishing-point tests every candidate that ran them failed: the cue, not
+    all the fits, is then wrong (a cluster mixing two directions, say)."""
+    names: dict = {}
+    for c in found:
+        for t in c.assessment.tests if c.assessment else []:
+            if t.name.startswith("vanishing point"):
+                names.setdefault(t.name, []).append(t.passed)
+    return [n for n, passed in names.items() if len(passed) >= 2 and not any(passed)]
 
 
 #: Two sources of A∞ that pass disagree when their x(0.5) differ (RMS over the points both
@@ -310,7 +332,8 @@ def _evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None
             return
     c.arguments = args
     c.assessment = assess(c.fit, x_i, x_j, max_error=max_error, replicates=replicates, resample_seed=seed,
-                          check_vanishing=c.check_vanishing, progress=progress, **args)  # fmt: skip
+                          check_vanishing=c.check_vanishing, vanishing_labels=c.vanishing_labels, progress=progress,
+                          **args)  # fmt: skip
     c.reason = "" if c.assessment.accepted else c.assessment.reason
 
 
@@ -372,10 +395,20 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
         found = candidates(cues, methods)
         if len(cues.planes) < 2 and len(cues.vanishing) < 3:
             cues.notes.append(f"{len(cues.planes)} plane(s) and {len(cues.vanishing)} vanishing point(s)")
-        bar = tqdm(found, desc=f"fits (segmentation {attempt})", unit="fit", disable=not progress, leave=False)
-        for c in bar:
-            _evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES)
-            c.description += f" [segmentation {attempt}]"
+        for _ in range(2):  # a second round without the vanishing points that every fit disagrees with
+            bar = tqdm(found, desc=f"fits (segmentation {attempt})", unit="fit", disable=not progress, leave=False)
+            for c in bar:
+                _evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES)
+                c.description += f" [segmentation {attempt}]"
+            spurious = _spurious_vanishing(found)
+            if not spurious:
+                break
+            for name in spurious:
+                k = int(name.rsplit(" ", 1)[1])
+                cues.excluded_vanishing[k] = f"every source of A∞ fails its test ({name})"
+                cues.notes.append(f"{name} left out: every candidate fails its test (a wrong cue, not a wrong fit)")
+            all_candidates += found  # kept for the report, superseded
+            found = candidates(cues, methods)
         clock("fits (screening)")
         all_candidates += found
         if any(c.passed for c in found):
