@@ -124,9 +124,7 @@ def test_the_kernel_reads_and_writes_the_callers_buffers(rng, monkeypatch):
     y_i, y_j = vsynth.sampson_correction(F, x_i, x_j, device="cpu", threads=1)
     assert seen[-1][1] == [x_i.ctypes.data, x_j.ctypes.data, y_i.ctypes.data, y_j.ctypes.data]
     assert {key.rsplit("__", 1)[-1] for key, _ in seen} == {
-        "relative_affine_structure_rows",
-        "transfer_view_rows",
-        "sampson_correction_rows",
+        "relative_affine_structure_rows", "transfer_view_rows", "sampson_correction_rows"
     }  # the row kernels (the correction's made per iteration count)
 
 
@@ -173,10 +171,7 @@ def test_a_non_finite_input_anywhere_is_named(rng, n, bad):
                         lambda a=args: vsynth.sampson_correction(F, a["x_i"], a["x_j"]),
                     ]
                     if name == "x_i":
-                        calls += [
-                            lambda a=args, t=t: vsynth.transfer_points(M, a["x_i"], a["mu"], t)
-                            for t in (0.5, [0, 1, 2])
-                        ]
+                        calls += [lambda a=args, t=t: vsynth.transfer_points(M, a["x_i"], a["mu"], t) for t in (0.5, [0, 1, 2])]
                 for call in calls:
                     index = rf"\({where}, {column}\)" if name != "mu" else rf"\({where},\)"
                     with pytest.raises(InvalidInput, match=rf"{name}: contains NaN or inf \(first at index {index}"):
@@ -196,9 +191,7 @@ def test_device_arrays_in_device_arrays_out_one_layout(rng):
     fresh = vsynth.transfer_points(M, wi, mu, 0.5)
     assert isinstance(fresh, wp.array) and fresh.shape == (1, 1000, 2)  # views (K, N, 2), as for NumPy
     y_i, y_j = vsynth.sampson_correction(F, wi, wj)
-    assert y_i.shape == (1000, 2) and np.array_equal(
-        y_i.numpy(), vsynth.sampson_correction(F, wi.numpy(), wj.numpy())[0]
-    )
+    assert y_i.shape == (1000, 2) and np.array_equal(y_i.numpy(), vsynth.sampson_correction(F, wi.numpy(), wj.numpy())[0])
     columns = wp.array(np.ascontiguousarray(x_i.T, dtype=np.float32))  # (2, N): the render loops' layout
     with pytest.raises(InvalidInput, match=r"x_i: expected N points as \(N, 2\)"):
         vsynth.relative_affine_structure(A, e, columns, wj)
