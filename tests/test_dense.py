@@ -12,7 +12,8 @@ from vsynth import DegenerateConfiguration, InvalidInput, dense, twins
 from vsynth.motion import transfer_matrices
 from vsynth.render import TransferPlan, launch_correction, launch_structure
 
-SIZES = (dense.SMALL_N - 1, 5000)  # the twins' host path and the kernels' path
+SIZES = (500, 20000)  # the twins' host path and the kernels' path of every function
+assert max(dense.SMALL_N.values()) <= 20000 and min(dense.SMALL_N.values()) > 500
 
 
 def random_problem(rng, n):
@@ -55,7 +56,7 @@ def test_structure_matches_twin(rng, device, dtype, n):
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 @pytest.mark.parametrize("n", SIZES)
-@pytest.mark.parametrize("t", [[0.0, 0.3, 1.0, 1.7], [0.5]])  # the box bound (K >= 3) and the output test
+@pytest.mark.parametrize("t", [[0.0, 0.3, 1.0, 1.7], [0.5]])  # the box bound (K >= 2) and the output test
 def test_transfer_matches_twin(rng, device, dtype, n, t):
     x_i, *_, M, _ = random_problem(rng, n)
     x_i, mu = x_i.astype(dtype), rng.uniform(0.5, 1.5, n).astype(dtype)
@@ -117,15 +118,37 @@ def test_the_kernel_reads_and_writes_the_callers_buffers(rng, monkeypatch):
     monkeypatch.setattr(wp, "launch", recording)
     out = vsynth.relative_affine_structure(A, e, x_i, x_j, device="cpu", threads=1)
     assert seen[-1][1] == [x_i.ctypes.data, x_j.ctypes.data, out.ctypes.data]
-    x_t = vsynth.transfer_points(M, x_i, mu, [0.2, 0.8], device="cpu", threads=1)
-    assert [ptrs for _, ptrs in seen[-2:]] == [
-        [x_i.ctypes.data, mu.ctypes.data, x_t.ctypes.data + k * x_t[0].nbytes] for k in range(2)
+    x_t = vsynth.transfer_points(M, x_i, mu, [0.2, 0.8, 0.9], device="cpu", threads=1)
+    assert [ptrs for _, ptrs in seen[-2:]] == [  # two views a launch, the odd one alone
+        [x_i.ctypes.data, mu.ctypes.data, x_t.ctypes.data, x_t.ctypes.data + x_t[0].nbytes],
+        [x_i.ctypes.data, mu.ctypes.data, x_t.ctypes.data + 2 * x_t[0].nbytes],
     ]
     y_i, y_j = vsynth.sampson_correction(F, x_i, x_j, device="cpu", threads=1)
     assert seen[-1][1] == [x_i.ctypes.data, x_j.ctypes.data, y_i.ctypes.data, y_j.ctypes.data]
     assert {key.rsplit("__", 1)[-1] for key, _ in seen} == {
-        "relative_affine_structure_rows", "transfer_view_rows", "sampson_correction_rows"
+        "relative_affine_structure_rows",
+        "transfer_view_pair_rows",
+        "transfer_view_rows",
+        "sampson_correction_rows",
     }  # the row kernels (the correction's made per iteration count)
+
+
+@pytest.mark.parametrize("n", SIZES)
+def test_numpy_out_is_written_in_place(rng, n):
+    x_i, x_j, A, e, M, F = random_problem(rng, n)
+    mu = np.empty(n, np.float64)
+    assert vsynth.relative_affine_structure(A, e, x_i, x_j, out=mu) is mu  # its dtype is the storage's
+    assert np.array_equal(mu, vsynth.relative_affine_structure(A, e, x_i, x_j, dtype=np.float64))
+    views = np.empty((2, n, 2), np.float32)
+    assert vsynth.transfer_points(M, x_i, mu, [0.1, 0.6], out=views) is views
+    assert np.array_equal(views, vsynth.transfer_points(M, x_i, mu, [0.1, 0.6]))
+    pair = (np.empty((n, 2), np.float32), np.empty((n, 2), np.float32))
+    got = vsynth.sampson_correction(F, x_i, x_j, out=pair)
+    assert got[0] is pair[0] and got[1] is pair[1]
+    with pytest.raises(InvalidInput, match=r"out: expected a NumPy float32/float64 array of shape \(1, \d+, 2\)"):
+        vsynth.transfer_points(M, x_i, mu, 0.5, out=views)
+    with pytest.raises(InvalidInput, match="out: expected a writeable C-contiguous array"):
+        vsynth.transfer_points(M, x_i, mu, [0.0, 1.0], out=np.empty((2, 2, n), np.float32).transpose(0, 2, 1))
 
 
 def test_memory_beyond_inputs_and_outputs_is_constant(rng):
@@ -171,7 +194,10 @@ def test_a_non_finite_input_anywhere_is_named(rng, n, bad):
                         lambda a=args: vsynth.sampson_correction(F, a["x_i"], a["x_j"]),
                     ]
                     if name == "x_i":
-                        calls += [lambda a=args, t=t: vsynth.transfer_points(M, a["x_i"], a["mu"], t) for t in (0.5, [0, 1, 2])]
+                        calls += [
+                            lambda a=args, t=t: vsynth.transfer_points(M, a["x_i"], a["mu"], t)
+                            for t in (0.5, [0, 1, 2])
+                        ]
                 for call in calls:
                     index = rf"\({where}, {column}\)" if name != "mu" else rf"\({where},\)"
                     with pytest.raises(InvalidInput, match=rf"{name}: contains NaN or inf \(first at index {index}"):
@@ -191,7 +217,9 @@ def test_device_arrays_in_device_arrays_out_one_layout(rng):
     fresh = vsynth.transfer_points(M, wi, mu, 0.5)
     assert isinstance(fresh, wp.array) and fresh.shape == (1, 1000, 2)  # views (K, N, 2), as for NumPy
     y_i, y_j = vsynth.sampson_correction(F, wi, wj)
-    assert y_i.shape == (1000, 2) and np.array_equal(y_i.numpy(), vsynth.sampson_correction(F, wi.numpy(), wj.numpy())[0])
+    assert y_i.shape == (1000, 2) and np.array_equal(
+        y_i.numpy(), vsynth.sampson_correction(F, wi.numpy(), wj.numpy())[0]
+    )
     columns = wp.array(np.ascontiguousarray(x_i.T, dtype=np.float32))  # (2, N): the render loops' layout
     with pytest.raises(InvalidInput, match=r"x_i: expected N points as \(N, 2\)"):
         vsynth.relative_affine_structure(A, e, columns, wj)

@@ -103,7 +103,7 @@ def _synth(args) -> None:
     scene.pop("seed", None)
     refine = args.refine or bool(scene.pop("refine", False))
     scene.pop("refine", None)
-    options = dict(refine=True, threshold=args.threshold, seed=seed, device=args.device) if refine else {}
+    options = dict(refine=True, threshold=args.threshold, seed=seed) if refine else {}
     points = _load_points(args.points) if args.points else None
     vs = ViewSynthesis.fit(x_i, x_j, method=method, motion=args.motion, **options, **scene)
     t = np.asarray(args.t, dtype=np.float64)

@@ -41,9 +41,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
-from .planes import vanishing_line
 from .robust import sampson_distances
-from .vanishing import vanishing_point_from_segments
+from .vanishing import vanishing_line, vanishing_point_from_segments
 
 #: Default largest predicted model RMSE of x(t) (pixels) over the inliers for a fit to be
 #: accepted: a synthesised point uncertain by more than half a pixel is visibly misplaced

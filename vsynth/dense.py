@@ -11,12 +11,12 @@ converted once), and writes straight into the NumPy array it returns, of ``dtype
 uploaded once and the result is downloaded once. Validation costs no pass over the inputs:
 a NaN or inf in any input makes its outputs non-finite (IEEE propagation through the
 kernel's float64 arithmetic), so a check of the outputs — or, for the transfer of
-``K >= 3`` views, a bound over the box of the inputs that proves every output finite —
+``K >= 2`` views, a bound over the box of the inputs that proves every output finite —
 finds it. Only then are the inputs scanned, to raise :class:`~vsynth.errors.InvalidInput`
 naming the argument and the first bad index, or
 :class:`~vsynth.errors.DegenerateConfiguration` for a point with no finite result. Below
-:data:`SMALL_N` points on the CPU the float64 NumPy twins (:mod:`vsynth.twins`) run instead
-of a launch, which costs more there (measured crossover in bench/RESULTS.md).
+:data:`SMALL_N` (per function) on the CPU the float64 NumPy twins (:mod:`vsynth.twins`) run
+instead of a launch, which costs more there (measured crossovers in bench/RESULTS.md).
 
 **Device inputs** — Warp arrays, PyTorch tensors, DLPack exporters — are used in place;
 results stay on their device (Warp arrays; PyTorch tensors aliasing them for PyTorch
@@ -29,16 +29,17 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from . import twins
+from . import kernels, twins
 from ._checks import check_matrix, check_points, check_times
 from ._layout import points, views
 from .errors import DegenerateConfiguration, InvalidInput
 from .motion import transfer_matrices
-from .render import TransferPlan, check_iterations, launch_correction, launch_structure
+from .render import TransferPlan, check_iterations, check_threads, enqueue_transfer, launch_correction, launch_structure
 
-#: Fewest points for which the CPU device launches a kernel; fewer run the float64 NumPy
-#: twins (bench/RESULTS.md: below it the launch's fixed cost exceeds the twin's work).
-SMALL_N = 2048
+#: Per function, the size from which the CPU device launches a kernel — points for μ and the
+#: correction, points × views for the transfer; below it the float64 NumPy twins run, the
+#: launches' fixed cost (~60 µs each) exceeding their work (crossovers in bench/RESULTS.md).
+SMALL_N = {"structure": 8192, "transfer": 16384, "correction": 512}
 
 _SCALAR = {np.dtype(np.float32): wp.float32, np.dtype(np.float64): wp.float64}
 
@@ -105,23 +106,39 @@ def _wrap(a: np.ndarray, device) -> wp.array:
     return wp.array(a, dtype=_SCALAR[a.dtype], device=device)
 
 
-def _target(shape: tuple, storage: np.dtype, device) -> tuple[np.ndarray, wp.array]:
-    """The NumPy result and the Warp array the kernel writes: the same buffer on the CPU."""
-    host = np.empty(shape, storage)
+def _result(shape: tuple, storage: np.dtype, out, name: str = "out") -> np.ndarray:
+    """The NumPy result: ``out`` if given (then its dtype is the storage), else a new array."""
+    if out is None:
+        return np.empty(shape, storage)
+    if not isinstance(out, np.ndarray) or out.shape != shape or out.dtype not in _SCALAR:
+        got = f"{out.shape} {out.dtype}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise InvalidInput(f"{name}: expected a NumPy float32/float64 array of shape {shape}, got {got}")
+    if not (out.flags.c_contiguous and out.flags.writeable):
+        raise InvalidInput(f"{name}: expected a writeable C-contiguous array")
+    return out
+
+
+def _target(host: np.ndarray, device) -> wp.array:
+    """The Warp array the kernel writes the result ``host`` into: the same buffer on the CPU."""
     if device.is_cpu:
-        return host, _wrap(host, device)
-    return host, wp.empty(shape, dtype=_SCALAR[storage], device=device)
+        return _wrap(host, device)
+    return wp.empty(host.shape, dtype=_SCALAR[host.dtype], device=device)
 
 
 def _download(host: np.ndarray, target: wp.array) -> np.ndarray:
-    return host if target.device.is_cpu else target.numpy()
+    """The result in ``host``: already there on the CPU, else copied from the device."""
+    if not target.device.is_cpu:
+        wp.copy(_wrap(host, wp.get_device("cpu")), target)
+        wp.synchronize_stream(wp.get_stream(target.device))  # the copy into pageable memory is done
+    return host
 
 
 def _finite(a: np.ndarray) -> bool:
-    """Whether every value is finite, in one vectorised pass: NaN and inf propagate through
-    a dot product; an overflowing (finite) dot falls back to the exact test."""
+    """Whether every value is finite: NumPy's min and max propagate NaN and show ±inf, in two
+    vectorised read-only passes on this thread (no BLAS: its spinning threads halved the
+    kernels' own threads on a 2-core machine, measured)."""
     f = a.reshape(-1)
-    return bool(np.isfinite(np.dot(f, f))) or bool(np.isfinite(f).all())
+    return f.size == 0 or bool(np.isfinite(f.min()) and np.isfinite(f.max()))
 
 
 def _first_non_finite(a: np.ndarray) -> tuple:
@@ -147,34 +164,35 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
         Warp's default device.
     dtype : storage precision of the NumPy result, float32 (default) or float64; the kernel
         computes in float64 from the inputs as given either way.
-    out : preallocated (N,) array to write into (device inputs only).
+    out : preallocated (N,) array to write into: NumPy (of float32 or float64; it sets the
+        storage precision) for NumPy inputs, a device array for device inputs.
     threads : CPU launches: the number of cores to split over (default: all, from
         :data:`vsynth.render.THREADS_MIN_N` points).
 
     Returns
     -------
-    (N,) NumPy array of ``dtype`` for NumPy inputs, else ``out`` (or a new array) on the device.
+    (N,): ``out``, or a new NumPy array of ``dtype`` for NumPy inputs, a new array on the
+    inputs' device otherwise.
     """
     A = check_matrix(A_inf, "A_inf", (3, 3))
     e = check_matrix(e_ji, "e_ji", (3,))
-    if not _same_kind({"x_i": x_i, "x_j": x_j}):
+    if not _same_kind({"x_i": x_i, "x_j": x_j, **({} if out is None else {"out": out})}):
         p = points(x_i, "x_i", columns=False)
         points(x_j, "x_j", columns=False)
         _device(device, p)
         result = wp.empty(p.n, dtype=p.dtype, device=p.device) if out is None else out
         launch_structure(A, e, x_i, x_j, result, threads=threads)
         return out if out is not None else _torch_out(x_i, result)
-    if out is not None:
-        raise InvalidInput("out: only for device-array inputs")
     xi, xj = _host(x_i, "x_i", (-1, 2)), _host(x_j, "x_j", (-1, 2))
     if len(xj) != len(xi):
         raise InvalidInput(f"x_j: expected {len(xi)} points to match x_i, got {len(xj)}")
     device, storage = _device(device), _storage(dtype)
-    if device.is_cpu and len(xi) < SMALL_N:
+    mu = _result((len(xi),), storage, out)
+    if device.is_cpu and len(xi) < SMALL_N["structure"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
-            mu = twins.relative_affine_structure(A, e, xi, xj).astype(storage)
+            mu[:] = twins.relative_affine_structure(A, e, xi, xj)
     else:
-        mu, target = _target((len(xi),), storage, device)
+        target = _target(mu, device)
         launch_structure(A, e, _wrap(xi, device), _wrap(xj, device), target, threads=threads)
         mu = _download(mu, target)
     if not _finite(mu):
@@ -188,13 +206,13 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
 def _transfer_finite(mats: np.ndarray, xi: np.ndarray, mu: np.ndarray, x_t: np.ndarray) -> bool:
     """Whether every transferred point is finite, by the cheaper of two sufficient tests.
 
-    Outputs: one pass over the K·N points. Inputs (for K >= 3, where they are fewer bytes):
+    Outputs: two passes over the K·N points. Inputs (for K >= 2, where they are fewer bytes):
     min and max over the flat x_i and over μ bound (u, v, μ) to a box; w = c·(u, v, 1, μ) is
     affine, so its extremes over the box lie at its corners; if w keeps one sign there with a
     margin over float64 rounding, and |y|/|w| stays in range, every output is finite. Inputs
-    with a NaN or inf give a non-finite bound. Inconclusive bounds fall back to the outputs."""
-    k = len(mats)
-    if k >= 3:
+    with a NaN or inf give a non-finite bound. Inconclusive bounds fall back to the outputs.
+    Below 2¹⁶ outputs the outputs are checked (the bound's fixed cost, ~0.1 ms, exceeds theirs)."""
+    if len(mats) >= 2 and x_t.size >= 1 << 16:
         with np.errstate(all="ignore"):
             f = xi.reshape(-1)
             lo, hi = np.array([f.min(), mu.min()], np.float64), np.array([f.max(), mu.max()], np.float64)
@@ -222,16 +240,17 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
         device arrays of one precision.
     t : scalar or (K,) values of t.
     device, dtype, threads : as in :func:`relative_affine_structure`.
-    out : preallocated (K, N, 2) views (device inputs only).
+    out : preallocated (K, N, 2) views: NumPy for NumPy inputs (its dtype sets the storage
+        precision), a device array for device inputs.
 
     Returns
     -------
-    (K, N, 2): a NumPy array of ``dtype`` for NumPy inputs, else ``out`` (or a new array) on
-    the device.
+    (K, N, 2): ``out``, or a new NumPy array of ``dtype`` for NumPy inputs, a new array on the
+    inputs' device otherwise.
     """
     check_matrix(M, "M", (4, 4))
     t = check_times(t)
-    if not _same_kind({"x_i": x_i, "mu": mu}):
+    if not _same_kind({"x_i": x_i, "mu": mu, **({} if out is None else {"out": out})}):
         p = points(x_i, "x_i", columns=False)
         device = _device(device, p)
         plan = TransferPlan(M, t.size, device)
@@ -240,21 +259,21 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
         views(result, "out", t.size, p.n, columns=False)  # the public layout only
         plan.launch(x_i, mu, result, threads=threads)
         return out if out is not None else _torch_out(x_i, result)
-    if out is not None:
-        raise InvalidInput("out: only for device-array inputs")
     xi, m = _host(x_i, "x_i", (-1, 2)), _host(mu, "mu", (-1,))
     if len(m) != len(xi):
         raise InvalidInput(f"mu: expected ({len(xi)},) to match x_i, got {m.shape}")
     device, storage = _device(device), _storage(dtype)
+    check_threads(threads)
     mats = transfer_matrices(M, t)  # (K, 3, 4), raises NoPrincipalLogarithm
-    if device.is_cpu and len(xi) < SMALL_N:
+    x_t = _result((t.size, len(xi), 2), storage, out)
+    if device.is_cpu and len(xi) * t.size < SMALL_N["transfer"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
-            x_t = twins.transfer_points(mats, xi, m).astype(storage)
+            x_t[:] = twins.transfer_points(mats, xi, m)
     else:
-        plan = TransferPlan(M, t.size, device)
-        plan.set_times(t)
-        x_t, target = _target((t.size, len(xi), 2), storage, device)
-        plan.launch(_wrap(xi, device), _wrap(m, device), target, threads=threads)
+        target = _target(x_t, device)
+        matrices = None if device.is_cpu else wp.array(mats, dtype=kernels.transfer.mat34d, device=device)
+        p, views_t = points(_wrap(xi, device), "x_i"), views(target, "out", t.size, len(xi))
+        enqueue_transfer(mats, matrices, p, _wrap(m, device), views_t, t.size, threads=threads)
         x_t = _download(x_t, target)
     if not _transfer_finite(mats, xi, m, x_t):
         check_points(xi, "x_i"), check_matrix(m, "mu", m.shape)  # names the first non-finite input
@@ -273,7 +292,8 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     iterations : 1 to 10; 1 is Sampson's first-order correction; 2-3 reach the optimal
         (Hartley-Sturm) correction to within rounding for all but pathological points.
     device, dtype, threads : as in :func:`relative_affine_structure`.
-    out : a pair of preallocated (N, 2) device arrays (device inputs only).
+    out : a pair of preallocated (N, 2) arrays: NumPy for NumPy inputs, device arrays for
+        device inputs.
 
     Returns
     -------
@@ -281,7 +301,8 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     """
     F = check_matrix(F, "F", (3, 3))
     iterations = check_iterations(iterations)
-    if not _same_kind({"x_i": x_i, "x_j": x_j}):
+    pair = {} if out is None else {"out[0]": out[0], "out[1]": out[1]}
+    if not _same_kind({"x_i": x_i, "x_j": x_j, **pair}):
         p = points(x_i, "x_i", columns=False)
         points(x_j, "x_j", columns=False)
         _device(device, p)
@@ -291,17 +312,16 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
         result = tuple(wp.empty((p.n, 2), dtype=p.dtype, device=p.device) for _ in range(2)) if out is None else out
         launch_correction(F, x_i, x_j, *result, iterations=iterations, threads=threads)
         return tuple(out) if out is not None else tuple(_torch_out(x_i, o) for o in result)
-    if out is not None:
-        raise InvalidInput("out: only for device-array inputs")
     xi, xj = _host(x_i, "x_i", (-1, 2)), _host(x_j, "x_j", (-1, 2))
     if len(xj) != len(xi):
         raise InvalidInput(f"x_j: expected {len(xi)} points to match x_i, got {len(xj)}")
     device, storage = _device(device), _storage(dtype)
-    if device.is_cpu and len(xi) < SMALL_N:
+    y_i, y_j = (_result(xi.shape, storage, o, f"out[{k}]") for k, o in enumerate(out or (None, None)))
+    if device.is_cpu and len(xi) < SMALL_N["correction"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
-            y_i, y_j = (y.astype(storage) for y in twins.sampson_correction(F, xi, xj, iterations))
+            y_i[:], y_j[:] = twins.sampson_correction(F, xi, xj, iterations)
     else:
-        (y_i, t_i), (y_j, t_j) = _target(xi.shape, storage, device), _target(xi.shape, storage, device)
+        t_i, t_j = _target(y_i, device), _target(y_j, device)
         launch_correction(F, _wrap(xi, device), _wrap(xj, device), t_i, t_j, iterations=iterations, threads=threads)
         y_i, y_j = _download(y_i, t_i), _download(y_j, t_j)
     if not (_finite(y_i) and _finite(y_j)):

@@ -10,8 +10,8 @@ and refines each pair jointly: ``v_i`` free, ``v_j`` on the epipolar line ``F v_
 squares on those distances. Hypotheses whose two points violate the epipolar constraint
 (two lines that are not parallel in space) are dropped before scoring.
 
-The result is a list of :class:`vsynth.planes.VanishingPair`, which the plane segmentation
-and the parallel-pair test of :mod:`vsynth.planes` take.
+The result is a list of :class:`vsynth.vanishing.VanishingPair`, which the plane segmentation
+(:mod:`vsynth.planes`) and the parallel-pair tests (:mod:`vsynth.parallel`) take.
 """
 
 from __future__ import annotations
@@ -20,8 +20,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .conventions import homogeneous, normalizing_similarity
-from .planes import VanishingPair
-from .vanishing import vanishing_point_from_segments
+from .vanishing import VanishingPair, vanishing_point_from_segments
 
 #: Largest distance (pixels) of a segment's endpoints from the line through its midpoint and a
 #: vanishing point, in either image, for it to support that point.

@@ -10,7 +10,7 @@
    pairs (:mod:`vsynth.directions`);
 4. planes (homographies compatible with F whose hypotheses follow the scene's orientations,
    :func:`vsynth.planes.planes_from_images`) and the parallel-pair test
-   (:func:`vsynth.planes.parallel_pairs`);
+   (:func:`vsynth.parallel.parallel_pairs`);
 5. every source of A∞ the cues support — ``pln`` (two parallel pairs whose pencils meet, and
    the pairs consistent with them), ``plnvp`` (the strongest pair and the vanishing points),
    ``vp3`` (three vanishing points) — each fitted in the refined mode and screened by
@@ -84,9 +84,9 @@ class Cues:
     ``inliers`` (N,) of the front end's F (``F``, noise ``sigma`` and inlier ``threshold``,
     px); ``segments_i`` / ``segments_j`` every detected segment (L, 2, 2);
     ``segment_matches`` (:class:`~vsynth.segments.SegmentMatches`); ``vanishing``
-    (:class:`~vsynth.planes.VanishingPair`, indices into the matched segments); ``planes``
+    (:class:`~vsynth.vanishing.VanishingPair`, indices into the matched segments); ``planes``
     (:class:`~vsynth.planes.Plane`, members index the matches) and ``labels`` (N,);
-    ``decisions`` (:class:`~vsynth.planes.PairDecision` per pair of planes); ``candidates``
+    ``decisions`` (:class:`~vsynth.parallel.PairDecision` per pair of planes); ``candidates``
     (:class:`Candidate`) and ``chosen`` (index or None); ``notes`` (the choices made, in
     order); ``timings`` (stage → seconds)."""
 

@@ -3,12 +3,12 @@ and the choice of the two pairs for ``pln``.
 
 The segmentation is :func:`vsynth.planes.planes_from_images` (hypotheses along the scene's
 orientations, given by pairs of vanishing points). The parallel-pair test here differs from
-:func:`vsynth.planes.parallel_pairs` in which vanishing points it asks to be fixed by the
+:func:`vsynth.parallel.parallel_pairs` in which vanishing points it asks to be fixed by the
 homology ``A(b)⁻¹ A(a)`` (on its axis, the planes' vanishing line):
 
 * planes found with one orientation are tested on *its two* vanishing points — not on every
   vanishing point with two segments "on" the planes: under forward motion a segment that
-  runs towards the epipole moves along itself, so :func:`~vsynth.planes.segments_on_plane`
+  runs towards the epipole moves along itself, so :func:`~vsynth.parallel.segments_on_plane`
   puts it on any plane, and the corridor's own direction then fails the far end's pairs;
 * a vanishing point at the epipole (within :data:`MIN_EPIPOLE_SINE`) is fixed by every
   homology compatible with F and says nothing; a pair of one orientation whose other
@@ -29,18 +29,11 @@ import numpy as np
 from .conventions import normalizing_similarity
 from .errors import DegenerateConfiguration
 from .fundamental import epipoles_from_fundamental
+from .homography import MIN_HOMOLOGY_STRENGTH, homology_strength
 from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_planes, pencil_residual
-from .planes import (
-    MAX_AXIS_SINE,
-    MAX_VANISHING_LINE_SINE,
-    MIN_HOMOLOGY_STRENGTH,
-    PairDecision,
-    fixed_point_sine,
-    homology_strength,
-    planes_from_images,
-    segments_on_plane,
-    vanishing_line_sine,
-)
+from .parallel import MAX_AXIS_SINE, MAX_VANISHING_LINE_SINE, PairDecision, fixed_point_sine, segments_on_plane
+from .planes import planes_from_images
+from .vanishing import vanishing_line_sine
 
 #: A vanishing point within this sine (normalised frame) of the epipole is fixed by every
 #: compatible homography: it tests nothing (the threshold of the segmentation's own rows).
