@@ -103,13 +103,15 @@ def test_a_rotation_about_the_centre_has_no_epipolar_geometry():
 
 
 def test_no_source_of_the_infinite_homography():
-    """Squares turned at random, no room: planes, but no parallel pair and no three
-    directions. The error carries the cues for a report of why."""
+    """Squares turned at random, no room: planes, but no true parallel pair and no three
+    directions. Refused — "no source" or, where weak cues do make a candidate, by its tests
+    (measured: a chance "vanishing point" of a few square edges, which A∞ maps 3° off). The
+    error carries the cues for a report of why."""
     r = render_room(room=False, objects=30)
-    with pytest.raises(DegenerateConfiguration, match="planes: no source of A∞ applies") as info:
+    with pytest.raises(DegenerateConfiguration, match="planes: no source of A∞ applies|no candidate passes") as info:
         vsynth.from_images(r.image_i, r.image_j)
     cues = info.value.cues
-    assert len(cues.matches) > 30 and not any(d.accepted for d in cues.decisions)
+    assert len(cues.matches) > 30 and not any(c.passed for c in cues.candidates)
 
 
 def test_refusal_is_raised_or_flagged(room):

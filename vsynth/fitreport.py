@@ -190,14 +190,16 @@ def scene_arrays(fit, cues) -> dict:
     return out
 
 
-def write_report(folder: str, image_i, image_j, cues, *, fit=None, command: str | None = None) -> list[str]:
+def write_report(
+    folder: str, image_i, image_j, cues, *, fit=None, command: str | None = None, dpi: int = 110
+) -> list[str]:
     """``cues.png`` and ``report.md`` into ``folder`` (created) → the paths written."""
     from .features import load_pair
 
     os.makedirs(folder, exist_ok=True)
     img_i, img_j = load_pair(image_i, image_j)
     png, md = os.path.join(folder, "cues.png"), os.path.join(folder, "report.md")
-    plot_cues(png, img_i, img_j, cues)
+    plot_cues(png, img_i, img_j, cues, dpi=dpi)
     with atomic_path(md) as tmp, open(tmp, "w", encoding="utf-8") as f:
         f.write(report_text(cues, fit=fit, command=command))
     return [png, md]

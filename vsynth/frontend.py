@@ -51,6 +51,8 @@ PLANE_THRESHOLD, MIN_PLANE_THRESHOLD = 1.6, 1.5
 #: distance in one image) means F is undetermined: a rotation about the camera centre or a
 #: planar scene.
 MAX_HOMOGRAPHY_FRACTION = 0.9
+#: Fewest segments of a vanishing point when fewer than three directions have 8 or more.
+WEAK_VANISHING = 5
 #: Segmentations sampled until a candidate passes (random restarts).
 SEGMENTATION_ATTEMPTS = 3
 #: Replicates of the screening bootstrap of each candidate (the kept one gets ``replicates``).
@@ -206,6 +208,8 @@ def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_feat
     sm = match_segments(img_i.grey, img_j.grey, seg_i, seg_j, F, x_i, x_j)
     clock("segments")
     vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, rng)
+    if len(vanishing) < 3:  # fewer than three directions: accept weaker ones (checked by every fit later)
+        vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, np.random.default_rng([seed, 2]), min_segments=WEAK_VANISHING)
     clock("vanishing points")
     bar.close()
     return Cues(img_i.size, matches, inliers, F, float(sigma), float(threshold), fraction, seg_i, seg_j, sm,
@@ -371,12 +375,15 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
         raise InvalidInput(f"methods: expected a non-empty subset of {METHODS}, got {methods!r}")
-    cues = find_cues(image_i, image_j, seed=seed, ratio=ratio, max_features=max_features, progress=progress)
-    try:
-        return _fit_cues(cues, seed, max_error, replicates, methods, refuse, progress)
-    except VSynthError as exc:
-        exc.cues = cues  # what was found, for a report of why not
-        raise
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1, user_api="blas"):  # small matrices: BLAS threads only cost (as the CLI)
+        cues = find_cues(image_i, image_j, seed=seed, ratio=ratio, max_features=max_features, progress=progress)
+        try:
+            return _fit_cues(cues, seed, max_error, replicates, methods, refuse, progress)
+        except VSynthError as exc:
+            exc.cues = cues  # what was found, for a report of why not
+            raise
 
 
 def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress):

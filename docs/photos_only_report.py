@@ -1,0 +1,328 @@
+"""Generate docs/photos-only.md and its figures: ``python docs/photos_only_report.py [DATA]``.
+
+Every VGG Oxford pair below whose set has images (under DATA, default ../shared/data) is
+fitted from its two images alone (:func:`vsynth.from_images`, defaults); VGG's own
+correspondences of the pair are then transferred with the fitted model to t = 0.5 and scored
+against Eq. 22 from the given cameras (``vsynth.real.ground_truth``), beside the camera
+floor (A∞ from the cameras, fitted on VGG's correspondences, as ``vsynth real`` does). A
+refused fit is scored too (``refuse=False``), to show what the refusal kept out. Synthetic
+rows: the textured room of :mod:`vsynth.texscene` and the ray-cast corridor and cube of
+:mod:`vsynth.groundtruth`, scored on their exact correspondences (floor 0). Then: the
+correlation of predicted and measured errors, where the time goes on one 512 × 512 pair, and
+what the corridor's lens distortion costs.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import sys
+import time
+
+import numpy as np
+import warp as wp
+from threadpoolctl import threadpool_limits
+
+from vsynth import ViewSynthesis, VSynthError, from_images
+from vsynth.conventions import homogeneous
+from vsynth.datasets import VGGSet
+from vsynth.real import ground_truth
+from vsynth.robust import sampson_distances
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PAIRS = {  # the issue's nine, then further pairs of the same sets
+    "oxford_corridor": [("000", "002"), ("000", "004"), ("000", "006"), ("002", "006"), ("004", "008"), ("006", "010")],
+    "oxford_model_house": [("000", "002"), ("000", "004"), ("002", "004")],
+    "oxford_merton1": [("001", "002"), ("001", "003"), ("002", "003")],
+}
+ISSUE_PAIRS = (
+    {("oxford_corridor", a) for a in ("000-002", "000-004", "000-006", "002-006")}
+    | {("oxford_model_house", a) for a in ("000-002", "000-004")}
+    | {("oxford_merton1", a) for a in ("001-002", "001-003", "002-003")}
+)
+
+
+def _stats(d):
+    return float(np.sqrt(np.mean(d**2))), float(np.median(d)), float(np.percentile(d, 95))
+
+
+def _fit(image_i, image_j):
+    """from_images, refused fits kept (flagged); (fit, cues, error text or None, seconds)."""
+    t0 = time.perf_counter()
+    try:
+        fit, cues = from_images(image_i, image_j, refuse=False)
+        return fit, cues, None, time.perf_counter() - t0
+    except VSynthError as exc:
+        return None, getattr(exc, "cues", None), str(exc), time.perf_counter() - t0
+
+
+def _row(name, views, n, fit, cues, error, seconds, x_i, x_j, truth, floor):
+    row = dict(set=name, views=views, n=n, seconds=seconds, floor=floor, error=error)
+    row["tolerance"] = max(2 * floor[0], floor[0] + 0.5)
+    row["issue"] = (name, views) in ISSUE_PAIRS
+    if fit is None:
+        row.update(method="—", verdict="no fit", reason=error)
+        return row
+    c = cues.choice
+    x_t = fit.transfer([0.5], x_i, x_j, dtype=np.float64)[0]
+    row["measured"] = _stats(np.linalg.norm(x_t - truth, axis=1))
+    model, total = c.assessment.predict(fit, x_i, x_j)
+    row["predicted"] = float(np.sqrt(np.mean(total**2)))
+    row["predicted_model"] = float(np.sqrt(np.mean(model**2)))
+    row["own_model"] = c.assessment.model_rmse
+    row["method"] = c.description.split(" [")[0]
+    row["verdict"] = "accepted" if c.passed else "refused"
+    row["reason"] = c.reason
+    return row
+
+
+def vgg_rows(data: str) -> list[dict]:
+    rows = []
+    for name, pairs in PAIRS.items():
+        path = os.path.join(data, name)
+        if not os.path.isdir(os.path.join(path, "images")):
+            continue
+        s = VGGSet(path)
+        for a, b in pairs:
+            images = [glob.glob(os.path.join(path, "images", f"{s.prefix}{v}.*"))[0] for v in (a, b)]
+            corr = s.correspondences(a, b)
+            P_a, P_b = s.metric_cameras[s.index(a)], s.metric_cameras[s.index(b)]
+            truth = ground_truth(P_a, P_b, s.metric_points[corr.ids], [0.5])[0]
+            cam = ViewSynthesis.fit(corr.x_a, corr.x_b, method="ppm", P_i=P_a, P_j=P_b, refine=True)
+            floor = _stats(np.linalg.norm(cam.transfer(0.5, dtype=np.float64)[0] - truth, axis=1))
+            fit, cues, error, seconds = _fit(*images)
+            row = _row(name, f"{a}-{b}", len(corr.ids), fit, cues, error, seconds, corr.x_a, corr.x_b, truth, floor)
+            rows.append(row)
+            print(_line(row), flush=True)
+            if fit is not None and (name, a, b) == ("oxford_corridor", "000", "004"):
+                from vsynth.fitreport import write_report
+
+                write_report(os.path.join(HERE, "photos-only", "corridor_000-004"), *images, cues, fit=fit,
+                             command="vsynth fit bt.000.pgm bt.004.pgm -o scene.npz --report corridor_000-004", dpi=72)  # fmt: skip
+    return rows
+
+
+def synthetic_rows() -> list[dict]:
+    from vsynth.groundtruth import corridor_pair, cube_pair, path_camera
+    from vsynth.texscene import render_room
+
+    rows = []
+    room = render_room()
+    sc = room.scene
+    x_i, x_j = sc.project(sc.points, sc.P_i), sc.project(sc.points, sc.P_j)
+    fit, cues, error, seconds = _fit(room.image_i, room.image_j)
+    rows.append(_row("texscene room", "i-j", len(x_i), fit, cues, error, seconds, x_i, x_j, sc.ground_truth([0.5])[0],
+                     (0.0, 0.0, 0.0)))  # fmt: skip
+    print(_line(rows[-1]), flush=True)
+    for label, make in (("ray-cast corridor 3.7°", lambda: corridor_pair()), ("ray-cast corridor 7.4°", lambda: corridor_pair(7.4)),
+                        ("ray-cast paper cube", lambda: cube_pair())):  # fmt: skip
+        pair = make()
+        images = [(np.clip(v.image, 0, 1) * 255).round().astype(np.uint8) for v in (pair.view_i, pair.view_j)]
+        H, W = pair.visible_i2j.shape
+        r, c = (g.ravel() for g in np.mgrid[4:H:8, 4:W:8])
+        seen = pair.visible_i2j[r, c]
+        r, c = r[seen], c[seen]
+        x_i, x_j = np.column_stack([c, r]).astype(np.float64), pair.x_i2j[r, c]
+        y = homogeneous(pair.view_i.points[r, c]) @ path_camera(pair.P_i, pair.P_j, 0.5)[0].T
+        fit, cues, error, seconds = _fit(*images)
+        rows.append(
+            _row(label, "i-j", len(x_i), fit, cues, error, seconds, x_i, x_j, y[:, :2] / y[:, 2:], (0.0, 0.0, 0.0))
+        )
+        print(_line(rows[-1]), flush=True)
+    return rows
+
+
+def threshold_sensitivity(data: str, rows: list) -> list[str]:
+    """The issue's pairs not accepted at the default, fitted again with larger ``max_error``."""
+    out = ["| set | views | max_error 1.0 px | max_error 2.0 px |", "|---|---|---|---|"]
+    for r in rows:
+        if not r["issue"] or r["verdict"] == "accepted":
+            continue
+        path = os.path.join(data, r["set"])
+        s = VGGSet(path)
+        a, b = r["views"].split("-")
+        images = [glob.glob(os.path.join(path, "images", f"{s.prefix}{v}.*"))[0] for v in (a, b)]
+        cells = []
+        for limit in (1.0, 2.0):
+            try:
+                fit, cues = from_images(*images, max_error=limit, refuse=False)
+            except VSynthError as exc:
+                cells.append(f"no fit ({str(exc).split(':')[0]})")
+                continue
+            corr = s.correspondences(a, b)
+            P_a, P_b = s.metric_cameras[s.index(a)], s.metric_cameras[s.index(b)]
+            truth = ground_truth(P_a, P_b, s.metric_points[corr.ids], [0.5])[0]
+            rmse = _stats(np.linalg.norm(fit.transfer([0.5], corr.x_a, corr.x_b, dtype=np.float64)[0] - truth, axis=1))[
+                0
+            ]
+            c = cues.choice
+            verdict = "accepted" if c.passed else "refused"
+            within = "within" if rmse <= r["tolerance"] else "**over**"
+            cells.append(
+                f"{verdict} {c.method}, {rmse:.3f} px ({within} {r['tolerance']:.3f}), model {c.assessment.model_rmse:.2f} px"
+            )
+        out.append(f"| {r['set']} | {r['views']} | {cells[0]} | {cells[1]} |")
+        print(out[-1], flush=True)
+    return out
+
+
+def _line(row) -> str:
+    m = row.get("measured")
+    got = f"{m[0]:.3f}" if m else "—"
+    return f"{row['set']} {row['views']}: {row['verdict']} {row['method']} measured {got} floor {row['floor'][0]:.3f} ({row['seconds']:.1f} s) {row.get('reason') or ''}"
+
+
+def timing(images, runs: int = 3) -> tuple[list, dict]:
+    """Per-stage medians of ``runs`` fits of one pair in this process (after a warm-up)."""
+    from_images(*images)  # warm-up: Warp modules loaded, OpenCV initialised
+    totals, stages = [], {}
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        _, cues = from_images(*images)
+        totals.append(time.perf_counter() - t0)
+        for k, v in cues.timings.items():
+            stages.setdefault(k, []).append(v)
+    return totals, {k: float(np.median(v)) for k, v in stages.items()}
+
+
+def distortion(data: str) -> list[str]:
+    """What the corridor's lens distortion costs: epipolar residuals of the front end's
+    matches, and the transfer errors of VGG's correspondences, by distance from the centre."""
+    path = os.path.join(data, "oxford_corridor")
+    s = VGGSet(path)
+    images = [os.path.join(path, "images", f"bt.{v}.pgm") for v in ("000", "004")]
+    fit, cues = from_images(*images)
+    corr = s.correspondences("000", "004")
+    truth = ground_truth(s.metric_cameras[0], s.metric_cameras[4], s.metric_points[corr.ids], [0.5])[0]
+    cam = ViewSynthesis.fit(
+        corr.x_a, corr.x_b, method="ppm", P_i=s.metric_cameras[0], P_j=s.metric_cameras[4], refine=True
+    )
+    err = np.linalg.norm(fit.transfer([0.5], corr.x_a, corr.x_b, dtype=np.float64)[0] - truth, axis=1)
+    err_cam = np.linalg.norm(cam.transfer(0.5, dtype=np.float64)[0] - truth, axis=1)
+    centre = np.array([255.5, 255.5])
+    m = cues.matches
+    d = sampson_distances(fit.F[None], homogeneous(m.x_i), homogeneous(m.x_j))[0]
+    r_m = np.linalg.norm(m.x_i - centre, axis=1)
+    r_v = np.linalg.norm(corr.x_a - centre, axis=1)
+    out = ["| distance from the image centre (px) | SIFT inliers | median Sampson distance (px) | VGG points | "
+           "RMSE from the images (px) | RMSE, A∞ from the cameras (px) |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for lo, hi in ((0, 100), (100, 200), (200, 300), (300, 400)):
+        sel_m = (r_m >= lo) & (r_m < hi) & cues.inliers
+        sel_v = (r_v >= lo) & (r_v < hi)
+        if not sel_m.any() and not sel_v.any():
+            continue
+        med = f"{np.median(d[sel_m]):.3f}" if sel_m.any() else "—"
+        e = f"{np.sqrt(np.mean(err[sel_v] ** 2)):.3f}" if sel_v.any() else "—"
+        ec = f"{np.sqrt(np.mean(err_cam[sel_v] ** 2)):.3f}" if sel_v.any() else "—"
+        out.append(f"| {lo}-{hi} | {int(sel_m.sum())} | {med} | {int(sel_v.sum())} | {e} | {ec} |")
+    # a one-parameter division model x_u = c + (x − c) / (1 + λ r²), r in units of 256 px, fitted to the matches
+    from vsynth.frontend import _epipolar
+
+    out += ["", "Epipolar residuals of the front end's inliers after undistorting both images' matches by a division "
+            "model `x_u = c + (x − c) / (1 + λ r²)` (c the image centre, r in units of 256 px), F refitted:", "",
+            "| λ | inliers | median Sampson distance (px) | RMS (px) |", "|---|---|---|---|"]  # fmt: skip
+    x_i, x_j = m.x_i[cues.inliers], m.x_j[cues.inliers]
+    undistort = lambda x, lam: (
+        centre + (x - centre) / (1 + lam * np.sum(((x - centre) / 256.0) ** 2, axis=1, keepdims=True))
+    )  # noqa: E731
+    for lam in (-0.06, -0.03, -0.015, 0.0, 0.015, 0.03):
+        u_i, u_j = undistort(x_i, lam), undistort(x_j, lam)
+        F, inl, _, _ = _epipolar(u_i, u_j, np.random.default_rng(0))
+        dd = sampson_distances(F[None], homogeneous(u_i), homogeneous(u_j))[0][inl]
+        out.append(f"| {lam:+.3f} | {int(inl.sum())} | {np.median(dd):.3f} | {np.sqrt(np.mean(dd**2)):.3f} |")
+    return out
+
+
+def main(data: str) -> None:
+    wp.config.log_level = wp.LOG_WARNING
+    t_start = time.perf_counter()
+    with threadpool_limits(1, user_api="blas"):
+        rows = vgg_rows(data)
+        rows += synthetic_rows()
+        sensitivity = threshold_sensitivity(data, rows)
+        corridor = [os.path.join(data, "oxford_corridor", "images", f"bt.{v}.pgm") for v in ("000", "004")]
+        totals, stages = timing(corridor)
+        lens = distortion(data)
+    elapsed = time.perf_counter() - t_start
+    md = ["# Two photographs and nothing else: the front end on the VGG images", "",
+          f"Generated by `python docs/photos_only_report.py` ({elapsed:.0f} s on this repository's 2-core CPU machine). "
+          "Each pair is fitted from its two images alone with `vsynth.from_images` (defaults: SIFT, LSD, "
+          "refined fits, 24-replicate bootstrap, `max_error` 0.5 px); VGG's own correspondences of the pair are then "
+          "transferred with the fitted model to t = 0.5 and scored against Eq. 22 from the given cameras. *floor*: A∞ "
+          "from the cameras fitted on VGG's correspondences (as `vsynth real`); *tolerance*: max(2 × floor, floor + "
+          "0.5 px), the issue's. *predicted*: the fit's own predicted RMSE for these points (bootstrap model spread and the points' "
+          "noise, σ̂ from their epipolar residuals), *model*: its model part (the refusal is on the model part over the "
+          "front end's own matches, *own*). A refused fit is scored too (flagged, `refuse=False`). Synthetic rows "
+          "(no noise added): exact correspondences, floor 0.", "",
+          "| set | views | # points | method | verdict | RMSE (px) | median | 95th pct | floor | tolerance | within | "
+          "predicted | model | own | time (s) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in rows:
+        m = r.get("measured")
+        fmt = lambda v: "—" if v is None else f"{v:.3f}"  # noqa: E731
+        within = "—" if not m else ("yes" if m[0] <= r["tolerance"] else "**no**")
+        verdict = r["verdict"] if r["verdict"] == "accepted" else f"{r['verdict']}: {r['reason']}"
+        md.append(
+            f"| {r['set']}{' ★' if r['issue'] else ''} | {r['views']} | {r['n']} | {r['method']} | {verdict} | "
+            f"{fmt(m[0] if m else None)} | {fmt(m[1] if m else None)} | {fmt(m[2] if m else None)} | "
+            f"{r['floor'][0]:.3f} | {r['tolerance']:.3f} | {within} | "
+            f"{fmt(r.get('predicted'))} | {fmt(r.get('predicted_model'))} | {fmt(r.get('own_model'))} | {r['seconds']:.1f} |"
+        )
+    issue = [r for r in rows if r["issue"]]
+    acc = [r for r in issue if r["verdict"] == "accepted"]
+    good = [r for r in acc if r["measured"][0] <= r["tolerance"]]
+    bad_acc = [r for r in rows if r["verdict"] == "accepted" and r["measured"][0] > r["tolerance"]]
+    over = [r for r in rows if r.get("measured") and r["measured"][0] > r["tolerance"]]
+    scored = [r for r in rows if r.get("measured")]
+    pred = np.array([r["predicted"] for r in scored])
+    meas = np.array([r["measured"][0] for r in scored])
+    pearson = float(np.corrcoef(pred, meas)[0, 1])
+    log_pearson = float(np.corrcoef(np.log(pred), np.log(meas))[0, 1])
+    from scipy.stats import spearmanr
+
+    rank = float(spearmanr(pred, meas).statistic)
+    md += ["", "★: the issue's nine pairs.", "", "## Against the targets", "",
+           f"- Coverage: {len(good)} of the issue's {len(issue)} pairs give an accepted result within the tolerance "
+           f"({len(acc)} accepted in all); target ≥ 7.",
+           f"- No confidently wrong answer: {len(bad_acc)} accepted row(s) over their tolerance, over all "
+           f"{len(rows)} rows; {len(over)} row(s) over their tolerance in all, "
+           f"{sum(r['verdict'] != 'accepted' for r in over)} of them refused.",
+           f"- Predicted against measured RMSE over the {len(scored)} rows with a fit (accepted and refused): "
+           f"Pearson r = {pearson:.2f} (of the logarithms: {log_pearson:.2f}), Spearman ρ = {rank:.2f}.",
+           "- Corridor 000-004 from its two images alone: "
+           + next((f"RMSE {r['measured'][0]:.3f} px ({r['verdict']}; floor {r['floor'][0]:.3f})" for r in rows
+                   if r["set"] == "oxford_corridor" and r["views"] == "000-004" and r.get("measured")), "no fit")
+           + "; target ≤ 0.5 px.",
+           f"- Time, corridor 000-004 (512 × 512), {len(totals)} fits in one process after a warm-up: median "
+           f"{np.median(totals):.2f} s (runs {', '.join(f'{t:.2f}' for t in totals)}); target < 10 s.", "",
+           "## The refusal threshold", "",
+           "The default `max_error` is 0.5 px of predicted model RMSE: the issue's own margin (an accepted result "
+           "within 0.5 px of the camera floor when the floor is small), and about what makes a synthesised point "
+           "visibly misplaced. The issue's pairs not accepted at the default, fitted again with larger limits (same "
+           "seed):", ""] + sensitivity + ["",
+           "## Where the time goes (corridor 000-004, medians)", "", "| stage | s |", "|---|---|"]  # fmt: skip
+    md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
+    md += ["", "The two bootstraps (8 replicates per candidate to screen, 24 for the one kept, each a refined "
+           "fit) are most of it; SIFT, LSD, the segment matching and the segmentation together are under 0.5 s.", "",
+           "## What the lens distortion costs (corridor 000-004)", ""]  # fmt: skip
+    md += lens
+    md += ["", "What this shows. The front end's SIFT inliers do not reach the corners (none beyond 300 px), and "
+           "within that radius their epipolar residuals do not grow outwards; the transfer errors fall outwards, both "
+           "ours and the camera floor's — near the centre lie the points near the epipole (forward motion), whose "
+           "depth and so x(0.5) is the least determined. A division model fitted to the matches lowers their "
+           "residuals by about a tenth at its best λ: the distortion is there, but below the noise of the matches "
+           "over the radius they cover, and the pinhole F absorbs most of it. What it costs the synthesis cannot be "
+           "separated here from what it costs the ground truth, itself a pinhole model VGG fitted to the distorted "
+           "corners: our error exceeds the camera floor's by 0.02-0.05 px in every band. Correcting it would need the "
+           "distortion in the ground truth as well (the VGG cameras state none).", "",
+           "## The report of one fit", "",
+           "`vsynth fit bt.000.pgm bt.004.pgm -o scene.npz --report DIR` writes `cues.png` and `report.md`; those of "
+           "corridor 000-004: [report.md](photos-only/corridor_000-004/report.md)", "",
+           "![cues](photos-only/corridor_000-004/cues.png)", ""]  # fmt: skip
+    with open(os.path.join(HERE, "photos-only.md"), "w", encoding="utf-8") as f:
+        f.write("\n".join(md))
+    print("\n".join(md[-40:]))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else os.path.join(HERE, "..", "..", "shared", "data"))
