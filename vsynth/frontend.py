@@ -209,7 +209,9 @@ def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_feat
     clock("segments")
     vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, rng)
     if len(vanishing) < 3:  # fewer than three directions: accept weaker ones (checked by every fit later)
-        vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, np.random.default_rng([seed, 2]), min_segments=WEAK_VANISHING)
+        vanishing = vanishing_point_pairs(
+            sm.seg_i, sm.seg_j, F, np.random.default_rng([seed, 2]), min_segments=WEAK_VANISHING
+        )
     clock("vanishing points")
     bar.close()
     return Cues(img_i.size, matches, inliers, F, float(sigma), float(threshold), fraction, seg_i, seg_j, sm,
