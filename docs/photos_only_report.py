@@ -302,8 +302,10 @@ def main(data: str) -> None:
            "seed):", ""] + sensitivity + ["",
            "## Where the time goes (corridor 000-004, medians)", "", "| stage | s |", "|---|---|"]  # fmt: skip
     md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
+    front = sum(v for k, v in stages.items() if "fit" not in k)
     md += ["", "The two bootstraps (8 replicates per candidate to screen, 24 for the one kept, each a refined "
-           "fit) are most of it; SIFT, LSD, the segment matching and the segmentation together are under 0.5 s.", "",
+           f"fit) are most of it; loading, SIFT, F, LSD and the segment matching, the vanishing points and the "
+           f"segmentation together take {front:.2f} s.", "",
            "## What the lens distortion costs (corridor 000-004)", ""]  # fmt: skip
     md += lens
     md += ["", "What this shows. The front end's SIFT inliers do not reach the corners (none beyond 300 px), and "
