@@ -14,6 +14,7 @@ from .errors import NotParallel as NotParallel
 from .errors import VSynthError as VSynthError
 from .fields import DenseStructure as DenseStructure
 from .fields import dense_structure as dense_structure
+from .frontend import from_images as from_images
 from .pipeline import ViewSynthesis as ViewSynthesis
 from .splat import RenderPlan as RenderPlan
 from .splat import render_view as render_view

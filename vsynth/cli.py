@@ -1,4 +1,4 @@
-"""The ``vsynth`` command line: ``demo``, ``experiment``, ``real`` and ``synth``.
+"""The ``vsynth`` command line: ``demo``, ``experiment``, ``real``, ``synth`` and ``fit``.
 
 Invalid input or a degenerate configuration ends the run with one line on stderr naming the
 key or the option, exit status 2, and no output file; SIGINT and SIGTERM end it with one
@@ -91,26 +91,74 @@ def _parser() -> argparse.ArgumentParser:
     synth.add_argument(
         "--threshold", type=positive_float(), default=None, help="refine: inlier threshold, px (default: estimated)"
     )
-    synth.add_argument("--seed", type=seed, default=0, help="refine: seed of the random sampling")
+    synth.add_argument(
+        "--seed", type=seed, default=None, help="refine: seed of the random sampling (default: the file's, or 0)"
+    )
+    synth.add_argument("--points", default=None, metavar="PTS.npz",
+                       help="transfer these correspondences (keys x_i, x_j) with the fitted model instead of its own")  # fmt: skip
+
+    fit = sub.add_parser("fit", help="find the cues in two photographs and write the SCENE.npz that synth reads")
+    fit.add_argument("image_i", metavar="IMAGE_I")
+    fit.add_argument("image_j", metavar="IMAGE_J")
+    fit.add_argument("-o", "--out", type=output_file, required=True, metavar="SCENE.npz")
+    fit.add_argument("--report", type=output_dir("cues.png", "report.md"), default=None, metavar="DIR",
+                     help="also write cues.png and report.md there")  # fmt: skip
+    fit.add_argument("--max-error", type=positive_float(), default=None, metavar="PX",
+                     help="largest predicted model RMSE of x(0.5), px (default: vsynth.confidence.MAX_ERROR_PX)")  # fmt: skip
+    fit.add_argument("--methods", nargs="+", choices=("pln", "plnvp", "vp3"), default=None, help="sources of A∞ to try")
+    fit.add_argument("--seed", type=seed, default=0)
+    fit.add_argument("--quiet", action="store_true", help="no progress bars")
     return parser
 
 
 def _synth(args) -> None:
     from .pipeline import ViewSynthesis
-    from .scenefile import load_scene, require_finite_outputs, save_atomically
+    from .scenefile import load_points, load_scene, require_finite_outputs, save_atomically
 
     t = np.asarray(check_values(args.t, "-t", MAX_TIMES), dtype=np.float64)
     scene = load_scene(args.scene)
     x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
-    options = dict(refine=True, threshold=args.threshold, seed=args.seed) if args.refine else {}
-    vs = ViewSynthesis.fit(x_i, x_j, method=args.method, motion=args.motion, **options, **scene)
-    x_t = vs.transfer(t, device=args.device, dtype=args.dtype)
-    arrays = dict(t=t, x_t=x_t, mu=vs.mu, A_inf=vs.A_inf, M=vs.M, F=vs.F, e_ij=vs.e_ij, e_ji=vs.e_ji,
+    method = args.method or scene.pop("method", None)  # the fit `vsynth fit` made, reproduced
+    scene.pop("method", None)
+    seed_ = scene.pop("seed", 0) if args.seed is None else args.seed
+    scene.pop("seed", None)
+    refine = args.refine or bool(scene.pop("refine", False))
+    scene.pop("refine", None)
+    options = dict(refine=True, threshold=args.threshold, seed=seed_) if refine else {}
+    points = load_points(args.points) if args.points else None
+    vs = ViewSynthesis.fit(x_i, x_j, method=method, motion=args.motion, **options, **scene)
+    if points is None:
+        x_t, mu = vs.transfer(t, device=args.device, dtype=args.dtype), vs.mu
+    else:  # their own μ, from the correspondences corrected onto F in refine mode
+        p_i, p_j = vs.correct(*points, args.device, dtype=np.float64) if vs.refine else points
+        mu = vs.structure(p_i, p_j, args.device, dtype=np.float64)
+        x_t = vs.transfer(t, *points, device=args.device, dtype=args.dtype)
+    arrays = dict(t=t, x_t=x_t, mu=mu, A_inf=vs.A_inf, M=vs.M, F=vs.F, e_ij=vs.e_ij, e_ji=vs.e_ji,
                   epipole=vs.epipole)  # fmt: skip
     require_finite_outputs(arrays)
     save_atomically(args.out, **arrays, reference=vs.reference, method=vs.method, motion=vs.motion, inliers=vs.inliers)
     refined = ", refined" if vs.refine else ""
     print(f"{args.out}: {len(t)} views × {x_t.shape[1]} points, method {vs.method}, D {vs.motion}{refined}")
+
+
+def _fit(args) -> None:
+    from .confidence import MAX_ERROR_PX
+    from .fitreport import scene_arrays, write_report
+    from .frontend import METHODS, from_images
+    from .scenefile import save_atomically
+
+    vs, cues = from_images(
+        args.image_i, args.image_j, seed=args.seed, methods=tuple(args.methods or METHODS),
+        max_error=MAX_ERROR_PX if args.max_error is None else args.max_error,
+        progress=not args.quiet and sys.stderr.isatty(),
+    )  # fmt: skip
+    save_atomically(args.out, **scene_arrays(vs, cues))
+    if args.report:
+        write_report(args.report, args.image_i, args.image_j, cues, fit=vs, command="vsynth " + " ".join(sys.argv[1:]))
+    a = cues.choice.assessment
+    print(f"{args.out}: {len(cues.matches)} matches, {len(cues.planes)} planes, {len(cues.vanishing)} vanishing points; "
+          f"{cues.choice.description.split(' [')[0]}; predicted RMSE of x(0.5) {a.predicted_rmse:.2f} px "
+          f"(model {a.model_rmse:.2f} px)")  # fmt: skip
 
 
 def _demo(args) -> None:
@@ -135,7 +183,7 @@ def _real(args) -> None:
                    seed=args.seed, heldout=args.heldout, out=args.out))  # fmt: skip
 
 
-COMMANDS = {"demo": _demo, "real": _real, "synth": _synth}
+COMMANDS = {"demo": _demo, "real": _real, "synth": _synth, "fit": _fit}
 
 
 def main(argv=None) -> int:

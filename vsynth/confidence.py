@@ -1,0 +1,317 @@
+"""How far to trust a fitted :class:`~vsynth.ViewSynthesis`: necessary conditions of its
+geometry, and its predicted error, from the data alone.
+
+:func:`assess` takes a fit and the data it was fitted to (the same keywords as
+``ViewSynthesis.fit``) and
+
+1. **resamples** the data (a bootstrap of the whole estimate: each plane's
+   correspondences in spatial blocks, so that errors alike in a neighbourhood — a "plane"
+   that is two surfaces, lens distortion — are resampled together; the points off the
+   planes one by one; the segments of each vanishing point), refits each replicate with the fit's own method, and transfers the fit's
+   correspondences with every replicate to t (default 0.5). The spread of x(t) around the
+   fit's own is the **model error** of each point; the **noise term** is the spread of x(t)
+   under the fitted model when the correspondences themselves are perturbed by the noise
+   measured from their epipolar residuals (σ̂ = 1.4826 · median Sampson distance). The
+   predicted RMSE is their quadrature sum, per point and over the inliers of F.
+2. **tests** (:mod:`vsynth.conditions`) residuals that vanish for the true geometry, each against its own bootstrap
+   covariance C (Hotelling's ``T² = rᵀ C⁻¹ r``, refused above its p = 10⁻³ quantile,
+   :func:`t2_limit`, when satisfying it would move x(t) by more than
+   ``SHIFT_FRACTION · max_error``):
+
+   * *rotation*: with equal intrinsics ``A∞ = K R K⁻¹``; at det 1 its eigenvalues are
+     1, e^{±iθ}, so the logarithms of their moduli (smallest, largest) are 0;
+   * *vanishing point k*: ``v_j ≅ A∞ v_i`` (tangent coordinates of A∞ v_i about v_j, on
+     the unit sphere of the normalised frame);
+   * *parallel pair (a, b)*: planes a and b have one vanishing line under A∞ (that of b in
+     tangent coordinates about that of a) — the homology ``A(b)⁻¹ A(a)`` of two planes is
+     always planar; what parallelism adds is that its axis is the line A∞ says is at
+     infinity.
+
+   A fit also fails when more than :data:`MAX_FAILED_FRACTION` of its replicates cannot be
+   fitted at all (the cues hold only by luck).
+3. **refuses** (``accepted = False`` with a one-line ``reason``) a fit that fails a test or
+   whose predicted model error exceeds ``max_error``; :meth:`Assessment.raise_if_refused`
+   turns that into :class:`UnreliableFit`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .conditions import P_VALUE, SHIFT_FRACTION, Test, implied_shift, rotation_residual, run_tests, t2_limit  # noqa: F401 (re-exported)
+from .errors import DegenerateConfiguration, InvalidInput, VSynthError
+from .robust import sampson_distances
+
+#: Default largest predicted model RMSE of x(t) (pixels) over the inliers for a fit to be
+#: accepted: a synthesised point uncertain by more than half a pixel is visibly misplaced
+#: (ghosting, crawling edges), and it is the margin of the issue's "within 0.5 px of the
+#: camera-matrix floor".
+MAX_ERROR_PX = 0.5
+#: Replicates of the bootstrap.
+REPLICATES = 24
+#: Largest fraction of replicates that may fail to fit.
+MAX_FAILED_FRACTION = 0.2
+#: Gaussian factor of the median absolute Sampson distance (a 1-D residual).
+_MAD = 1.4826
+
+
+class UnreliableFit(DegenerateConfiguration):
+    """A fit refused by :func:`assess`: a necessary condition of its geometry fails, or its
+    predicted error exceeds the limit. ``assessment`` holds the details."""
+
+    def __init__(self, message: str, assessment=None):
+        super().__init__(message)
+        self.assessment = assessment
+
+
+@dataclass
+class Assessment:
+    """What :func:`assess` found. Pixels; per-point arrays (N,) over the fit's correspondences."""
+
+    accepted: bool
+    reason: str
+    t: float
+    predicted_rmse: float  # model and noise, over the inliers of F
+    model_rmse: float  # the spread of the replicates alone
+    noise_rmse: float  # the correspondences' own noise through the fitted model
+    per_point: np.ndarray  # predicted RMSE of each point (model and noise)
+    per_point_model: np.ndarray
+    sigma: float  # measured noise of the correspondences (σ̂, px per coordinate)
+    tests: list = field(default_factory=list)
+    replicates: int = 0
+    failed: int = 0
+    failures: list = field(default_factory=list)  # messages of failed replicates (distinct)
+    max_error: float = MAX_ERROR_PX
+    models: list = field(default_factory=list, repr=False)  # the replicate fits
+
+    def decide(self, ignore=()) -> Assessment:
+        """Set ``accepted`` and ``reason`` from the replicates, the tests (but those named in
+        ``ignore``: cues found wrong elsewhere) and the predicted error; returns self."""
+        failed = [k for k in self.tests if not k.passed and k.name not in ignore]
+        self.accepted, self.reason = True, ""
+        if self.failed > MAX_FAILED_FRACTION * self.replicates:
+            self.accepted = False
+            self.reason = (f"unstable: {self.failed} of {self.replicates} resampled data sets give no fit "
+                           f"({self.failures[0] if self.failures else ''})")  # fmt: skip
+        elif failed:
+            worst = max(failed, key=lambda k: k.chi2)
+            self.accepted = False
+            self.reason = f"{worst.name} test fails (T² {worst.chi2:.1f} > {worst.limit:.1f}): {worst.detail}"
+        elif self.model_rmse > self.max_error:
+            self.accepted = False
+            self.reason = (f"predicted error too large: model RMSE {self.model_rmse:.3f} px at t = {self.t:g} "
+                           f"> {self.max_error:g} px")  # fmt: skip
+        return self
+
+    def raise_if_refused(self) -> Assessment:
+        if not self.accepted:
+            raise UnreliableFit(self.reason, self)
+        return self
+
+    def predict(self, fit, x_i, x_j) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted model error and predicted RMSE (with the noise term σ̂) at t of other
+        correspondences (N, 2) transferred by ``fit`` → two (N,) arrays, pixels."""
+        x_i, x_j = np.asarray(x_i, np.float64), np.asarray(x_j, np.float64)
+        model = _model_spread(fit, self.models, x_i, x_j, self.t)
+        noise = _noise_spread(fit, x_i, x_j, self.sigma, self.t, np.random.default_rng(0))
+        return model, np.sqrt(model**2 + noise**2)
+
+    def summary(self) -> str:
+        verdict = "accepted" if self.accepted else f"REFUSED: {self.reason}"
+        tests = "; ".join(f"{k.name} T² {k.chi2:.1f}{'' if k.passed else ' FAIL'}" for k in self.tests)
+        return (f"predicted RMSE at t = {self.t:g}: {self.predicted_rmse:.3f} px (model {self.model_rmse:.3f}, noise "
+                f"{self.noise_rmse:.3f}; σ̂ {self.sigma:.3f} px; {self.replicates - self.failed}/{self.replicates} "
+                f"replicates); tests: {tests or 'none'}; {verdict}")  # fmt: skip
+
+
+#: Points per spatial block of the block bootstrap (and at most BLOCKS blocks per plane).
+BLOCK_POINTS, BLOCKS = 8, 8
+
+
+def spatial_blocks(x: np.ndarray, labels: np.ndarray, seed: int = 0) -> np.ndarray:
+    """(N,) block id of each point: each plane's points (label >= 0) split into compact
+    spatial blocks by k-means on their image positions (x (N, 2)); points off the planes
+    (-1) are blocks of their own. Errors that are alike in a neighbourhood — a plane that is
+    two surfaces, lens distortion — then stay together in the resampling."""
+    from scipy.cluster.vq import kmeans2
+
+    block = np.full(len(x), -1, dtype=np.int64)
+    next_id = 0
+    for lab in np.unique(labels):
+        idx = np.flatnonzero(labels == lab)
+        k = 1 if lab < 0 else int(np.clip(len(idx) // BLOCK_POINTS, 2, BLOCKS))
+        if lab < 0 or len(idx) < 2 * k:
+            ids = np.arange(len(idx)) if lab < 0 else np.zeros(len(idx), int)
+        else:
+            _, ids = kmeans2(x[idx], k, minit="++", seed=seed)
+        block[idx] = next_id + ids
+        next_id += int(ids.max()) + 1
+    return block
+
+
+def _resample(rng, labels: np.ndarray, blocks: np.ndarray | None = None) -> np.ndarray:
+    """Indices drawn with replacement within each label, each label keeping its size: whole
+    spatial ``blocks`` drawn until it is full (truncated), or single points without blocks."""
+    out = np.empty(len(labels), dtype=np.int64)
+    for lab in np.unique(labels):
+        idx = np.flatnonzero(labels == lab)
+        if blocks is None or lab < 0:
+            out[idx] = rng.choice(idx, len(idx), replace=True)
+            continue
+        groups = [idx[blocks[idx] == b] for b in np.unique(blocks[idx])]
+        drawn = []
+        while sum(len(g) for g in drawn) < len(idx):
+            drawn.append(groups[rng.integers(len(groups))])
+        out[idx] = np.concatenate(drawn)[: len(idx)]
+    return out
+
+
+#: A vanishing point's segments are resampled when it has at least this many; fewer (two
+#: edges of a box) cannot be (a repeated segment leaves one line), and their endpoints are
+#: perturbed by the measured noise instead (a parametric bootstrap).
+MIN_RESAMPLED_SEGMENTS = 8
+
+
+def _resample_segments(rng, segments, sigma: float) -> np.ndarray:
+    s = np.asarray(segments, dtype=np.float64)
+    if len(s) >= MIN_RESAMPLED_SEGMENTS:
+        return s[rng.choice(len(s), len(s), replace=True)]
+    return s + rng.normal(0.0, sigma, s.shape)
+
+
+def _replicate_arguments(rng, n, cues: dict, sigma: float, blocks=None) -> tuple[np.ndarray, dict]:
+    labels = cues.get("plane")
+    idx = _resample(rng, np.zeros(n, int) if labels is None else np.asarray(labels), blocks)
+    out = {k: v for k, v in cues.items() if k != "reference"}
+    if labels is not None:
+        out["plane"] = np.asarray(labels)[idx]
+    for key in ("vp_segments_i", "vp_segments_j"):
+        if cues.get(key) is not None:
+            out[key] = [_resample_segments(rng, s, sigma) for s in cues[key]]
+    return idx, out
+
+
+def _transfer(fit, x_i, x_j, t) -> np.ndarray:
+    return fit.transfer([t], x_i, x_j, dtype=np.float64)[0]
+
+
+def _model_spread(fit, models, x_i, x_j, t) -> np.ndarray:
+    if not models:
+        return np.full(len(x_i), np.inf)
+    ref = _transfer(fit, x_i, x_j, t)
+    d2 = np.mean([np.sum((_transfer(m, x_i, x_j, t) - ref) ** 2, axis=1) for m in models], axis=0)
+    return np.sqrt(d2)
+
+
+def _noise_spread(fit, x_i, x_j, sigma, t, rng, draws: int = 8) -> np.ndarray:
+    ref = _transfer(fit, x_i, x_j, t)
+    d2 = np.mean(
+        [
+            np.sum((_transfer(fit, x_i + rng.normal(0, sigma, x_i.shape), x_j + rng.normal(0, sigma, x_j.shape), t) - ref) ** 2, axis=1)
+            for _ in range(draws)
+        ],
+        axis=0,
+    )  # fmt: skip
+    return np.sqrt(d2)
+
+
+#: Points whose log μ lies beyond this many interquartile ranges from the quartiles are left
+#: out of the overall prediction (a match wrong along its epipolar line: μ = 49 where the
+#: scene spans 0.43-1.86 on corridor 002-006), as are points with μ <= 0 (behind a camera).
+MU_FENCE_IQR = 3.0
+
+
+def structure_inliers(fit) -> np.ndarray:
+    """(N,) bool: inliers of F whose μ is positive and not an outlier in log μ."""
+    mu = np.asarray(fit.mu, dtype=np.float64)
+    ok = fit.inliers & (mu > 0) & np.isfinite(mu)
+    if ok.sum() >= 4:
+        q1, q3 = np.percentile(np.log(mu[ok]), [25, 75])
+        fence = MU_FENCE_IQR * (q3 - q1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ok &= (np.log(mu) >= q1 - fence) & (np.log(mu) <= q3 + fence)
+    return ok
+
+
+def measured_sigma(fit, x_i, x_j) -> float:
+    """σ̂ per coordinate (pixels) of the correspondences, from their Sampson distances to the
+    fit's F over its inliers."""
+    p = np.column_stack([x_i, np.ones(len(x_i))])[fit.inliers]
+    q = np.column_stack([x_j, np.ones(len(x_j))])[fit.inliers]
+    d = sampson_distances(fit.F[None], p, q)[0]
+    return float(_MAD * np.median(d))
+
+
+def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
+           resample_seed: int = 0, check_vanishing=(), vanishing_labels=None, progress=None, **cues) -> Assessment:  # fmt: skip
+    """Test and bootstrap a fitted ViewSynthesis (see the module docstring).
+
+    Parameters
+    ----------
+    fit : the :class:`~vsynth.ViewSynthesis`, fitted to ``x_i, x_j`` and ``cues``.
+    x_i, x_j : (N, 2) the correspondences given to ``fit`` (pixels, uncorrected).
+    cues : the other keywords given to ``ViewSynthesis.fit`` (``plane``, ``parallel``,
+        ``vp_segments_i``…, ``refine``, ``threshold``, ``seed``…).
+    t : where the error is predicted. max_error : largest predicted model RMSE (pixels).
+    replicates : bootstrap size (>= 4). resample_seed : of the resampling.
+    check_vanishing : further ``(seg_i (L, 2, 2), seg_j)`` or ``(label, seg_i, seg_j)``
+        vanishing points to test A∞ against (those of ``vp_segments_i/j`` are tested too).
+    vanishing_labels : names of the ``vp_segments`` vanishing points in the tests (default
+        0, 1, …; further checks continue the count unless labelled).
+    progress : optional callable ``progress(k)`` after each replicate (a progress bar).
+    """
+    from .pipeline import ViewSynthesis
+
+    if int(replicates) < 4:
+        raise InvalidInput(f"replicates: expected at least 4, got {replicates!r}")
+    if not (np.isfinite(max_error) and max_error > 0):
+        raise InvalidInput(f"max_error: expected a positive number of pixels, got {max_error!r}")
+    x_i, x_j = np.asarray(x_i, np.float64), np.asarray(x_j, np.float64)
+    n = len(x_i)
+    cues = {k: v for k, v in cues.items() if v is not None}
+    fit_cues = {k: v for k, v in cues.items() if k not in ("method", "motion")}
+    sigma = measured_sigma(fit, x_i, x_j)
+    labels = cues.get("plane")
+    blocks = spatial_blocks(x_i, np.asarray(labels), resample_seed) if labels is not None else None
+    models, used, failures = [], [], []
+    for b in range(int(replicates)):
+        rng = np.random.default_rng([resample_seed, b])
+        idx, args = _replicate_arguments(rng, n, fit_cues, sigma, blocks)
+        args["seed"] = int(args.get("seed", 0)) * 1000 + b + 1
+        try:
+            models.append(ViewSynthesis.fit(x_i[idx], x_j[idx], method=fit.method, motion=fit.motion, **args))
+            used.append((idx, b))
+        except VSynthError as exc:
+            failures.append(str(exc))
+        except (IndexError, np.linalg.LinAlgError) as exc:  # a resample the pipeline's workers trip on
+            # (robust._robust refits an empty inlier set: IndexError in homography._require_not_collinear)
+            failures.append(f"{type(exc).__name__} in the pipeline: {exc}")
+        if progress is not None:
+            progress(b + 1)
+    inl = structure_inliers(fit)
+    model = _model_spread(fit, models, x_i, x_j, t)
+    noise = _noise_spread(fit, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
+    total = np.sqrt(model**2 + noise**2)
+    rms = lambda a: float(np.sqrt(np.mean(a[inl] ** 2)))  # noqa: E731
+    fitted = list(zip(cues["vp_segments_i"], cues["vp_segments_j"])) if cues.get("vp_segments_i") is not None else []
+    labels = list(range(len(fitted))) if vanishing_labels is None else list(vanishing_labels)
+    if len(labels) != len(fitted):
+        raise InvalidInput(
+            f"vanishing_labels: expected {len(fitted)} labels, one per vanishing point, got {len(labels)}"
+        )
+    checks = [(lab, np.asarray(a), np.asarray(b)) for lab, (a, b) in zip(labels, fitted)]
+    for k, c in enumerate(check_vanishing):
+        checks.append(tuple(c) if len(c) == 3 else (len(fitted) + k, *c))
+    tests = (
+        run_tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, inl, max_error, _resample_segments)
+        if len(models) >= 4
+        else []
+    )
+    out = Assessment(True, "", float(t), rms(total), rms(model), rms(noise), total, model, sigma, tests,
+                     int(replicates), len(failures), sorted(set(failures)), float(max_error), models)  # fmt: skip
+    return out.decide()
+
+
+__all__ = ["Assessment", "MAX_ERROR_PX", "Test", "UnreliableFit", "assess", "measured_sigma", "rotation_residual"]
