@@ -285,8 +285,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
             used.append((idx, b))
         except VSynthError as exc:
             failures.append(str(exc))
-        except (IndexError, np.linalg.LinAlgError) as exc:  # a resample the pipeline's workers trip on
-            # (robust._robust refits an empty inlier set: IndexError in homography._require_not_collinear)
+        except np.linalg.LinAlgError as exc:  # a resample whose SVD does not converge
             failures.append(f"{type(exc).__name__} in the pipeline: {exc}")
         if progress is not None:
             progress(b + 1)

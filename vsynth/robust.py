@@ -134,6 +134,7 @@ def _robust(n, sample_size, hypotheses, residuals, refit, threshold, rng, min_in
     median_factor, quantile = _RESIDUAL_LAW[dof]
     if threshold is None:
         _, inliers, _ = msac(n, sample_size, hypotheses, residuals, refit, initial, rng)
+        _require_inliers(inliers, min_inliers, what)  # a refit on too few would not be a fit
         r = residuals(refit(inliers, None)[None])[0][inliers]
         threshold = float(np.clip(quantile * np.median(r) / median_factor, 1e-3 * initial, initial))
     model, inliers, drawn = msac(n, sample_size, hypotheses, residuals, refit, threshold, rng)
