@@ -90,8 +90,8 @@ def _bad_cases(scene, tmp_path):
     a_file.write_text("")
     s = p["scene"]
     return [
-        (["--images", str(text), p["j"]], "IMAGE_I: .* is not a readable image"),
-        (["--images", p["i"], str(tmp_path / "missing.png")], "IMAGE_J: .* no such file"),
+        (["--images", str(text), p["j"]], "IMAGE_I: not a readable image"),
+        (["--images", p["i"], str(tmp_path / "missing.png")], "IMAGE_J: no such file"),
         (["--images", p["i"], str(grey)], "IMAGE_J: 1 channel"),
         (["--images", str(small_i), str(small_j)], "x_i: .* correspondences lie outside IMAGE_I .* disagree"),
         (
@@ -102,11 +102,14 @@ def _bad_cases(scene, tmp_path):
         (["--images", p["i"], p["j"], "--flow", str(wrong_flow)], "--flow: given with --dense sweep"),
         (["--images", p["i"], p["j"], "--views", "0", "1"], "a scene file takes --images"),
         (["--images", p["i"], p["j"], "--video", str(tmp_path / "v.avi")], "--video: expected a .mp4 or .gif"),
-        (["--images", p["i"], p["j"], "--frames", "0"], "--frames: expected a positive count"),
-        (["--images", p["i"], p["j"], "-o", str(a_file)], "-o: .* exists and is not a folder"),
-        (["--images", p["i"], p["j"], "-o", str(tmp_path / "no" / "such" / "out")], "-o: folder .* does not exist"),
+        (["--images", p["i"], p["j"], "--frames", "0"], "argument --frames: expected a whole number from 1"),
+        (["--images", p["i"], p["j"], "-t", "0", "--frames", "3"], "argument --frames: not allowed with argument -t"),
+        (["--images", p["i"], p["j"], "-t", "nan"], "argument -t: expected a finite number"),
+        (["--images", p["i"], p["j"], "-o", str(a_file)], "argument -o/--out: .* exists and is not a directory"),
+        (["--images", p["i"], p["j"], "-o", str(a_file / "out")], "argument -o/--out: .* cannot be created"),
+        (["--images", p["i"], p["j"], "--video", str(tmp_path)], "argument --video: .* is a directory"),
         (["--images", p["i"], p["j"], "--method", "vp3"], "vp3|vanishing"),
-        ([str(tmp_path), "--views", "000", "004"], "no 3D/\\*.P camera files"),
+        ([str(tmp_path), "--views", "000", "004"], "not a VGG multi-view set folder"),
     ], s
 
 
@@ -119,7 +122,7 @@ def test_bad_inputs_fail_cleanly(scene, tmp_path, capsys):
             k = args.index("-o")
             out, args = args[k + 1], args[:k] + args[k + 2 :]
         target = [scene_path] if args[0].startswith("--") else []
-        times = [] if "--frames" in args else ["-t", "0.5"]
+        times = [] if "--frames" in args or "-t" in args else ["-t", "0.5"]
         assert main(["render", *target, *args, *times, "-o", str(out)]) == 2, message
         err = capsys.readouterr().err.strip()
         assert "\n" not in err and err.startswith("vsynth: error: "), err
@@ -139,5 +142,3 @@ def test_a_vgg_set_with_its_model_on_one_line(tmp_path, capsys):
     image = ~blank_border(image_000)  # its last two rows are blank: they take no part, push–pull fills them
     assert image.sum() == 510 * 512
     np.testing.assert_array_equal(frames[1][image], image_000[image])  # the order given: t = 1, then t = 0
-    with pytest.raises(SystemExit):  # -t and --frames together: argparse's usage error (exit 2)
-        main(["render", DATA, "--views", "000", "004", "-t", "1", "--frames", "3", "-o", str(out)])

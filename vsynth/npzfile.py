@@ -26,7 +26,9 @@ _KIND_NAMES = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "by
                "M": "datetimes", "m": "time deltas", "V": "raw or structured records"}  # fmt: skip
 
 
-def read_npz(path: str, *, kinds: dict[str, str] | None = None, max_bytes: int = 1 << 34) -> dict[str, np.ndarray]:
+def read_npz(
+    path: str, *, kinds: dict[str, str] | None = None, max_bytes: int = 1 << 34, skip=None
+) -> dict[str, np.ndarray]:
     """Every member of the ``.npz`` at ``path``, validated as described in the module.
 
     Parameters
@@ -34,6 +36,7 @@ def read_npz(path: str, *, kinds: dict[str, str] | None = None, max_bytes: int =
     path : the file.
     kinds : key → allowed dtype kinds (default :data:`REAL_KINDS` for every key).
     max_bytes : the most one member may declare (16 GiB by default).
+    skip : a predicate of the key; members it holds for are neither read nor checked.
     """
     name = os.path.basename(path) or path
     if not os.path.exists(path):
@@ -51,6 +54,8 @@ def read_npz(path: str, *, kinds: dict[str, str] | None = None, max_bytes: int =
     with archive:
         for info in archive.infolist():
             key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+            if skip is not None and skip(key):
+                continue
             allowed = (kinds or {}).get(key, REAL_KINDS)
             arrays[key] = _member(archive, info, f"{name}: {key}", allowed, max_bytes)
     return arrays
@@ -83,6 +88,8 @@ def _member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, kinds: s
                 RecursionError,
             ) as exc:
                 raise InvalidInput(f"{name}: not a valid .npy member ({_short(exc)})") from None
+            if any(not isinstance(d, int) or d < 0 for d in shape):
+                raise InvalidInput(f"{name}: not a valid .npy member (shape {shape} has a negative dimension)")
             if dtype.kind not in kinds or dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None:
                 raise InvalidInput(f"{name}: expected {_describe(kinds)}, got {_KIND_NAMES.get(dtype.kind, dtype.str)}")
             count = int(np.prod(shape, dtype=object))
@@ -104,7 +111,7 @@ def _member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, kinds: s
 
 
 def _describe(kinds: str) -> str:
-    names = {"i": "integers", "u": "integers", "f": "floating point numbers", "b": "booleans"}
+    names = {"i": "integers", "u": "integers", "f": "floating point numbers", "b": "booleans", "U": "strings"}
     return "an array of " + " or ".join(dict.fromkeys(names[k] for k in kinds))
 
 

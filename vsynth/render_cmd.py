@@ -15,15 +15,15 @@
    columns, entirely 0, take no part: :func:`blank_border`); ``--video`` adds an
    .mp4 (ffmpeg, H.264; odd sizes padded to even by the encoder's block size) or a .gif.
 
-Nothing half-written: the output folder (and the video's) is checked to be writable before
-any work; frames go to a temporary folder beside OUT_DIR, which is renamed into place at the
-end (its frames moved into OUT_DIR when that folder exists already), the video to a
-temporary file renamed at the end; any failure removes them. Bad input (an unreadable
-image, images of different channels, correspondences outside the images, a flow of the
-wrong shape, an unwritable output) raises :class:`~vsynth.errors.InvalidInput` naming it.
-
-Validation here is self-contained (issue 13 builds the shared CLI layer: image reading,
-output checks, staged output folders, signals).
+Nothing half-written: the output folder and the video are checked before any work
+(:func:`vsynth._io.check_output_dir`, ``check_output_file``: at parse time on the command
+line); the frames are staged beside OUT_DIR and moved in at the end
+(:func:`vsynth._io.staged_outputs`), the video written to a temporary renamed at the end
+(:func:`vsynth._io.atomic_path`); any failure or interrupt removes them. Bad input (an
+unreadable image, images of different channels, correspondences outside the images, a flow
+of the wrong shape, an unwritable output) raises :class:`~vsynth.errors.InvalidInput`
+naming it; :mod:`vsynth.cliruntime` makes it one line and exit status 2. Images are read by
+:func:`vsynth.imagefile.read_image` (grey files stay grey, colour ones become RGB).
 """
 
 from __future__ import annotations
@@ -31,16 +31,13 @@ from __future__ import annotations
 import contextlib
 import glob
 import os
-import shutil
 import sys
-import tempfile
-import warnings
 
 import numpy as np
 
 from ._checks import check_times
-from ._io import atomic_path
-from .errors import DegenerateConfiguration, InvalidInput, VSynthError
+from ._io import atomic_path, check_output_dir, check_output_file, staged_outputs
+from .errors import DegenerateConfiguration, InvalidInput
 
 VIDEO_EXTENSIONS = (".mp4", ".gif")
 SET_METHODS = ("pln", "plnvp", "ppm")  # vsynth real's; without --method tried in this order
@@ -58,53 +55,28 @@ def frame_times(t=None, frames: int | None = None) -> np.ndarray:
 
 
 def read_image(path: str, name: str) -> np.ndarray:
-    """An image file → uint8 (H, W) grey or (H, W, C) (16-bit and float images scaled to 8 bits)."""
-    import imageio.v3 as iio
+    """An image file → uint8 (H, W) for a grey file, (H, W, 3) RGB for a colour one
+    (:func:`vsynth.imagefile.read_image`: its checks and its messages naming ``name``)."""
+    from PIL import Image
 
-    if not os.path.isfile(path):
-        raise InvalidInput(f"{name}: {path!r} is {'a directory' if os.path.isdir(path) else 'no such file'}")
-    try:
-        with warnings.catch_warnings():  # a failed decode may warn (plugins): one line of error instead
-            warnings.simplefilter("ignore")
-            a = np.asarray(iio.imread(path, plugin="pillow"))
-    except Exception as exc:  # imageio raises OSError, ValueError, SyntaxError… for what it cannot decode
-        raise InvalidInput(f"{name}: {path!r} is not a readable image ({str(exc).splitlines()[0][:100]})") from None
-    if a.ndim == 3 and a.shape[2] == 1:
-        a = a[..., 0]
-    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (3, 4)) or min(a.shape[:2]) < 8:
-        raise InvalidInput(f"{name}: {path!r}: expected a grey, RGB or RGBA image of at least 8 × 8, got {a.shape}")
-    if a.dtype == np.uint8:
-        return a
-    if a.dtype.kind in "ui":
-        top = 65535.0 if a.max() > 255 else 255.0
-        return np.clip(np.round(a.astype(np.float64) * (255.0 / top)), 0, 255).astype(np.uint8)
-    if a.dtype.kind == "f" and np.isfinite(a).all():
-        return np.clip(np.round(a * 255.0), 0, 255).astype(np.uint8)
-    raise InvalidInput(f"{name}: {path!r}: unsupported pixels {a.dtype}")
+    from .imagefile import _MODES
+    from .imagefile import read_image as read
 
-
-def _writable_folder(folder: str, name: str) -> None:
-    folder = folder or "."
-    if not os.path.isdir(folder):
-        raise InvalidInput(f"{name}: folder {folder!r} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise InvalidInput(f"{name}: folder {folder!r} is not writable")
+    grey = False
+    with contextlib.suppress(Exception):  # an unreadable file: read() says why
+        with Image.open(path) as img:
+            grey = _MODES.get(img.mode) == "grey"
+    return read(path, name, grey=grey)
 
 
 def check_outputs(out_dir: str, video: str | None) -> None:
-    """OUT_DIR: a folder (or nothing yet) in a writable folder; the video: .mp4/.gif in one."""
-    out_dir = os.path.abspath(out_dir)
-    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
-        raise InvalidInput(f"-o: {out_dir!r} exists and is not a folder")
-    _writable_folder(out_dir if os.path.isdir(out_dir) else os.path.dirname(out_dir), "-o")
-    if os.path.isdir(out_dir):
-        _writable_folder(os.path.dirname(out_dir), "-o")  # the staging folder goes beside it
+    """OUT_DIR: a folder that exists or can be created, writable; the video: a writable .mp4
+    or .gif file. Creates nothing."""
+    check_output_dir(out_dir, "-o")
     if video is not None:
         if os.path.splitext(video)[1].lower() not in VIDEO_EXTENSIONS:
             raise InvalidInput(f"--video: expected a .mp4 or .gif file, got {video!r}")
-        if os.path.isdir(video):
-            raise InvalidInput(f"--video: {video!r} is a folder")
-        _writable_folder(os.path.dirname(os.path.abspath(video)), "--video")
+        check_output_file(video, "--video")
 
 
 def _set_image(set_dir: str, data, view: str) -> np.ndarray:
@@ -184,19 +156,6 @@ def _video_writer(path: str, fps: float):
     return iio2.get_writer(path, fps=fps, codec="libx264", macro_block_size=2, ffmpeg_log_level="error")
 
 
-def _publish_frames(staging: str, out_dir: str) -> None:
-    """The staged frames into OUT_DIR: the folder renamed into place, or its files moved in."""
-    if not os.path.exists(out_dir):
-        try:
-            os.rename(staging, out_dir)
-            return
-        except OSError:  # created meanwhile: move the files
-            pass
-    for name in sorted(os.listdir(staging)):
-        os.replace(os.path.join(staging, name), os.path.join(out_dir, name))
-    os.rmdir(staging)
-
-
 def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=None, fps: float = 10.0,
                   device=None, progress: bool = True) -> list[str]:  # fmt: skip
     """Render and write one frame per t (see the module docstring) → the frame paths."""
@@ -209,46 +168,27 @@ def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=
     conf_j = np.where(blank_border(image_j), 0.0, dense.conf_j).astype(np.float32)
     plan = RenderPlan(model, image_i, dense.mu_i, conf_i=conf_i, image_j=image_j, mu_j=dense.mu_j, conf_j=conf_j,
                       device=device)  # fmt: skip
-    out_dir = os.path.abspath(out_dir)
-    staging = tempfile.mkdtemp(prefix=".vsynth-frames-", dir=os.path.dirname(out_dir))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(staging, 0o777 & ~umask)  # mkdtemp made it private; give the folder the usual mode
     names = [f"frame_{k:04d}.png" for k in range(len(times))]
     with contextlib.ExitStack() as stack:
-        try:
-            writer = None
-            if video is not None:
-                tmp_video = stack.enter_context(atomic_path(video))
-                writer = _video_writer(tmp_video, fps)
-            for name, t in zip(
-                names, tqdm(times, desc="vsynth render", unit="frame", disable=None if progress else True)
-            ):
-                frame = plan.render(float(t)).numpy()  # (H, W[, C]) uint8, aliases the plan's output
-                iio.imwrite(os.path.join(staging, name), frame)
-                if writer is not None:
-                    writer.append_data(frame if frame.ndim == 3 and frame.shape[2] in (3, 4) else
-                                       np.repeat(frame.reshape(*frame.shape[:2], 1), 3, axis=2))  # fmt: skip
+        stage = stack.enter_context(staged_outputs(out_dir))  # moved into OUT_DIR at the end, removed on failure
+        writer = None
+        if video is not None:
+            writer = _video_writer(stack.enter_context(atomic_path(video)), fps)
+            stack.callback(writer.close)  # (before the rename: contexts close last in, first out)
+        for name, t in zip(names, tqdm(times, desc="vsynth render", unit="frame", disable=None if progress else True)):
+            frame = plan.render(float(t)).numpy()  # (H, W[, C]) uint8, aliases the plan's output
+            iio.imwrite(stage(name), frame, extension=".png")
             if writer is not None:
-                writer.close()
-                writer = None
-            _publish_frames(staging, out_dir)
-        except BaseException as exc:
-            if writer is not None:
-                with contextlib.suppress(Exception):
-                    writer.close()
-            shutil.rmtree(staging, ignore_errors=True)
-            if isinstance(exc, OSError):
-                raise VSynthError(f"-o: writing the frames failed ({exc})") from None
-            raise
+                writer.append_data(frame if frame.ndim == 3 else np.repeat(frame[..., None], 3, axis=2))
     return [os.path.join(out_dir, n) for n in names]
 
 
 def run_render(args) -> str:
     """``vsynth render`` on parsed arguments → the summary line (stdout); notes go to stderr."""
+    from .cliargs import MAX_TIMES, check_values
     from .fields import dense_structure
 
-    times = frame_times(args.t, args.frames)
+    times = frame_times(None if args.t is None else check_values(args.t, "-t", MAX_TIMES), args.frames)
     check_outputs(args.out, args.video)
     if not (np.isfinite(args.fps) and args.fps > 0):
         raise InvalidInput(f"--fps: expected a positive number, got {args.fps!r}")

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import describe
 from .cues import Cues
 from .errors import DegenerateConfiguration, InvalidInput, NotParallel
 from .estimates import Estimates
@@ -100,7 +101,7 @@ def _solve_pln(est: Estimates, ref: int):
     x0_i, x0_j = _reference_point(est, ref)
     pairs = [tuple(est.planes.homography(k) for k in pair) for pair in _pairs(est.cues, 2)]
     max_residual = np.inf if est.refined else MAX_PENCIL_RESIDUAL  # refined: the fit of every plane decides
-    return solve_pln(pairs, est.epipolar.e_ji, x0_i, x0_j, max_residual), None
+    return solve_pln(pairs, est.epipolar.e_ji, x0_i, x0_j, max_residual, name="parallel"), None
 
 
 SOURCES: dict[str, Source] = {
@@ -129,8 +130,8 @@ def source_for(method: str | None, cues: Cues) -> Source:
                 "vanishing point, or three vanishing points)"
             )
         return available[0]
-    if method not in SOURCES:
-        raise InvalidInput(f"method: expected one of {METHODS}, got {method!r}")
+    if not isinstance(method, str) or method not in SOURCES:
+        raise InvalidInput(f"method: expected one of {METHODS} or None, got {describe(method)}")
     source = SOURCES[method]
     if not source.available(cues):
         raise InvalidInput(f"method: {method!r} needs cues that were not given ({source.needs})")
