@@ -6,6 +6,8 @@ Sampson correction (``sampson_correction``), at each N it times, round-robin in 
 (so that load on a shared machine hits every implementation alike), the medians of:
 
 * ``vsynth`` — the public function, default threads; ``vsynth-1thread`` — the same on one;
+  ``vsynth-out`` — into a preallocated ``out=`` (no fresh result: what remains is the
+  wrapper's own cost; a fresh array's first touch costs the OS's page faults and zeroing);
 * ``kernel`` — the launch alone, on arrays already wrapped (the wrapper's cost is the rest;
   same threads as ``vsynth``), and ``kernel-1thread``;
 * ``numpy-float32`` and ``torch`` (PyTorch eager on the CPU, from and to NumPy zero-copy);
@@ -66,6 +68,9 @@ def implementations(op: str, p, device: str) -> dict:
     impls = {"vsynth": public()}
     if cpu:
         impls["vsynth-1thread"] = public(threads=1)
+        n, shape = len(p.x_i), {"mu": (len(p.x_i),), "transfer": (k, len(p.x_i), 2)}.get(op)
+        out = np.empty(shape, np.float32) if shape else (np.empty((n, 2), np.float32), np.empty((n, 2), np.float32))
+        impls["vsynth-out"] = public(out=out)  # the result written into the caller's array: no allocation
         xi, xj, mu = _aliased(p.x_i), _aliased(p.x_j), _aliased(p.mu)
     else:
         xi, xj, mu = (wp.array(a, device=device) for a in (p.x_i, p.x_j, p.mu))
@@ -209,6 +214,8 @@ def run(args) -> dict:
             extra = extra_memory(impls["vsynth"], output_bytes(op, n, k)) if cpu else None
             row = dict(op=op, K=k, N=n, seconds=medians, outside_kernel=1 - kernel_s / medians["vsynth"],
                        extra_bytes=extra)  # fmt: skip
+            if "vsynth-out" in medians:
+                row["outside_kernel_out"] = 1 - kernel_s / medians["vsynth-out"]
             if numpy_s:
                 row["vs_numpy32"] = {name: numpy_s / s for name, s in medians.items()}
             rows.append(row)
@@ -280,7 +287,8 @@ def _with_threads(op, p, threads):
 
 def format_row(r) -> str:
     what = {"mu": "μ", "correction": "Sampson correction"}.get(r["op"], f"transfer K={r['K']}")
-    lines = [f"{what}, N = {r['N']:,}: outside the kernel {100 * r['outside_kernel']:.1f} %"
+    into = f" ({100 * r['outside_kernel_out']:.1f} % with out=)" if "outside_kernel_out" in r else ""
+    lines = [f"{what}, N = {r['N']:,}: outside the kernel {100 * r['outside_kernel']:.1f} %{into}"
              + (f", allocated beyond the output {r['extra_bytes'] / 1024:.1f} KiB" if r["extra_bytes"] is not None else "")]  # fmt: skip
     for name, s in r["seconds"].items():
         ratio = f"  ×numpy32 {r['vs_numpy32'][name]:6.2f}" if "vs_numpy32" in r else ""

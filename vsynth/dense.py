@@ -34,7 +34,16 @@ from ._checks import as_array, check_matrix, check_points, check_times
 from ._layout import points, views
 from .errors import DegenerateConfiguration, InvalidInput
 from .motion import transfer_matrices
-from .render import TransferPlan, check_iterations, check_threads, enqueue_transfer, launch_correction, launch_structure
+from .render import (
+    TransferPlan,
+    check_iterations,
+    check_threads,
+    cpu_pool,
+    enqueue_transfer,
+    launch_correction,
+    launch_structure,
+    split_points,
+)
 
 #: Per function, the size from which the CPU device launches a kernel — points for μ and the
 #: correction, points × views for the transfer; below it the float64 NumPy twins run, the
@@ -133,9 +142,17 @@ def _download(host: np.ndarray, target: wp.array) -> np.ndarray:
 
 def _finite(a: np.ndarray) -> bool:
     """Whether every value is finite: NumPy's min and max propagate NaN and show ±inf, in two
-    vectorised read-only passes on this thread (no BLAS: its spinning threads halved the
-    kernels' own threads on a 2-core machine, measured)."""
+    vectorised read-only passes (no BLAS: its spinning threads halved the kernels' own
+    threads on a 2-core machine, measured), split over the cores from THREADS_MIN_N values
+    (NumPy releases the GIL in them: 1.1 → 0.7 ms for 4·10⁶ float32 on 2 cores)."""
     f = a.reshape(-1)
+    chunks = split_points(f.size, wp.get_device("cpu"), None)
+    if len(chunks) == 1:
+        return _all_finite(f)
+    return all(cpu_pool(len(chunks)).map(lambda ab: _all_finite(f[ab[0] : ab[1]]), chunks))
+
+
+def _all_finite(f: np.ndarray) -> bool:
     return f.size == 0 or bool(np.isfinite(f.min()) and np.isfinite(f.max()))
 
 

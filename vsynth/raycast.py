@@ -31,7 +31,7 @@ from vsynth.kernels import textures as _textures
 
 from ._checks import check_matrix, check_points
 from .errors import InvalidInput
-from .render import _run, _split
+from .render import run_chunks, split_points
 
 #: Texture kinds of :class:`Material` (kernels/textures.py documents each).
 KINDS = {"noise": 0, "bricks": 1, "checker": 2, "tiles": 3, "marble": 4}
@@ -241,8 +241,10 @@ class TexturedScene:
 
         # whole rows per chunk keep each launch's memory contiguous
         if supersample > 1:
-            _run([(a * (width + 1), b * (width + 1)) for a, b in _split(height + 1, device, threads)], corner_work)
-        _run([(a * width, b * width) for a, b in _split(height, device, threads)], work)
+            run_chunks(
+                [(a * (width + 1), b * (width + 1)) for a, b in split_points(height + 1, device, threads)], corner_work
+            )
+        run_chunks([(a * width, b * width) for a, b in split_points(height, device, threads)], work)
         face_ = face.numpy().reshape(height, width)
         surface = np.where(face_ >= 0, self.surface_of_triangle[np.maximum(face_, 0)], -1).astype(np.int32)
         return Rendering(

@@ -52,13 +52,13 @@ def cpu_threads() -> int:
         return os.cpu_count() or 1
 
 
-def _pool(threads: int) -> ThreadPoolExecutor:
+def cpu_pool(threads: int) -> ThreadPoolExecutor:
     if threads not in _POOLS:
         _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="vsynth-cpu")
     return _POOLS[threads]
 
 
-def _split(n: int, device, threads) -> list[tuple[int, int]]:
+def split_points(n: int, device, threads) -> list[tuple[int, int]]:
     """Contiguous chunks of the points: one per thread on the CPU, else one."""
     if not device.is_cpu:
         return [(0, n)]
@@ -70,7 +70,7 @@ def _split(n: int, device, threads) -> list[tuple[int, int]]:
     return [(0, n)]
 
 
-def _run(chunks, work) -> None:
+def run_chunks(chunks, work) -> None:
     """``work(start, stop)`` for each chunk: concurrently if there are several.
 
     One point is first done on this thread: Warp builds a kernel's overload for the argument
@@ -80,7 +80,7 @@ def _run(chunks, work) -> None:
         work(*chunks[0])
         return
     work(chunks[0][0], chunks[0][0] + 1)
-    for f in [_pool(len(chunks)).submit(work, a, b) for a, b in chunks]:
+    for f in [cpu_pool(len(chunks)).submit(work, a, b) for a, b in chunks]:
         f.result()
 
 
@@ -117,7 +117,7 @@ def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | N
             )
         wp.launch(kernel, dim=b - a, inputs=[*inputs, A, e], outputs=[part(mu, a, b, n)], device=device, stream=stream)
 
-    _run(_split(n, device, threads), work)
+    run_chunks(split_points(n, device, threads), work)
 
 
 def check_iterations(iterations) -> int:
@@ -149,7 +149,7 @@ def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None
         half = len(cut) // 2
         wp.launch(kernel, dim=b - a, inputs=[*cut[:half], F64], outputs=cut[half:], device=device, stream=stream)
 
-    _run(_split(n, device, threads), work)
+    run_chunks(split_points(n, device, threads), work)
 
 
 def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None, threads=None) -> None:
@@ -183,7 +183,7 @@ def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None
                 kernel = kernels.transfer_view_pair if len(pair) == 2 else kernels.transfer_view
             wp.launch(kernel, dim=b - a, inputs=inputs, outputs=outputs, device=device)
 
-    _run(_split(n, device, threads), work)
+    run_chunks(split_points(n, device, threads), work)
 
 
 class TransferPlan:
