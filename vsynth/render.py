@@ -11,8 +11,9 @@ None of them allocates device memory or synchronises the host; they run on the d
 their inputs and on its current stream (or the given one), so they can be captured in a
 CUDA graph (``wp.ScopedCapture``) and replayed. On the CPU, where Warp runs a launch on one
 thread and releases the GIL meanwhile, ``threads`` splits the points into contiguous chunks
-launched concurrently (default: every core from :data:`THREADS_MIN_N` points up, where the
-split pays; measured in bench/RESULTS.md); there the transfer runs one vectorised launch per
+launched concurrently (default: every core from :data:`THREADS_MIN_N` points up, or
+:data:`CORRECTION_THREADS_MIN_N` for the correction, where the split pays; measured in
+bench/RESULTS.md); there the transfer runs one vectorised launch per
 two views (see ``kernels/transfer.py``), on a GPU one launch writes all K views.
 
 Inputs: Warp arrays, PyTorch tensors (``wp.from_torch``) or any DLPack exporter, NumPy on the
@@ -37,9 +38,11 @@ from ._layout import part, points, same_device, scalar_column, views
 from .errors import InvalidInput
 from .motion import balanced_logarithm, powers_of_logarithm
 
-#: Fewest points for which a CPU launch is split over the cores by default (below it the
-#: pool's hand-off costs more than the second core gains: bench/RESULTS.md, API table).
-THREADS_MIN_N = 1 << 19
+#: Fewest points for which a CPU launch is split over the cores by default: a hand-off to
+#: the pool costs ~0.25 ms here, which μ and the transfer (≈1 ns a point) win back from
+#: ~6·10⁵ points, the Sampson correction (≈8 ns a point) from ~10⁵ (bench/RESULTS.md).
+THREADS_MIN_N = 1 << 20
+CORRECTION_THREADS_MIN_N = 1 << 17
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
@@ -58,29 +61,41 @@ def cpu_pool(threads: int) -> ThreadPoolExecutor:
     return _POOLS[threads]
 
 
-def split_points(n: int, device, threads) -> list[tuple[int, int]]:
-    """Contiguous chunks of the points: one per thread on the CPU, else one."""
+def split_points(n: int, device, threads, min_n: int = THREADS_MIN_N) -> list[tuple[int, int]]:
+    """Contiguous chunks of the points: one per thread on the CPU (``threads``; None: every
+    core from ``min_n`` points), else one."""
     if not device.is_cpu:
         return [(0, n)]
     if threads is None:
-        threads = cpu_threads() if n >= THREADS_MIN_N else 1
+        threads = cpu_threads() if n >= min_n else 1
     if threads > 1 and n >= 2 * threads:
         edges = np.linspace(0, n, threads + 1).astype(int)
         return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:]) if b > a]
     return [(0, n)]
 
 
-def run_chunks(chunks, work) -> None:
-    """``work(start, stop)`` for each chunk: concurrently if there are several.
+_WARMED: set = set()
 
-    One point is first done on this thread: Warp builds a kernel's overload for the argument
-    types and loads its module lazily at the first such launch, and two threads doing that at
-    once race (a KeyError in its kernel hashes). The point is done again, identically, below."""
+
+def run_chunks(chunks, work, key=None) -> None:
+    """``work(start, stop)`` for each chunk: concurrently if there are several, the first
+    on this thread (one hand-off fewer: ~0.35 ms a split with every chunk in the pool, measured).
+
+    Before the first split of each ``key`` (the kernels and argument types ``work`` launches;
+    None: every time) one point is done on this thread: Warp builds a kernel's overload for
+    the argument types and loads its module lazily at the first such launch, and two threads
+    doing that at once race (a KeyError in its kernel hashes). The point is done again,
+    identically, below."""
     if len(chunks) == 1:
         work(*chunks[0])
         return
-    work(chunks[0][0], chunks[0][0] + 1)
-    for f in [cpu_pool(len(chunks)).submit(work, a, b) for a, b in chunks]:
+    if key is None or key not in _WARMED:
+        work(chunks[0][0], chunks[0][0] + 1)
+        if key is not None:
+            _WARMED.add(key)
+    others = [cpu_pool(len(chunks) - 1).submit(work, a, b) for a, b in chunks[1:]]
+    work(*chunks[0])
+    for f in others:
         f.result()
 
 
@@ -117,7 +132,7 @@ def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | N
             )
         wp.launch(kernel, dim=b - a, inputs=[*inputs, A, e], outputs=[part(mu, a, b, n)], device=device, stream=stream)
 
-    run_chunks(split_points(n, device, threads), work)
+    run_chunks(split_points(n, device, threads), work, ("structure", rows, p_i.dtype, p_j.dtype, mu.dtype))
 
 
 def check_iterations(iterations) -> int:
@@ -149,7 +164,8 @@ def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None
         half = len(cut) // 2
         wp.launch(kernel, dim=b - a, inputs=[*cut[:half], F64], outputs=cut[half:], device=device, stream=stream)
 
-    run_chunks(split_points(n, device, threads), work)
+    chunks = split_points(n, device, threads, CORRECTION_THREADS_MIN_N)
+    run_chunks(chunks, work, ("correction", iterations, rows, *(p.dtype for p in arrays)))
 
 
 def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None, threads=None) -> None:
@@ -183,7 +199,8 @@ def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None
                 kernel = kernels.transfer_view_pair if len(pair) == 2 else kernels.transfer_view
             wp.launch(kernel, dim=b - a, inputs=inputs, outputs=outputs, device=device)
 
-    run_chunks(split_points(n, device, threads), work)
+    key = ("transfer", rows, p.dtype, mu.dtype, out.scalars.dtype, count >= 2, count % 2)
+    run_chunks(split_points(n, device, threads), work, key)
 
 
 class TransferPlan:
