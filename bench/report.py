@@ -1,7 +1,9 @@
-"""``python -m bench.report results-*.json``: markdown tables and a throughput plot.
+"""``python -m bench.report results-*.json api-*.json``: markdown tables and a throughput plot.
 
 Writes ``bench/throughput.png`` (points/s against N for μ and the transfer with K = 1, per
-implementation and device) and prints one table per (device, operation, N).
+implementation and device, from the kernel benchmark) and prints one table per (device,
+operation, N) of the kernel benchmark, and one table per device of the API benchmark
+(``python -m bench --api``), with its small-N and thread crossovers.
 """
 
 from __future__ import annotations
@@ -15,6 +17,50 @@ def load(paths):
     return [json.load(open(p)) for p in paths]
 
 
+_API_WHAT = {"mu": "μ", "correction": "Sampson correction"}
+
+
+def api_tables(result) -> str:
+    """The public functions, NumPy in and out: medians, ×NumPy float32, the share of time
+    outside the kernel (fresh result / into out=), memory beyond the output."""
+    out = [f"### API, {result['device']} — {result['card']}", "",
+           f"`{result['command']}` on {result['date']}; versions: "
+           + ", ".join(f"{k} {v}" for k, v in result["versions"].items()), "",
+           "| function | N | vsynth | × NumPy f32 | vsynth, out= | × NumPy f32 | kernel alone | outside the kernel (fresh / out=) "
+           "| 1 thread | NumPy f32 | PyTorch | beyond the output |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in result["rows"]:
+        s, x = r["seconds"], r.get("vs_numpy32", {})
+        what = _API_WHAT.get(r["op"], f"transfer K = {r['K']}")
+        ms = lambda name, s=s: f"{s[name] * 1e3:.3f} ms" if name in s else "—"  # noqa: E731
+        ratio = lambda name, x=x: f"{x[name]:.1f}" if name in x else "—"  # noqa: E731
+        into = f"{100 * r['outside_kernel_out']:.0f} %" if "outside_kernel_out" in r else "—"
+        extra = f"{r['extra_bytes'] / 1024:.0f} KiB" if r.get("extra_bytes") is not None else "—"
+        out.append(f"| {what} | {r['N']:,} | {ms('vsynth')} | {ratio('vsynth')} | {ms('vsynth-out')} | {ratio('vsynth-out')} "
+                   f"| {ms('kernel')} | {100 * r['outside_kernel']:.0f} % / {into} | {ms('vsynth-1thread')} "
+                   f"| {ms('numpy-float32')} | {ms('torch')} | {extra} |")  # fmt: skip
+    small = [r for r in result.get("small", []) if r["kind"] == "small_n"]
+    if small:
+        out += ["", "Small N (one thread; the float64 twins on the host against a launch):", "",
+                "| function | N | twins | kernel |", "|---|---|---|---|"]  # fmt: skip
+        for r in small:
+            what = _API_WHAT.get(r["op"], f"transfer K = {r['K']}")
+            out.append(
+                f"| {what} | {r['N']:,} | {r['seconds']['twins'] * 1e6:.0f} µs | {r['seconds']['kernel'] * 1e6:.0f} µs |"
+            )
+    threads = [r for r in result.get("small", []) if r["kind"] == "threads"]
+    if threads:
+        names = sorted(threads[0]["seconds"], key=int)
+        out += ["", "Thread split (the launch alone):", "", "| function | N | " + " | ".join(f"{t} thread(s)" for t in names) + " |",
+                "|---|---|" + "---|" * len(names)]  # fmt: skip
+        for r in threads:
+            what = _API_WHAT.get(r["op"], f"transfer K = {r['K']}")
+            out.append(
+                f"| {what} | {r['N']:,} | " + " | ".join(f"{r['seconds'][t] * 1e3:.3f} ms" for t in names) + " |"
+            )
+    return "\n".join(out) + "\n"
+
+
 def tables(result, sizes=None) -> str:
     rows = result["rows"]
     out = [f"### {result['device']} — {result['card']}", "",
@@ -25,7 +71,7 @@ def tables(result, sizes=None) -> str:
         if sizes and n not in sizes:
             continue
         group = [r for r in rows if (r["op"], r["K"], r["N"]) == (op, k, n)]
-        what = "μ" if op == "mu" else f"transfer, K = {k}"
+        what = _API_WHAT.get(op, f"transfer, K = {k}")
         out += [f"**{what}, N = {n:,}** ({group[0]['bytes_per_point']} B/point)", "",
                 "| implementation | median | Mpoints/s | GB/s | × copy | × NumPy f32 |", "|---|---|---|---|---|---|"]  # fmt: skip
         for r in group:
@@ -67,9 +113,11 @@ def main(argv=None) -> None:
     parser.add_argument("--plot", default=os.path.join(os.path.dirname(__file__), "throughput.png"))
     args = parser.parse_args(argv)
     results = load(args.results)
+    kernels = [r for r in results if r["rows"] and "impl" in r["rows"][0]]
     for r in results:
-        print(tables(r))
-    plot(results, args.plot)
+        print(tables(r) if r in kernels else api_tables(r))
+    if kernels:
+        plot(kernels, args.plot)
     print(f"wrote {args.plot}")
 
 

@@ -10,9 +10,9 @@ converted once), and writes straight into the NumPy array it returns, of ``dtype
 (float32 by default; the arithmetic is float64 either way). On a CUDA device they are
 uploaded once and the result is downloaded once. Validation costs no pass over the inputs:
 a NaN or inf in any input makes its outputs non-finite (IEEE propagation through the
-kernel's float64 arithmetic), so a check of the outputs — or, for the transfer of
-``K >= 2`` views, a bound over the box of the inputs that proves every output finite —
-finds it. Only then are the inputs scanned, to raise :class:`~vsynth.errors.InvalidInput`
+kernel's float64 arithmetic), so a check of the outputs — each CPU chunk's part on its own
+thread right after its launch, while it is in cache — or, for the transfer of ``K >= 2``
+views, a bound over the box of the inputs that proves every output finite — finds it. Only then are the inputs scanned, to raise :class:`~vsynth.errors.InvalidInput`
 naming the argument and the first bad index, or
 :class:`~vsynth.errors.DegenerateConfiguration` for a point with no finite result. Below
 :data:`SMALL_N` (per function) on the CPU the float64 NumPy twins (:mod:`vsynth.twins`) run
@@ -38,11 +38,11 @@ from .render import (
     TransferPlan,
     check_iterations,
     check_threads,
-    cpu_pool,
+    enqueue_correction,
+    enqueue_structure,
     enqueue_transfer,
     launch_correction,
     launch_structure,
-    split_points,
 )
 
 #: Per function, the size from which the CPU device launches a kernel — points for μ and the
@@ -140,20 +140,28 @@ def _download(host: np.ndarray, target: wp.array) -> np.ndarray:
     return host
 
 
-def _finite(a: np.ndarray) -> bool:
-    """Whether every value is finite: NumPy's min and max propagate NaN and show ±inf, in two
-    vectorised read-only passes (no BLAS: its spinning threads halved the kernels' own
-    threads on a 2-core machine, measured), split over the cores from THREADS_MIN_N values
-    (NumPy releases the GIL in them: 1.1 → 0.7 ms for 4·10⁶ float32 on 2 cores)."""
-    f = a.reshape(-1)
-    chunks = split_points(f.size, wp.get_device("cpu"), None)
-    if len(chunks) == 1:
-        return _all_finite(f)
-    return all(cpu_pool(len(chunks)).map(lambda ab: _all_finite(f[ab[0] : ab[1]]), chunks))
+def _all_finite(*arrays: np.ndarray) -> bool:
+    """Whether every value is finite: a NaN or ±inf makes the sum non-finite (one vectorised
+    read-only pass, 1.5 ms for 8·10⁶ float32 against 2.2 ms for min and max; no BLAS: its
+    spinning threads halved the kernels' own threads on a 2-core machine, measured); a sum
+    that overflows from finite values is settled by min and max, which are exact."""
+    return all(f.size == 0 or bool(np.isfinite(f.sum()) or (np.isfinite(f.min()) and np.isfinite(f.max())))
+               for f in arrays)  # fmt: skip
 
 
-def _all_finite(f: np.ndarray) -> bool:
-    return f.size == 0 or bool(np.isfinite(f.min()) and np.isfinite(f.max()))
+def _checker(device, *results: np.ndarray, axis: int = 0):
+    """``after(start, stop)`` for the CPU launches: each chunk's part of the host results
+    checked on the chunk's own thread, right after its launch, while it is in cache (NumPy
+    releases the GIL in min/max); None on a GPU, whose result is checked once downloaded."""
+    if not device.is_cpu:
+        return None
+    cut = (lambda r, a, b: r[a:b]) if axis == 0 else (lambda r, a, b: r[:, a:b])
+    return lambda a, b: _all_finite(*(cut(r, a, b) for r in results))
+
+
+def _finite_result(parts: list, *results: np.ndarray) -> bool:
+    """The chunks' verdicts, or (none given: a GPU launch) a check of the downloaded results."""
+    return all(parts) if parts and parts[0] is not None else _all_finite(*results)
 
 
 def _first_non_finite(a: np.ndarray) -> tuple:
@@ -207,11 +215,13 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
     if device.is_cpu and len(xi) < SMALL_N["structure"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             mu[:] = twins.relative_affine_structure(A, e, xi, xj)
+        finite = _all_finite(mu)
     else:
         target = _target(mu, device)
-        launch_structure(A, e, _wrap(xi, device), _wrap(xj, device), target, threads=threads)
-        mu = _download(mu, target)
-    if not _finite(mu):
+        parts = enqueue_structure(A, e, points(_wrap(xi, device), "x_i"), points(_wrap(xj, device), "x_j"), target,
+                                  threads=threads, after=_checker(device, mu))  # fmt: skip
+        finite = _finite_result(parts, _download(mu, target))
+    if not finite:
         check_points(xi, "x_i"), check_points(xj, "x_j")  # names the first non-finite input
         raise DegenerateConfiguration(
             f"x_j[{_first_non_finite(mu)[0]}]: the point coincides with the epipole, its μ is not defined"
@@ -219,29 +229,29 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
     return mu
 
 
-def _transfer_finite(mats: np.ndarray, xi: np.ndarray, mu: np.ndarray, x_t: np.ndarray) -> bool:
-    """Whether every transferred point is finite, by the cheaper of two sufficient tests.
+def _bounded(mats: np.ndarray, xi: np.ndarray, mu: np.ndarray, x_t: np.ndarray) -> bool:
+    """Whether every transferred point is provably finite from a bound over the inputs — the
+    cheaper test where the outputs are many (K >= 2 views, 2¹⁶ outputs or more); else False
+    (the outputs are then checked themselves, which is exact).
 
-    Outputs: two passes over the K·N points. Inputs (for K >= 2, where they are fewer bytes):
     min and max over the flat x_i and over μ bound (u, v, μ) to a box; w = c·(u, v, 1, μ) is
     affine, so its extremes over the box lie at its corners; if w keeps one sign there with a
     margin over float64 rounding, and |y|/|w| stays in range, every output is finite. Inputs
-    with a NaN or inf give a non-finite bound. Inconclusive bounds fall back to the outputs.
-    Below 2¹⁶ outputs the outputs are checked (the bound's fixed cost, ~0.1 ms, exceeds theirs)."""
-    if len(mats) >= 2 and x_t.size >= 1 << 16:
-        with np.errstate(all="ignore"):
-            f = xi.reshape(-1)
-            lo, hi = np.array([f.min(), mu.min()], np.float64), np.array([f.max(), mu.max()], np.float64)
-            if np.isfinite(lo).all() and np.isfinite(hi).all():
-                corners = np.array(np.meshgrid([lo[0], hi[0]], [lo[0], hi[0]], [1.0], [lo[1], hi[1]])).reshape(4, -1)
-                y = mats @ corners  # (K, 3, 8): affine in X, so extreme at the corners
-                w = y[:, 2]
-                scale = np.abs(mats[:, 2]) @ np.abs(corners).max(axis=1)  # (K,) rounding scale of w
-                one_sign = (np.abs(w).min(axis=1) > 1e-9 * scale) & ((w > 0).all(axis=1) | (w < 0).all(axis=1))
-                limit = np.finfo(x_t.dtype).max / 4
-                if one_sign.all() and (np.abs(y[:, :2]).max(axis=(1, 2)) < limit * np.abs(w).min(axis=1)).all():
-                    return True
-    return _finite(x_t)
+    with a NaN or inf give a non-finite bound, so False."""
+    if len(mats) < 2 or x_t.size < 1 << 16:
+        return False
+    with np.errstate(all="ignore"):
+        f = xi.reshape(-1)
+        lo, hi = np.array([f.min(), mu.min()], np.float64), np.array([f.max(), mu.max()], np.float64)
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            return False
+        corners = np.array(np.meshgrid([lo[0], hi[0]], [lo[0], hi[0]], [1.0], [lo[1], hi[1]])).reshape(4, -1)
+        y = mats @ corners  # (K, 3, 8): affine in X, so extreme at the corners
+        w = y[:, 2]
+        scale = np.abs(mats[:, 2]) @ np.abs(corners).max(axis=1)  # (K,) rounding scale of w
+        one_sign = (np.abs(w).min(axis=1) > 1e-9 * scale) & ((w > 0).all(axis=1) | (w < 0).all(axis=1))
+        limit = np.finfo(x_t.dtype).max / 4
+        return bool(one_sign.all() and (np.abs(y[:, :2]).max(axis=(1, 2)) < limit * np.abs(w).min(axis=1)).all())
 
 
 def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, threads=None):
@@ -282,16 +292,19 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
     device, storage = _device(device), _storage(dtype)
     mats = transfer_matrices(M, t)  # (K, 3, 4), raises NoPrincipalLogarithm
     x_t = _result((t.size, len(xi), 2), storage, out)
+    bounded = _bounded(mats, xi, m, x_t)  # every output provably finite: nothing to check after
     if device.is_cpu and len(xi) * t.size < SMALL_N["transfer"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             x_t[:] = twins.transfer_points(mats, xi, m)
+        finite = bounded or _all_finite(x_t)
     else:
         target = _target(x_t, device)
         matrices = None if device.is_cpu else wp.array(mats, dtype=kernels.transfer.mat34d, device=device)
         p, views_t = points(_wrap(xi, device), "x_i"), views(target, "out", t.size, len(xi))
-        enqueue_transfer(mats, matrices, p, _wrap(m, device), views_t, t.size, threads=threads)
-        x_t = _download(x_t, target)
-    if not _transfer_finite(mats, xi, m, x_t):
+        after = None if bounded else _checker(device, x_t, axis=1)
+        parts = enqueue_transfer(mats, matrices, p, _wrap(m, device), views_t, t.size, threads=threads, after=after)
+        finite = bounded or _finite_result(parts, _download(x_t, target))
+    if not finite:
         check_points(xi, "x_i"), check_matrix(m, "mu", m.shape)  # names the first non-finite input
         k, n, _ = _first_non_finite(x_t)
         raise DegenerateConfiguration(f"x_i[{n}]: the point maps to infinity in the virtual view at t = {t[k]:g}")
@@ -337,13 +350,16 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     if device.is_cpu and len(xi) < SMALL_N["correction"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             y_i[:], y_j[:] = twins.sampson_correction(F, xi, xj, iterations)
+        finite = _all_finite(y_i) and _all_finite(y_j)
     else:
         t_i, t_j = _target(y_i, device), _target(y_j, device)
-        launch_correction(F, _wrap(xi, device), _wrap(xj, device), t_i, t_j, iterations=iterations, threads=threads)
+        p_i, p_j, q_i, q_j = (points(a, "x") for a in (_wrap(xi, device), _wrap(xj, device), t_i, t_j))
+        parts = enqueue_correction(F, p_i, p_j, q_i, q_j, iterations, threads=threads, after=_checker(device, y_i, y_j))
         y_i, y_j = _download(y_i, t_i), _download(y_j, t_j)
-    if not (_finite(y_i) and _finite(y_j)):
+        finite = _finite_result(parts, y_i, y_j)
+    if not finite:
         check_points(xi, "x_i"), check_points(xj, "x_j")  # names the first non-finite input
-        bad = _first_non_finite(y_i if not _finite(y_i) else y_j)
+        bad = _first_non_finite(y_i if not _all_finite(y_i) else y_j)
         raise DegenerateConfiguration(
             f"x_i[{bad[0]}]: the correspondence sits at both epipoles, it cannot be corrected"
         )

@@ -77,8 +77,9 @@ def split_points(n: int, device, threads, min_n: int = THREADS_MIN_N) -> list[tu
 _WARMED: set = set()
 
 
-def run_chunks(chunks, work, key=None) -> None:
-    """``work(start, stop)`` for each chunk: concurrently if there are several, the first
+def run_chunks(chunks, work, key=None) -> list:
+    """``work(start, stop)`` for each chunk → their results in chunk order: concurrently if
+    there are several, the first
     on this thread (one hand-off fewer: ~0.35 ms a split with every chunk in the pool, measured).
 
     Before the first split of each ``key`` (the kernels and argument types ``work`` launches;
@@ -87,16 +88,13 @@ def run_chunks(chunks, work, key=None) -> None:
     doing that at once race (a KeyError in its kernel hashes). The point is done again,
     identically, below."""
     if len(chunks) == 1:
-        work(*chunks[0])
-        return
+        return [work(*chunks[0])]
     if key is None or key not in _WARMED:
         work(chunks[0][0], chunks[0][0] + 1)
         if key is not None:
             _WARMED.add(key)
     others = [cpu_pool(len(chunks) - 1).submit(work, a, b) for a, b in chunks[1:]]
-    work(*chunks[0])
-    for f in others:
-        f.result()
+    return [work(*chunks[0])] + [f.result() for f in others]
 
 
 def check_threads(threads) -> None:
@@ -111,16 +109,23 @@ def _like(first, other, name: str) -> None:
 
 def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | None = None) -> None:
     """Enqueue the μ kernel (Eq. 11) writing into the preallocated ``mu`` (N,)."""
-    A = wp.mat33d(*check_matrix(A_inf, "A_inf", (3, 3)).ravel())
-    e = wp.vec3d(*check_matrix(e_ji, "e_ji", (3,)))
+    A = check_matrix(A_inf, "A_inf", (3, 3))
+    e = check_matrix(e_ji, "e_ji", (3,))
     check_threads(threads)
     p_i, p_j = points(x_i, "x_i"), points(x_j, "x_j")
     _like(p_i, p_j, "x_j")
     mu = scalar_column(mu, "mu", p_i.n)
-    device = same_device(p_i, p_j, mu)
-    rows = p_i.rows is not None and p_j.rows is not None
+    same_device(p_i, p_j, mu)
+    enqueue_structure(A, e, p_i, p_j, mu, stream=stream, threads=threads)
 
-    n = p_i.n
+
+def enqueue_structure(A, e, p_i, p_j, mu, *, stream=None, threads=None, after=None) -> list:
+    """Worker of :func:`launch_structure` (arguments checked: A (3, 3), e (3,), Points,
+    ``mu`` (N,)) → per chunk, ``after(start, stop)`` run on the chunk's thread once its
+    launch returns (CPU; e.g. a check of that part of the output while it is in cache)."""
+    A, e = wp.mat33d(*np.ravel(A)), wp.vec3d(*e)
+    device, n = p_i.device, p_i.n
+    rows = p_i.rows is not None and p_j.rows is not None
 
     def work(a, b):
         if rows:
@@ -131,8 +136,9 @@ def launch_structure(A_inf, e_ji, x_i, x_j, mu, *, stream=None, threads: int | N
                 [part(c, a, b, n) for q in (p_i, p_j) for c in (q.u, q.v)],
             )
         wp.launch(kernel, dim=b - a, inputs=[*inputs, A, e], outputs=[part(mu, a, b, n)], device=device, stream=stream)
+        return after(a, b) if after is not None else None
 
-    run_chunks(split_points(n, device, threads), work, ("structure", rows, p_i.dtype, p_j.dtype, mu.dtype))
+    return run_chunks(split_points(n, device, threads), work, ("structure", rows, p_i.dtype, p_j.dtype, mu.dtype))
 
 
 def check_iterations(iterations) -> int:
@@ -144,17 +150,24 @@ def check_iterations(iterations) -> int:
 
 def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None, threads: int | None = None) -> None:
     """Enqueue the Sampson correction of (x_i, x_j) onto F into the preallocated (y_i, y_j)."""
-    F64 = wp.mat33d(*check_matrix(F, "F", (3, 3)).ravel())
+    F = check_matrix(F, "F", (3, 3))
     iterations = check_iterations(iterations)
     check_threads(threads)
     arrays = [points(a, name) for a, name in ((x_i, "x_i"), (x_j, "x_j"), (y_i, "y_i"), (y_j, "y_j"))]
     for p, name in zip(arrays[1:], ("x_j", "y_i", "y_j")):
         _like(arrays[0], p, name)
-    device = same_device(*arrays)
-    rows = all(p.rows is not None for p in arrays)
+    same_device(*arrays)
+    enqueue_correction(F, *arrays, iterations, stream=stream, threads=threads)
 
+
+def enqueue_correction(F, p_i, p_j, q_i, q_j, iterations: int, *, stream=None, threads=None, after=None) -> list:
+    """Worker of :func:`launch_correction` (arguments checked: F (3, 3), four Points);
+    ``after`` as in :func:`enqueue_structure`."""
+    F64 = wp.mat33d(*np.ravel(F))
+    arrays = (p_i, p_j, q_i, q_j)
+    device, n = p_i.device, p_i.n
+    rows = all(p.rows is not None for p in arrays)
     columns_kernel, rows_kernel = kernels.sampson_correction_kernels(iterations)
-    n = arrays[0].n
 
     def work(a, b):
         if rows:
@@ -163,14 +176,17 @@ def launch_correction(F, x_i, x_j, y_i, y_j, iterations: int = 3, *, stream=None
             kernel, cut = columns_kernel, [part(c, a, b, n) for p in arrays for c in (p.u, p.v)]
         half = len(cut) // 2
         wp.launch(kernel, dim=b - a, inputs=[*cut[:half], F64], outputs=cut[half:], device=device, stream=stream)
+        return after(a, b) if after is not None else None
 
     chunks = split_points(n, device, threads, CORRECTION_THREADS_MIN_N)
-    run_chunks(chunks, work, ("correction", iterations, rows, *(p.dtype for p in arrays)))
+    return run_chunks(chunks, work, ("correction", iterations, rows, *(p.dtype for p in arrays)))
 
 
-def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None, threads=None) -> None:
+def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None, threads=None, after=None) -> list:
     """Worker of :meth:`TransferPlan.launch` and :func:`vsynth.transfer_points` (arguments
-    already checked: ``p`` Points, ``mu`` (N,), ``out`` Views). The transfer of the points ``p`` with μ into the first ``count`` views of ``out``.
+    already checked: ``p`` Points, ``mu`` (N,), ``out`` Views): the transfer of the points
+    ``p`` with μ into the first ``count`` views of ``out``; ``after`` as in
+    :func:`enqueue_structure`.
 
     On the CPU: vectorised launches of two views each (the last alone if K is odd) reading
     the host matrices ``rows_host`` (K, 3, 4); elsewhere one launch of all K views reading the
@@ -183,7 +199,7 @@ def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None
         else:
             kernel, inputs, outputs = kernels.transfer_points, [p.u, p.v, mu, matrices], [out.u[:count], out.v[:count]]
         wp.launch(kernel, dim=n, inputs=inputs, outputs=outputs, device=device, stream=stream)
-        return
+        return [None]
     mats = [kernels.transfer.mat34d(*m.ravel()) for m in rows_host[:count]]
 
     def work(a, b):
@@ -198,9 +214,10 @@ def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None
                 outputs = [part(c[j], a, b, n) for j in range(k, k + len(pair)) for c in (out.u, out.v)]
                 kernel = kernels.transfer_view_pair if len(pair) == 2 else kernels.transfer_view
             wp.launch(kernel, dim=b - a, inputs=inputs, outputs=outputs, device=device)
+        return after(a, b) if after is not None else None
 
     key = ("transfer", rows, p.dtype, mu.dtype, out.scalars.dtype, count >= 2, count % 2)
-    run_chunks(split_points(n, device, threads), work, key)
+    return run_chunks(split_points(n, device, threads), work, key)
 
 
 class TransferPlan:
