@@ -221,7 +221,7 @@ def run(args) -> dict:
             rows.append(row)
             print(format_row(row), flush=True)
     result = dict(device=args.device, card=card(args.device), versions=versions(), threads=cpu_threads(),
-                  date=time.strftime("%Y-%m-%dT%H:%M:%S"), command="python -m bench.api " + " ".join(sys.argv[1:]),
+                  date=time.strftime("%Y-%m-%dT%H:%M:%S"), command="python -m bench --api " + " ".join(args.argv),
                   rows=rows)  # fmt: skip
     if args.small and cpu:
         result["small"] = crossovers(rng, args.budget)
@@ -305,6 +305,7 @@ def main(argv=None) -> None:
     parser.add_argument("--small", action="store_true", help="also the small-N and thread crossovers (CPU)")
     parser.add_argument("--out", default=None, help="JSON file (default: bench/api-<device>.json)")
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     args.sizes = [int(s) for s in args.sizes]
     wp.config.log_level = wp.LOG_WARNING
     result = run(args)

@@ -27,8 +27,15 @@ def bytes_per_point(op: str, k: int) -> int:
 
 
 def _points(x, device, columns: bool):
-    """(N, 2) points on the device as rows (the layout users hold) or (2, N) columns."""
-    return wp.array(np.ascontiguousarray(x.T) if columns else x, device=device)
+    """(N, 2) points on the device as rows (the layout users hold) or (2, N) columns; on the
+    CPU a NumPy buffer the Warp array aliases, as the public functions read users' arrays
+    (Warp's own CPU allocations made the row kernel up to 3× slower here, measured)."""
+    a = np.ascontiguousarray(x.T if columns else x)
+    if device != "cpu":
+        return wp.array(a, device=device)
+    w = wp.array(ptr=a.ctypes.data, dtype=wp.dtype_from_numpy(a.dtype), shape=a.shape, device="cpu")
+    w._numpy_owner = a  # keep the buffer alive with its view
+    return w
 
 
 def warp_mu(p, device, threads=1, columns=False):
