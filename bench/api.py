@@ -236,12 +236,11 @@ def crossovers(rng, budget_s: float) -> list:
             p = make_problem(n, 9, rng)
             for op in ("mu", "transfer", "correction"):
                 call = implementations(op, p, "cpu")["vsynth-1thread"]
-                paths = {"twins": _with_small_n(1 << 40, call), "kernel": _with_small_n(0, call)}
+                paths = {"twins": _with_small_n(1 << 40, call), "kernel": _with_small_n(0, call),
+                         "numpy-float32": _numpy(op, p)}  # fmt: skip
                 medians = round_robin(paths, budget_s / 4)
                 out.append(dict(kind="small_n", op=op, N=n, K=9 if op == "transfer" else 0, seconds=medians))
-                print(
-                    f"  small N={n:6d} {op:10s} twins {medians['twins'] * 1e6:8.1f} µs  kernel {medians['kernel'] * 1e6:8.1f} µs"
-                )
+                print(f"  small N={n:6d} {op:10s} " + "  ".join(f"{k} {v * 1e6:8.1f} µs" for k, v in medians.items()))
     finally:
         dense.SMALL_N = dict(saved_small_n)
     for n in (65_536, 131_072, 262_144, 524_288, 1_048_576, 2_097_152):

@@ -41,13 +41,16 @@ def api_tables(result) -> str:
                    f"| {ms('numpy-float32')} | {ms('torch')} | {extra} |")  # fmt: skip
     small = [r for r in result.get("small", []) if r["kind"] == "small_n"]
     if small:
-        out += ["", "Small N (one thread; the float64 twins on the host against a launch):", "",
-                "| function | N | twins | kernel |", "|---|---|---|---|"]  # fmt: skip
+        out += ["", "Small N (one thread; the public function on its float64-twins path and on its kernel path, "
+                "and NumPy float32 — for the transfer, NumPy is given the matrices [A_t | b_t]):", "",
+                "| function | N | twins | kernel | NumPy f32 |", "|---|---|---|---|---|"]  # fmt: skip
         for r in small:
             what = _API_WHAT.get(r["op"], f"transfer K = {r['K']}")
-            out.append(
-                f"| {what} | {r['N']:,} | {r['seconds']['twins'] * 1e6:.0f} µs | {r['seconds']['kernel'] * 1e6:.0f} µs |"
-            )
+            cells = [
+                f"{r['seconds'][k] * 1e6:.0f} µs" if k in r["seconds"] else "—"
+                for k in ("twins", "kernel", "numpy-float32")
+            ]
+            out.append(f"| {what} | {r['N']:,} | " + " | ".join(cells) + " |")
     threads = [r for r in result.get("small", []) if r["kind"] == "threads"]
     if threads:
         names = sorted(threads[0]["seconds"], key=int)

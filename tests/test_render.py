@@ -193,7 +193,7 @@ def test_bad_input(fitted):
             TransferPlan(fitted.M, device="cuda")
 
 
-def test_threaded_first_launch_in_a_fresh_process():
+def test_threaded_first_launch_in_a_fresh_process(tmp_path):
     """The first launches of a process split over threads: Warp loads a module at its first
     launch, and two threads doing it at once raced (KeyError in its kernel hashes)."""
     import subprocess
@@ -215,5 +215,6 @@ plan.launch(x, mu, wp.empty((2, 2, n), dtype=wp.float32, device="cpu"), threads=
 print("ok")
 """
     for _ in range(3):  # a race: give it a few chances
-        run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+        # cwd outside the checkout, so that the installed vsynth (with vsynth.kernels) is the one imported
+        run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=tmp_path)
         assert run.returncode == 0 and run.stdout.strip().endswith("ok"), run.stderr[-2000:]
