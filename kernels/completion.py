@@ -30,6 +30,13 @@ wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile
 SCAN_DIRECTIONS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
+@wp.func
+def transfer_rate(A: wp.mat33d, e: wp.vec3d, c: int, r: int, m: wp.float64):
+    """|dx_b/dμ| at pixel (c, r) of structure m, x_b ≅ A x + μ e: pixels of transfer per unit of μ."""
+    q = A * wp.vec3d(wp.float64(c), wp.float64(r), wp.float64(1.0)) + m * e
+    return wp.length(wp.vec2d(e[0] - q[0] / q[2] * e[2], e[1] - q[1] / q[2] * e[2])) / wp.abs(q[2])
+
+
 @wp.kernel
 def structure_jumps(
     mu: wp.array(dtype=wp.float32),  # (H*W,)
@@ -45,10 +52,8 @@ def structure_jumps(
     n = wp.tid()
     r = n / width
     c = n - r * width
-    y = A * wp.vec3d(wp.float64(c), wp.float64(r), wp.float64(1.0))
     m = wp.float64(mu[n])
-    q = y + m * e
-    rate = wp.length(wp.vec2d(e[0] - q[0] / q[2] * e[2], e[1] - q[1] / q[2] * e[2])) / wp.abs(q[2])  # |dx_b/dμ|
+    rate = transfer_rate(A, e, c, r, m)
     biggest = wp.float64(0.0)
     if c > 0:
         biggest = wp.max(biggest, wp.abs(wp.float64(mu[n - 1]) - m))
@@ -78,8 +83,7 @@ def isolated_matches(
     r = n / width
     c = n - r * width
     m = wp.float64(mu[n])
-    q = A * wp.vec3d(wp.float64(c), wp.float64(r), wp.float64(1.0)) + m * e
-    rate = wp.length(wp.vec2d(e[0] - q[0] / q[2] * e[2], e[1] - q[1] / q[2] * e[2])) / wp.abs(q[2])  # |dx_b/dμ|
+    rate = transfer_rate(A, e, c, r, m)
     agree = wp.int32(0)
     for dr in range(-1, 2):
         for dc in range(-1, 2):

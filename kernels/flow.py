@@ -5,22 +5,9 @@ a flow is two (H*W,) arrays (du, dv) of x_b − x_a.
 
 import warp as wp
 
+from .sweepcost import bilinear
+
 wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
-
-
-@wp.func
-def sample_bilinear(field: wp.array(dtype=wp.float32), width: int, height: int, u: wp.float32, v: wp.float32):
-    uc = wp.clamp(u, 0.0, wp.float32(width - 1))
-    vc = wp.clamp(v, 0.0, wp.float32(height - 1))
-    c0 = wp.int32(wp.floor(uc))
-    r0 = wp.int32(wp.floor(vc))
-    c1 = wp.min(c0 + 1, width - 1)
-    r1 = wp.min(r0 + 1, height - 1)
-    fu = uc - wp.float32(c0)
-    fv = vc - wp.float32(r0)
-    top = field[r0 * width + c0] * (1.0 - fu) + field[r0 * width + c1] * fu
-    bottom = field[r1 * width + c0] * (1.0 - fu) + field[r1 * width + c1] * fu
-    return top * (1.0 - fv) + bottom * fv
 
 
 @wp.kernel
@@ -51,8 +38,8 @@ def flow_confidence(
     )
     fb = wp.float32(0.0)
     if has_back != 0:
-        ua = ub + sample_bilinear(back_u, width_b, height_b, ub, vb) - wp.float32(c)
-        va = vb + sample_bilinear(back_v, width_b, height_b, ub, vb) - wp.float32(r)
+        ua = ub + bilinear(back_u, width_b, height_b, ub, vb) - wp.float32(c)
+        va = vb + bilinear(back_v, width_b, height_b, ub, vb) - wp.float32(r)
         fb = wp.sqrt(ua * ua + va * va)
     ok = inside and fb <= tolerance and epi <= wp.float64(max_epipolar)
     confidence[n] = wp.where(ok, 1.0, 0.0)

@@ -52,8 +52,9 @@ def _stalled_synth(tmp_path, paper):
     argv = ["synth", scene, "-t", "0.5", "-o", str(out_dir / "o.npz")]
     # cwd outside the checkout: `python -c` puts the working directory first on sys.path, and
     # the checkout's vsynth/ has no kernels/ (kernels/ is vsynth.kernels only once installed)
-    proc = subprocess.Popen([sys.executable, "-c", STALLED_WRITE, ready, *argv], stderr=subprocess.PIPE, text=True,
-                            cwd=tmp_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", STALLED_WRITE, ready, *argv], stderr=subprocess.PIPE, text=True, cwd=tmp_path
+    )
     _wait_for(ready, proc)
     assert len(leftovers(out_dir)) == 1  # the partial temporary, named .vsynth-tmp-<pid>-…
     return proc, out_dir, argv

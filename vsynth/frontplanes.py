@@ -27,13 +27,18 @@ import itertools
 import numpy as np
 
 from .conventions import normalizing_similarity
-from .errors import DegenerateConfiguration
 from .fundamental import epipoles_from_fundamental
 from .homography import MIN_HOMOLOGY_STRENGTH, homology_strength
-from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_planes, pencil_residual
-from .parallel import MAX_AXIS_SINE, MAX_VANISHING_LINE_SINE, PairDecision, fixed_point_sine, segments_on_plane
+from .infinite import MAX_PENCIL_RESIDUAL
+from .parallel import (
+    MAX_AXIS_SINE,
+    MAX_VANISHING_LINE_SINE,
+    PairDecision,
+    fixed_point_sine,
+    pairs_for_pln,
+    segments_on_plane,
+)
 from .planes import planes_from_images
-from .vanishing import vanishing_line_sine
 
 #: A vanishing point within this sine (normalised frame) of the epipole is fixed by every
 #: compatible homography: it tests nothing (the threshold of the segmentation's own rows).
@@ -102,36 +107,18 @@ def choose_pairs(planes, decisions, x_i, x_j, labels, F) -> tuple[list, list]:
     T = normalizing_similarity(x_i, x_j)
     off = np.flatnonzero(labels == -1)
     ref = int(off[len(off) // 2]) if len(off) else 0
-    x0_i, x0_j = x_i[ref], x_j[ref]
-    best = None
-    for p, q in itertools.combinations(accepted, 2):
-        o_p, o_q = orientation[p[0]], orientation[q[0]]
-        if len({*p, *q}) < 4 or (o_p is not None and o_p == o_q):
-            continue
-        try:
-            r = pencil_residual([(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x0_i, x0_j, frame=T)
-        except DegenerateConfiguration:
-            continue
-        if best is None or r < best[0]:
-            best = (r, [p, q])
-    if best is None:
+    apart = lambda p, q: orientation[p[0]] is None or orientation[p[0]] != orientation[q[0]]
+    two, residual, others = pairs_for_pln(accepted, H, e_ji, x_i[ref], x_j[ref], T, apart=apart,
+                                          max_residual=MAX_PENCIL_RESIDUAL)  # fmt: skip
+    if two is None:
         return [], ["pln: fewer than two accepted parallel pairs on four planes of two orientations"]
-    if best[0] > MAX_PENCIL_RESIDUAL:
-        return [], [f"pln: the best two parallel pairs {best[1]} do not meet in one A∞ (pencil residual "
-                    f"{best[0]:.3f} > {MAX_PENCIL_RESIDUAL})"]  # fmt: skip
-    chosen = list(best[1])
-    notes = [f"pln: pairs {chosen[0]} and {chosen[1]} meet best (pencil residual {best[0]:.3f})"]
-    A_inf = infinite_homography_from_parallel_planes(
-        [(H[a], H[b]) for a, b in chosen], e_ji, x0_i, x0_j, frame=T, max_residual=np.inf
-    )
-    for p in accepted:
-        if p in chosen:
-            continue
-        sine = vanishing_line_sine(A_inf, H[p[0]], H[p[1]], e_ji, T)
-        if sine <= MAX_VANISHING_LINE_SINE:
-            chosen.append(p)
-        notes.append(f"pln: pair {p} {'added' if p in chosen else 'left out'}: vanishing lines {sine:.3f} apart "
-                     f"(sine) under their A∞, at most {MAX_VANISHING_LINE_SINE}")  # fmt: skip
+    if residual > MAX_PENCIL_RESIDUAL:
+        return [], [f"pln: the best two parallel pairs {two} do not meet in one A∞ (pencil residual "
+                    f"{residual:.3f} > {MAX_PENCIL_RESIDUAL})"]  # fmt: skip
+    chosen = two + [p for p, sine in others if sine <= MAX_VANISHING_LINE_SINE]
+    notes = [f"pln: pairs {two[0]} and {two[1]} meet best (pencil residual {residual:.3f})"]
+    notes += [f"pln: pair {p} {'added' if p in chosen else 'left out'}: vanishing lines {sine:.3f} apart (sine) "
+              f"under their A∞, at most {MAX_VANISHING_LINE_SINE}" for p, sine in others]  # fmt: skip
     return chosen, notes
 
 

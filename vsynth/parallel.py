@@ -14,11 +14,14 @@ rejects a pair gives its reason; a pair no rule rejects is accepted.
 
 Public (validate, then call the worker) → worker: :func:`parallel_pairs` →
 :func:`decide_pairs`, :func:`segments_on_plane` → :func:`plane_segments`,
-:func:`fixed_point_sine` → :func:`homology_fixed_sine`.
+:func:`fixed_point_sine` → :func:`homology_fixed_sine`. :func:`pairs_for_pln`, the choice of
+the pairs that give A∞ among the accepted ones, is a worker shared by the real-data and the
+photographs-only front ends.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,10 +29,11 @@ import numpy as np
 from ._checks import check_generator, check_homogeneous, check_matrix, check_nonsingular, check_points, check_segments
 from ._guards import sine
 from .conventions import homogeneous, normalizing_similarity
-from .errors import InvalidInput
+from .errors import DegenerateConfiguration, InvalidInput
 from .homography import MIN_HOMOLOGY_STRENGTH, homology_ratio
+from .infinite import infinite_homography_from_parallel_planes, pencil_residual
 from .planes import Plane
-from .vanishing import VanishingPair, cluster_segments
+from .vanishing import VanishingPair, cluster_segments, vanishing_line_sine
 
 #: Largest sine by which a vanishing point of the planes' segments may miss being a fixed
 #: point of their homology (on its axis) for a parallel pair.
@@ -224,3 +228,36 @@ def _vanishing_points_on(segs: np.ndarray, seg_i, vanishing, frame, rng) -> list
     if len(vps) == 2 and sine(frame @ vps[0], frame @ vps[1]) < 0.05:
         vps = vps[:1]  # one direction found twice: it says nothing about the second
     return vps
+
+
+def pairs_for_pln(accepted, H, e_ji, x0_i, x0_j, T, *, apart, max_residual: float):
+    """The ``pln`` choice among accepted parallel pairs (a worker: its callers have checked).
+
+    First the two pairs on four planes, ``apart(p, q)`` (of two orientations), whose pencils
+    of homographies meet best (smallest Sec. 5.2.2 residual); then, if that residual is at
+    most ``max_residual``, each other accepted pair with the sine between its planes'
+    vanishing lines under the A∞ of those two.
+
+    accepted : pairs (a, b) of plane labels; H : label → 3×3 plane homography i → j;
+    T : the normalising similarity of the residual and of the sines.
+    Returns (best two pairs or None, their residual or None, [(pair, sine), ...])."""
+    best = None
+    for p, q in itertools.combinations(accepted, 2):
+        if len({*p, *q}) < 4 or not apart(p, q):
+            continue
+        try:
+            r = pencil_residual([(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x0_i, x0_j, frame=T)
+        except DegenerateConfiguration:  # parallel to each other, or a coincident pair
+            continue
+        if best is None or r < best[0]:
+            best = (r, [p, q])
+    if best is None:
+        return None, None, []
+    residual, two = best
+    if residual > max_residual:
+        return two, residual, []
+    A_inf = infinite_homography_from_parallel_planes(
+        [(H[a], H[b]) for a, b in two], e_ji, x0_i, x0_j, frame=T, max_residual=np.inf
+    )
+    others = [(p, vanishing_line_sine(A_inf, H[p[0]], H[p[1]], e_ji, T)) for p in accepted if p not in two]
+    return two, residual, others

@@ -18,7 +18,6 @@
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,14 +26,14 @@ from ._checks import check_choice, check_flag, check_real, check_seed
 from ._io import check_output_dir, staged_outputs
 from .conventions import homogeneous, normalizing_similarity
 from .datasets import VGGSet
-from .errors import DegenerateConfiguration, NotParallel, VSynthError
+from .errors import NotParallel, VSynthError
 from .estimates import estimate_epipolar
-from .infinite import MAX_PENCIL_RESIDUAL, infinite_homography_from_parallel_planes, pencil_residual
-from .parallel import MAX_NORMAL_ANGLE_DEG, MAX_VANISHING_LINE_SINE, normal_angle_deg, parallel_pairs
+from .infinite import MAX_PENCIL_RESIDUAL
+from .parallel import MAX_NORMAL_ANGLE_DEG, MAX_VANISHING_LINE_SINE, normal_angle_deg, pairs_for_pln, parallel_pairs
 from .pipeline import ViewSynthesis
 from .planes import dominant_directions, labels_of, planes_from_images, planes_from_points3d
 from .synthetic import ground_truth
-from .vanishing import vanishing_line_sine, vanishing_point_pairs
+from .vanishing import vanishing_point_pairs
 
 #: Inlier threshold of the image-only plane segmentation, in multiples of the inlier
 #: threshold of F (3σ̂ of the Sampson distances): a plane's transfer error adds its own
@@ -94,33 +93,15 @@ def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
     H = {p.label: p.homography for p in planes}
     by_label = {p.label: p for p in planes}
     T = normalizing_similarity(x_i, x_j)
-    x0_i, x0_j = x_i[reference], x_j[reference]
-    best = None
-    for p, q in itertools.combinations(accepted, 2):
-        if len({*p, *q}) < 4 or _one_orientation(by_label[p[0]], by_label[q[0]]):
-            continue
-        try:
-            r = pencil_residual([(H[p[0]], H[p[1]]), (H[q[0]], H[q[1]])], e_ji, x0_i, x0_j, frame=T)
-        except DegenerateConfiguration:  # parallel to each other, or a coincident pair
-            continue
-        if best is None or r < best[0]:
-            best = (r, [p, q])
-    if best is None or best[0] > MAX_PENCIL_RESIDUAL:
-        return [], None if best is None else best[0], []
-    chosen, notes = best[1], []
-    A_inf = infinite_homography_from_parallel_planes(
-        [(H[a], H[b]) for a, b in chosen], e_ji, x0_i, x0_j, frame=T, max_residual=np.inf
-    )
-    for p in accepted:
-        if p in chosen:
-            continue
-        sine = vanishing_line_sine(A_inf, H[p[0]], H[p[1]], e_ji, T)
-        if sine <= MAX_VANISHING_LINE_SINE:
-            chosen.append(p)
-        verdict = "added" if p in chosen else "left out"
-        notes.append(f"pair {p[0]}-{p[1]} {verdict}: its vanishing lines under that A∞ are {sine:.3f} apart (sine; "
-                     f"at most {MAX_VANISHING_LINE_SINE})")  # fmt: skip
-    return chosen, best[0], notes
+    apart = lambda p, q: not _one_orientation(by_label[p[0]], by_label[q[0]])
+    two, residual, others = pairs_for_pln(accepted, H, e_ji, x_i[reference], x_j[reference], T, apart=apart,
+                                          max_residual=MAX_PENCIL_RESIDUAL)  # fmt: skip
+    if two is None or residual > MAX_PENCIL_RESIDUAL:
+        return [], residual, []
+    chosen = two + [p for p, sine in others if sine <= MAX_VANISHING_LINE_SINE]
+    notes = [f"pair {p[0]}-{p[1]} {'added' if p in chosen else 'left out'}: its vanishing lines under that A∞ are "
+             f"{sine:.3f} apart (sine; at most {MAX_VANISHING_LINE_SINE})" for p, sine in others]  # fmt: skip
+    return chosen, residual, notes
 
 
 def _fit_dropping_misfits(ev: Evaluation, x_i, x_j, reference, fit_args):
