@@ -64,15 +64,13 @@ def api_tables(result) -> str:
     return "\n".join(out) + "\n"
 
 
-def tables(result, sizes=None) -> str:
+def tables(result) -> str:
     rows = result["rows"]
     out = [f"### {result['device']} — {result['card']}", "",
            f"`{result['command']}` on {result['date']}; versions: "
            + ", ".join(f"{k} {v}" for k, v in result["versions"].items()), ""]  # fmt: skip
     keys = sorted({(r["op"], r["K"], r["N"]) for r in rows}, key=lambda k: (k[2], k[0] != "mu", k[1]))
     for op, k, n in keys:
-        if sizes and n not in sizes:
-            continue
         group = [r for r in rows if (r["op"], r["K"], r["N"]) == (op, k, n)]
         what = _API_WHAT.get(op, f"transfer, K = {k}")
         out += [f"**{what}, N = {n:,}** ({group[0]['bytes_per_point']} B/point)", "",
@@ -121,7 +119,7 @@ def main(argv=None) -> None:
         print(tables(r) if r in kernels else api_tables(r))
     if kernels:
         plot(kernels, args.plot)
-    print(f"wrote {args.plot}")
+        print(f"wrote {args.plot}")
 
 
 if __name__ == "__main__":

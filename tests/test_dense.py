@@ -276,6 +276,27 @@ def test_bad_input(rng):
             vsynth.relative_affine_structure(A, e, x_i, x_j, device="cuda")
 
 
+def test_out_arguments_are_checked(rng):
+    """out= must be of the documented form and may not overlap an input or the other output."""
+    x_i, x_j, A, e, M, F = random_problem(rng, 100)
+    y = np.empty((100, 2))
+    for bad, what in [(y, "got ndarray"), ((y,), "got tuple of length 1"), ([y, y, y], "got list of length 3")]:
+        with pytest.raises(InvalidInput, match=rf"out: expected a pair \(y_i, y_j\) of arrays, {what}"):
+            vsynth.sampson_correction(F, x_i, x_j, out=bad)
+    with pytest.raises(InvalidInput, match="out\\[1\\]: shares memory with out\\[0\\]"):
+        vsynth.sampson_correction(F, x_i, x_j, out=(y, y))
+    with pytest.raises(InvalidInput, match="out\\[0\\]: shares memory with x_i"):
+        vsynth.sampson_correction(F, x_i, x_j, out=(x_i, y))
+    with pytest.raises(InvalidInput, match="out: shares memory with x_i"):
+        vsynth.relative_affine_structure(A, e, x_i, x_j, out=x_i.reshape(-1)[:100])  # the first 50 points
+    mu = np.ones(200)
+    with pytest.raises(InvalidInput, match="out: shares memory with mu"):
+        vsynth.transfer_points(M, x_i, mu[:100], 0.5, out=mu.reshape(1, 100, 2))
+    wi, mu = wp.array(x_i.astype(np.float32), dtype=wp.vec2f), wp.ones(100, dtype=wp.float32)
+    with pytest.raises(InvalidInput, match=r"out: expected \(1, 100, 2\) views, got \(2, 100, 2\)"):
+        vsynth.transfer_points(M, wi, mu, 0.5, out=wp.empty((2, 100, 2), dtype=wp.float32))
+
+
 @pytest.mark.parametrize("n", SIZES)
 def test_point_at_the_epipole_raises(rng, n):
     x_i, x_j, A, e, *_ = random_problem(rng, n)

@@ -49,6 +49,22 @@ def test_plan_matches_twin_and_reuses_its_buffers(rng, fitted, device):
     assert plan.matrices.ptr == matrices  # no reallocation between steps
 
 
+@pytest.mark.parametrize("device", DEVICES)
+def test_a_launch_writes_only_the_views_asked_for(rng, fitted, device):
+    """first/count select views of the written times; the views of x_t beyond count keep
+    their values (on a GPU the one launch of all views once wrote every matrix from first on)."""
+    x_i, _, mu = dense(rng, 5000, fitted)
+    t = [0.1, 0.4, 0.6, 0.9]
+    plan = TransferPlan(fitted.M, capacity=4, device=device)
+    plan.set_times(t)
+    wi, wmu = wp.array(x_i, dtype=wp.vec2f, device=device), wp.array(mu, dtype=wp.float32, device=device)
+    out = wp.array(np.full((4, len(x_i), 2), 7.0, np.float32), dtype=wp.vec2f, device=device)
+    plan.launch(wi, wmu, out, first=1, count=2)
+    got = out.numpy()
+    assert_close(got[:2], twins.transfer_points(transfer_matrices(fitted.M, t[1:3]), x_i, mu))
+    assert np.all(got[2:] == 7.0)
+
+
 def test_cpu_threads_split_the_launch_exactly(rng, fitted):
     x_i, x_j, mu = dense(rng, 100_001, fitted)
     plan = TransferPlan(fitted.M, capacity=2, device="cpu")
@@ -186,6 +202,13 @@ def test_bad_input(fitted):
         launch_structure(fitted.A_inf, fitted.epipole, x, wp.zeros(9, dtype=wp.vec2f), wp.zeros(10, dtype=wp.float32))
     with pytest.raises(InvalidInput, match="threads"):
         plan.launch(x, wp.zeros(10, dtype=wp.float32), wp.zeros((2, 10), dtype=wp.vec2f), threads=0)
+    with pytest.raises(InvalidInput, match="first: expected an integer"):
+        plan.launch(x, wp.zeros(10, dtype=wp.float32), wp.zeros((2, 10), dtype=wp.vec2f), first=0.5)
+    with pytest.raises(InvalidInput, match="count: expected an integer"):
+        plan.launch(x, wp.zeros(10, dtype=wp.float32), wp.zeros((2, 10), dtype=wp.vec2f), count="1")
+    for capacity in (0, 2.7, "2", None):
+        with pytest.raises(InvalidInput, match="capacity: expected an integer"):
+            TransferPlan(fitted.M, capacity=capacity)
     with pytest.raises(vsynth.NoPrincipalLogarithm):
         TransferPlan(np.diag([-1.0, -1.0, 1.0, 1.0]))
     if not CUDA:

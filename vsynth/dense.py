@@ -30,12 +30,11 @@ import numpy as np
 import warp as wp
 
 from . import kernels, twins
-from ._checks import as_array, check_matrix, check_points, check_times
-from ._layout import points, views
+from ._checks import as_array, check_matrix, check_times, require_finite
+from ._layout import points, same_device, scalar_column, views
 from .errors import DegenerateConfiguration, InvalidInput
 from .motion import transfer_matrices
 from .render import (
-    TransferPlan,
     check_iterations,
     check_threads,
     enqueue_correction,
@@ -113,8 +112,9 @@ def _wrap(a: np.ndarray, device) -> wp.array:
     return wp.array(a, dtype=_SCALAR[a.dtype], device=device)
 
 
-def _result(shape: tuple, storage: np.dtype, out, name: str = "out") -> np.ndarray:
-    """The NumPy result: ``out`` if given (then its dtype is the storage), else a new array."""
+def _result(shape: tuple, storage: np.dtype, out, name: str = "out", inputs: dict | None = None) -> np.ndarray:
+    """The NumPy result: ``out`` if given (then its dtype is the storage; it may not share
+    memory with any of ``inputs``, name → array), else a new array."""
     if out is None:
         return np.empty(shape, storage)
     if not isinstance(out, np.ndarray) or out.shape != shape or out.dtype not in _SCALAR:
@@ -122,7 +122,20 @@ def _result(shape: tuple, storage: np.dtype, out, name: str = "out") -> np.ndarr
         raise InvalidInput(f"{name}: expected a NumPy float32/float64 array of shape {shape}, got {got}")
     if not (out.flags.c_contiguous and out.flags.writeable):
         raise InvalidInput(f"{name}: expected a writeable C-contiguous array")
+    for other, a in (inputs or {}).items():
+        if np.may_share_memory(out, a):
+            raise InvalidInput(f"{name}: shares memory with {other}; the result may not overwrite an input")
     return out
+
+
+def _out_pair(out) -> tuple:
+    """``out`` of :func:`sampson_correction`: None, or a pair of arrays (y_i, y_j)."""
+    if out is None:
+        return None, None
+    if not isinstance(out, (tuple, list)) or len(out) != 2:
+        raise InvalidInput(f"out: expected a pair (y_i, y_j) of arrays, got {type(out).__name__}"
+                           + (f" of length {len(out)}" if isinstance(out, (tuple, list)) else ""))  # fmt: skip
+    return tuple(out)
 
 
 def _target(host: np.ndarray, device) -> wp.array:
@@ -188,7 +201,8 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
     dtype : storage precision of the NumPy result, float32 (default) or float64; the kernel
         computes in float64 from the inputs as given either way.
     out : preallocated (N,) array to write into: NumPy (of float32 or float64; it sets the
-        storage precision) for NumPy inputs, a device array for device inputs.
+        storage precision) for NumPy inputs, a device array for device inputs; it may not
+        share memory with an input.
     threads : CPU launches: the number of cores to split over (default: all, from
         :data:`vsynth.render.THREADS_MIN_N` points).
 
@@ -211,7 +225,7 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
     if len(xj) != len(xi):
         raise InvalidInput(f"x_j: expected {len(xi)} points to match x_i, got {len(xj)}")
     device, storage = _device(device), _storage(dtype)
-    mu = _result((len(xi),), storage, out)
+    mu = _result((len(xi),), storage, out, inputs={"x_i": xi, "x_j": xj})
     if device.is_cpu and len(xi) < SMALL_N["structure"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             mu[:] = twins.relative_affine_structure(A, e, xi, xj)
@@ -222,7 +236,7 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
                                   threads=threads, after=_checker(device, mu))  # fmt: skip
         finite = _finite_result(parts, _download(mu, target))
     if not finite:
-        check_points(xi, "x_i"), check_points(xj, "x_j")  # names the first non-finite input
+        require_finite(xi, "x_i"), require_finite(xj, "x_j")  # names the first non-finite input
         raise DegenerateConfiguration(
             f"x_j[{_first_non_finite(mu)[0]}]: the point coincides with the epipole, its μ is not defined"
         )
@@ -263,11 +277,11 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
     ----------
     M : (4, 4) motion matrix ``V·D`` (pixels).
     x_i : (N, 2) points; mu : (N,) their relative affine structure — both NumPy, or both
-        device arrays of one precision.
+        device arrays (float32 or float64, each its own).
     t : scalar or (K,) values of t.
     device, dtype, threads : as in :func:`relative_affine_structure`.
     out : preallocated (K, N, 2) views: NumPy for NumPy inputs (its dtype sets the storage
-        precision), a device array for device inputs.
+        precision), a device array for device inputs; it may not share memory with an input.
 
     Returns
     -------
@@ -280,32 +294,37 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
     if not _same_kind({"x_i": x_i, "mu": mu, **({} if out is None else {"out": out})}):
         p = points(x_i, "x_i", columns=False)
         device = _device(device, p)
-        plan = TransferPlan(M, t.size, device)
-        plan.set_times(t)
+        m = scalar_column(mu, "mu", p.n)
         result = wp.empty((t.size, p.n, 2), dtype=p.dtype, device=device) if out is None else out
-        views(result, "out", t.size, p.n, columns=False)  # the public layout only
-        plan.launch(x_i, mu, result, threads=threads)
+        target = views(result, "out", t.size, p.n, columns=False)  # the public layout only
+        if target.scalars.shape[0] != t.size:
+            raise InvalidInput(f"out: expected ({t.size}, {p.n}, 2) views, got {tuple(target.scalars.shape)}")
+        same_device(p, m, target.scalars)
+        mats = transfer_matrices(M, t)  # (K, 3, 4) on the host, raises NoPrincipalLogarithm
+        matrices = None if device.is_cpu else wp.array(mats, dtype=kernels.transfer.mat34d, device=device)
+        enqueue_transfer(mats, matrices, p, m, target, t.size, threads=threads)  # an asynchronous upload, a launch
         return out if out is not None else _torch_out(x_i, result)
     xi, m = _host(x_i, "x_i", (-1, 2)), _host(mu, "mu", (-1,))
     if len(m) != len(xi):
         raise InvalidInput(f"mu: expected ({len(xi)},) to match x_i, got {m.shape}")
     device, storage = _device(device), _storage(dtype)
     mats = transfer_matrices(M, t)  # (K, 3, 4), raises NoPrincipalLogarithm
-    x_t = _result((t.size, len(xi), 2), storage, out)
-    bounded = _bounded(mats, xi, m, x_t)  # every output provably finite: nothing to check after
+    x_t = _result((t.size, len(xi), 2), storage, out, inputs={"x_i": xi, "mu": m})
     if device.is_cpu and len(xi) * t.size < SMALL_N["transfer"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             x_t[:] = twins.transfer_points(mats, xi, m)
-        finite = bounded or _all_finite(x_t)
+        finite = _all_finite(x_t)
     else:
+        bounded = _bounded(mats, xi, m, x_t)  # every output provably finite: nothing to check after
         target = _target(x_t, device)
         matrices = None if device.is_cpu else wp.array(mats, dtype=kernels.transfer.mat34d, device=device)
         p, views_t = points(_wrap(xi, device), "x_i"), views(target, "out", t.size, len(xi))
         after = None if bounded else _checker(device, x_t, axis=1)
         parts = enqueue_transfer(mats, matrices, p, _wrap(m, device), views_t, t.size, threads=threads, after=after)
-        finite = bounded or _finite_result(parts, _download(x_t, target))
+        _download(x_t, target)
+        finite = bounded or _finite_result(parts, x_t)
     if not finite:
-        check_points(xi, "x_i"), check_matrix(m, "mu", m.shape)  # names the first non-finite input
+        require_finite(xi, "x_i"), require_finite(m, "mu")  # names the first non-finite input
         k, n, _ = _first_non_finite(x_t)
         raise DegenerateConfiguration(f"x_i[{n}]: the point maps to infinity in the virtual view at t = {t[k]:g}")
     return x_t
@@ -320,9 +339,11 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     x_i, x_j : (N, 2) points, both NumPy or both device arrays.
     iterations : 1 to 10; 1 is Sampson's first-order correction; 2-3 reach the optimal
         (Hartley-Sturm) correction to within rounding for all but pathological points.
-    device, dtype, threads : as in :func:`relative_affine_structure`.
+    device, dtype : as in :func:`relative_affine_structure`.
+    threads : CPU launches: the number of cores to split over (default: all, from
+        :data:`vsynth.render.CORRECTION_THREADS_MIN_N` points).
     out : a pair of preallocated (N, 2) arrays: NumPy for NumPy inputs, device arrays for
-        device inputs.
+        device inputs; neither may share memory with an input or with the other.
 
     Returns
     -------
@@ -331,22 +352,24 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
     F = check_matrix(F, "F", (3, 3))
     iterations = check_iterations(iterations)
     check_threads(threads)
-    pair = {} if out is None else {"out[0]": out[0], "out[1]": out[1]}
+    out_i, out_j = _out_pair(out)
+    pair = {} if out is None else {"out[0]": out_i, "out[1]": out_j}
     if not _same_kind({"x_i": x_i, "x_j": x_j, **pair}):
         p = points(x_i, "x_i", columns=False)
         points(x_j, "x_j", columns=False)
         _device(device, p)
         if out is not None:
-            for o, name in zip(out, ("out[0]", "out[1]")):
+            for o, name in zip((out_i, out_j), ("out[0]", "out[1]")):
                 points(o, name, columns=False)  # the public layout only
         result = tuple(wp.empty((p.n, 2), dtype=p.dtype, device=p.device) for _ in range(2)) if out is None else out
         launch_correction(F, x_i, x_j, *result, iterations=iterations, threads=threads)
-        return tuple(out) if out is not None else tuple(_torch_out(x_i, o) for o in result)
+        return (out_i, out_j) if out is not None else tuple(_torch_out(x_i, o) for o in result)
     xi, xj = _host(x_i, "x_i", (-1, 2)), _host(x_j, "x_j", (-1, 2))
     if len(xj) != len(xi):
         raise InvalidInput(f"x_j: expected {len(xi)} points to match x_i, got {len(xj)}")
     device, storage = _device(device), _storage(dtype)
-    y_i, y_j = (_result(xi.shape, storage, o, f"out[{k}]") for k, o in enumerate(out or (None, None)))
+    y_i = _result(xi.shape, storage, out_i, "out[0]", inputs={"x_i": xi, "x_j": xj})
+    y_j = _result(xi.shape, storage, out_j, "out[1]", inputs={"x_i": xi, "x_j": xj, "out[0]": y_i})
     if device.is_cpu and len(xi) < SMALL_N["correction"]:
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             y_i[:], y_j[:] = twins.sampson_correction(F, xi, xj, iterations)
@@ -358,7 +381,7 @@ def sampson_correction(F, x_i, x_j, iterations: int = 3, device=None, *, dtype=n
         y_i, y_j = _download(y_i, t_i), _download(y_j, t_j)
         finite = _finite_result(parts, y_i, y_j)
     if not finite:
-        check_points(xi, "x_i"), check_points(xj, "x_j")  # names the first non-finite input
+        require_finite(xi, "x_i"), require_finite(xj, "x_j")  # names the first non-finite input
         bad = _first_non_finite(y_i if not _all_finite(y_i) else y_j)
         raise DegenerateConfiguration(
             f"x_i[{bad[0]}]: the correspondence sits at both epipoles, it cannot be corrected"

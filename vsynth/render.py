@@ -26,14 +26,15 @@ kernels otherwise (unit-stride columns vectorise on the CPU; mixed layouts run s
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
+import threading
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import numpy as np
 import warp as wp
 
 from vsynth import kernels
 
-from ._checks import check_matrix, check_times
+from ._checks import check_integer, check_matrix, check_times
 from ._layout import part, points, same_device, scalar_column, views
 from .errors import InvalidInput
 from .motion import balanced_logarithm, powers_of_logarithm
@@ -45,6 +46,7 @@ THREADS_MIN_N = 1 << 20
 CORRECTION_THREADS_MIN_N = 1 << 17
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
+_LOCK = threading.RLock()  # the pools and the warmed keys, shared by the caller's threads
 
 
 def cpu_threads() -> int:
@@ -56,9 +58,10 @@ def cpu_threads() -> int:
 
 
 def cpu_pool(threads: int) -> ThreadPoolExecutor:
-    if threads not in _POOLS:
-        _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="vsynth-cpu")
-    return _POOLS[threads]
+    with _LOCK:
+        if threads not in _POOLS:
+            _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="vsynth-cpu")
+        return _POOLS[threads]
 
 
 def split_points(n: int, device, threads, min_n: int = THREADS_MIN_N) -> list[tuple[int, int]]:
@@ -90,11 +93,17 @@ def run_chunks(chunks, work, key=None) -> list:
     if len(chunks) == 1:
         return [work(*chunks[0])]
     if key is None or key not in _WARMED:
-        work(chunks[0][0], chunks[0][0] + 1)
-        if key is not None:
-            _WARMED.add(key)
+        with _LOCK:  # one warm-up at a time: two callers' threads racing to load a module is the race itself
+            if key is None or key not in _WARMED:
+                work(chunks[0][0], chunks[0][0] + 1)
+                if key is not None:
+                    _WARMED.add(key)
     others = [cpu_pool(len(chunks) - 1).submit(work, a, b) for a, b in chunks[1:]]
-    return [work(*chunks[0])] + [f.result() for f in others]
+    try:
+        first = work(*chunks[0])
+    finally:
+        wait(others)  # no chunk still writes the caller's output once this returns or raises
+    return [first] + [f.result() for f in others]
 
 
 def check_threads(threads) -> None:
@@ -195,9 +204,10 @@ def enqueue_transfer(rows_host, matrices, p, mu, out, count: int, *, stream=None
     rows = p.rows is not None and out.rows is not None
     if not device.is_cpu:
         if rows:
-            kernel, inputs, outputs = kernels.transfer_points_rows, [p.rows, mu, matrices], [out.rows[:count]]
+            kernel, inputs, outputs = kernels.transfer_points_rows, [p.rows, mu, matrices[:count]], [out.rows[:count]]
         else:
-            kernel, inputs, outputs = kernels.transfer_points, [p.u, p.v, mu, matrices], [out.u[:count], out.v[:count]]
+            kernel, inputs = kernels.transfer_points, [p.u, p.v, mu, matrices[:count]]  # the kernel does every matrix
+            outputs = [out.u[:count], out.v[:count]]
         wp.launch(kernel, dim=n, inputs=inputs, outputs=outputs, device=device, stream=stream)
         return [None]
     mats = [kernels.transfer.mat34d(*m.ravel()) for m in rows_host[:count]]
@@ -243,13 +253,12 @@ class TransferPlan:
 
     def __init__(self, M, capacity: int = 1, device=None):
         M = check_matrix(M, "M", (4, 4))
-        if int(capacity) < 1:
-            raise InvalidInput(f"capacity: expected a positive count, got {capacity}")
+        capacity = check_integer(capacity, "capacity", low=1)
         try:
             self.device = wp.get_device(device)
         except Exception as exc:  # Warp raises RuntimeError/ValueError for unknown devices
             raise InvalidInput(f"device: {device!r} is not available ({exc})") from None
-        self.capacity = int(capacity)
+        self.capacity = capacity
         self._log, self._d = balanced_logarithm(M)  # raises NoPrincipalLogarithm once, here
         mat34d = kernels.transfer.mat34d
         if self.device.is_cpu:  # the kernels read the host buffer itself
@@ -300,7 +309,8 @@ class TransferPlan:
         """
         if self.count == 0:
             raise InvalidInput("t: no times written; call write_times or set_times first")
-        count = self.count - first if count is None else count
+        first = check_integer(first, "first")
+        count = self.count - first if count is None else check_integer(count, "count")
         if first < 0 or count < 1 or first + count > self.count:
             raise InvalidInput(
                 f"first, count: views {first}…{first + count - 1} are not among the {self.count} written"

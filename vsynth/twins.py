@@ -1,4 +1,5 @@
-"""Float64 NumPy twins of the Warp kernels in ``vsynth.kernels``, one per kernel, same name.
+"""Float64 NumPy twins of the Warp kernels in ``vsynth.kernels``, one per computation, named
+after its kernel (the row and column, one- and two-view variants of a kernel share it).
 
 They define what the kernels compute — the tests compare the two on random inputs — and
 serve as the float64 path of the host estimation code and of the public functions at small
@@ -43,12 +44,6 @@ def transfer_points(mats, x_i, mu) -> np.ndarray:
     y = m[:, :, 0] * u + m[:, :, 1] * v + m[:, :, 2] + m[:, :, 3] * np.asarray(mu, dtype=np.float64)  # (K, 3, N)
     w = 1.0 / y[:, 2]
     return np.stack([y[:, 0] * w, y[:, 1] * w], axis=-1)
-
-
-def transfer_view(m, x_i, mu) -> np.ndarray:
-    """One view of :func:`transfer_points`: ``dehom(A_t x_i + μ b_t)`` for one ``[A_t | b_t]``
-    (3, 4) → ``(N, 2)``."""
-    return transfer_points(np.asarray(m)[None], x_i, mu)[0]
 
 
 def sampson_correction(F, x_i, x_j, iterations: int) -> tuple[np.ndarray, np.ndarray]:
