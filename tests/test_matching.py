@@ -358,3 +358,8 @@ def test_parameters_and_images_are_checked(scene):
     bad[3, 4] = np.nan
     with pytest.raises(InvalidInput, match="NaN"):
         m.match(bad, scene.image_j)
+    signed = scene.image_i.astype(np.float32) * 2 - 1  # [-1, 1]: its negative greys read as "outside view b"
+    with pytest.raises(InvalidInput, match=r"image_i: expected float pixels in \[0, 1\], got values in \[-"):
+        m.match(signed, scene.image_j)
+    with pytest.raises(InvalidInput, match=r"image_j: expected float pixels in \[0, 1\], got values in \[0.1, 1.9\]"):
+        m.match(scene.image_i, scene.image_j.astype(np.float32) * 2)

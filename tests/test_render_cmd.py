@@ -64,6 +64,40 @@ def test_frames_evenly_spaced_into_an_existing_folder(scene, tmp_path):
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
 
 
+def test_out_dir_problems_are_found_before_any_frame_is_written(scene, tmp_path, capsys):
+    out = tmp_path / "frames"
+    out.mkdir()
+    (out / "frame_0000.png").write_bytes(b"an earlier run's")
+    (out / "frame_0001.png").mkdir()  # found before the fit, not after frame_0000.png was replaced
+    assert _render(scene, out) == 2
+    assert re.search(r"error: -o: .*frame_0001.png exists and is not a regular file", capsys.readouterr().err)
+    assert (out / "frame_0000.png").read_bytes() == b"an earlier run's"
+    (out / "frame_0001.png").rmdir()
+    (out / "frame_0003.png").write_bytes(b"an earlier run's")  # three frames now: a mix of two runs
+    assert _render(scene, out) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"error: -o: .* holds 1 frame\(s\) this run would not write \(frame_0003.png", err), err
+    assert sorted(os.listdir(out)) == ["frame_0000.png", "frame_0003.png"]
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
+
+
+def test_the_video_is_published_after_the_frames(scene, tmp_path, monkeypatch):
+    import vsynth._io
+
+    publish = vsynth._io._publish
+
+    def failing(tmp, path):
+        if path.endswith("frame_0000.png"):
+            raise OSError(28, "No space left on device")
+        publish(tmp, path)
+
+    monkeypatch.setattr(vsynth._io, "_publish", failing)
+    video = tmp_path / "v.gif"
+    assert _render(scene, tmp_path / "frames", "--video", str(video), "--dense", "flow", "--flow", scene[1]["flow"]) != 0
+    assert not video.exists() and not os.listdir(tmp_path / "frames")
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
+
+
 def test_blank_border_rows_and_columns():
     a = np.full((6, 5, 3), 7, np.uint8)
     a[-2:] = 0  # two blank rows at the bottom (VGG Corridor's frame grabber)

@@ -384,6 +384,11 @@ def test_bad_input(rng):
         render_view(M, image, mu, [])
     with pytest.raises(InvalidInput, match="out: expected"):
         plan.launch(np.zeros((10, 12, 3), np.uint8))
+    with pytest.raises(InvalidInput, match=r"out: expected \(10, 12, 3\) float32, got \(10, 12, 1\)"):
+        plan.launch(np.zeros((10, 12, 1), np.float32))  # a third of the bytes the kernels write
+    grey_plan = RenderPlan(M, texture(rng, (10, 12), 1), mu, device="cpu")
+    out = np.zeros((10, 12, 1), np.float32)
+    assert grey_plan.launch(out) is out  # a grey output may have its one channel axis
 
 
 def test_views_of_different_sizes(rng):

@@ -31,7 +31,7 @@ from .errors import InvalidInput
 
 
 def check_image(image, name: str, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """An image array: (H, W) or (H, W, C), uint8 or finite float; (H, W) == ``shape`` if given."""
+    """An image array: (H, W) or (H, W, C), uint8 or float in [0, 1]; (H, W) == ``shape`` if given."""
     a = np.asarray(image)
     if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (1, 3, 4)):
         raise InvalidInput(f"{name}: expected an (H, W) or (H, W, C) image with C in 1, 3, 4; got shape {a.shape}")
@@ -39,8 +39,12 @@ def check_image(image, name: str, shape: tuple[int, int] | None = None) -> np.nd
         raise InvalidInput(f"{name}: expected uint8 or float pixels, got {a.dtype}")
     if min(a.shape[:2]) < 2:
         raise InvalidInput(f"{name}: expected at least 2 × 2 pixels, got {a.shape[:2]}")
-    if a.dtype.kind == "f" and not np.isfinite(a).all():
-        raise InvalidInput(f"{name}: contains NaN or inf")
+    if a.dtype.kind == "f":
+        if not np.isfinite(a).all():
+            raise InvalidInput(f"{name}: contains NaN or inf")
+        lo, hi = float(a.min()), float(a.max())
+        if lo < 0.0 or hi > 1.0:  # (a negative grey is the sweep's "outside view b" marker)
+            raise InvalidInput(f"{name}: expected float pixels in [0, 1], got values in [{lo:g}, {hi:g}]")
     if shape is not None and a.shape[:2] != tuple(shape):
         raise InvalidInput(f"{name}: expected {tuple(shape)} pixels (H, W), got {a.shape[:2]}")
     return a
@@ -100,7 +104,7 @@ def _flat(a: wp.array, name: str, device) -> wp.array:
     return flat
 
 
-def _host(value, name: str) -> np.ndarray | None:
+def _host(value) -> np.ndarray | None:
     if isinstance(value, (np.ndarray, list, tuple)):
         return np.asarray(value)
     return None
@@ -115,7 +119,7 @@ def image_input(value, name: str, device) -> tuple[wp.array, tuple[int, int], in
     """→ (flat array, (H, W), C, dtype, ndim) — ndim 2 for (H, W), 3 for (H, W, C)."""
     if value is None:
         raise InvalidInput(f"{name}: expected an image, got None")
-    host = _host(value, name)
+    host = _host(value)
     if host is not None:
         shape, dtype = host.shape, host.dtype
     else:
@@ -138,7 +142,7 @@ def image_input(value, name: str, device) -> tuple[wp.array, tuple[int, int], in
 def field_input(value, name: str, shape: tuple[int, int], device, kind: str) -> wp.array:
     """μ (``kind="mu"``: finite, >= 0) or a confidence (``"conf"``: in [0, 1]) of ``shape``
     → flat float32 array."""
-    host = _host(value, name)
+    host = _host(value)
     a = None if host is not None else as_warp(value, name)
     got_shape, dtype = (host.shape, host.dtype) if host is not None else (a.shape, a.dtype)
     if tuple(got_shape) != tuple(shape):
@@ -162,10 +166,12 @@ def field_input(value, name: str, shape: tuple[int, int], device, kind: str) -> 
 
 
 def output_array(value, name: str, shape: tuple[int, int], channels: int, dtype, device):
-    """A user's output array of exactly the output's shape and dtype → (flat view, value)."""
+    """A user's output array of exactly the output's shape and dtype → (flat view, value); a grey
+    output may also be (H, W, 1)."""
     expected = tuple(shape) if channels == 1 else (*shape, channels)
+    accepted = (expected, (*shape, 1)) if channels == 1 else (expected,)
     a = as_warp(value, name)
     a_shape = tuple(a.shape)
-    if a_shape not in (expected, (*shape, 1)) or a.dtype != IMAGE_DTYPES[np.dtype(dtype)]:
+    if a_shape not in accepted or a.dtype != IMAGE_DTYPES[np.dtype(dtype)]:
         raise InvalidInput(f"{name}: expected {expected} {np.dtype(dtype)}, got {a_shape} {a.dtype.__name__}")
     return _flat(a, name, device)

@@ -16,10 +16,12 @@
    .mp4 (ffmpeg, H.264; odd sizes padded to even by the encoder's block size) or a .gif.
 
 Nothing half-written: the output folder and the video are checked before any work
-(:func:`vsynth._io.check_output_dir`, ``check_output_file``: at parse time on the command
-line); the frames are staged beside OUT_DIR and moved in at the end
-(:func:`vsynth._io.staged_outputs`), the video written to a temporary renamed at the end
-(:func:`vsynth._io.atomic_path`); any failure or interrupt removes them. Bad input (an
+(:func:`check_outputs`: OUT_DIR writable, none of this run's frame names a directory, no
+``frame_NNNN.png`` of an earlier, longer run in it — refused, not removed — and the video a
+writable file; OUT_DIR and the video also at parse time on the command line); the frames are
+staged beside OUT_DIR and moved in one by one at the end (:func:`vsynth._io.staged_outputs`),
+then the video, written to a temporary, is renamed (:func:`vsynth._io.atomic_path`); any
+failure or interrupt before the moves removes them all. Bad input (an
 unreadable image, images of different channels, correspondences outside the images, a flow
 of the wrong shape, an unwritable output) raises :class:`~vsynth.errors.InvalidInput`
 naming it; :mod:`vsynth.cliruntime` makes it one line and exit status 2. Images are read by
@@ -31,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import glob
 import os
+import re
 import sys
 
 import numpy as np
@@ -41,6 +44,7 @@ from .errors import DegenerateConfiguration, InvalidInput
 
 VIDEO_EXTENSIONS = (".mp4", ".gif")
 SET_METHODS = ("pln", "plnvp", "ppm")  # vsynth real's; without --method tried in this order
+FRAME_NAME = re.compile(r"frame_[0-9]+\.png")  # a frame of a run, this one's or an earlier one's
 
 
 def frame_times(t=None, frames: int | None = None) -> np.ndarray:
@@ -69,14 +73,30 @@ def read_image(path: str, name: str) -> np.ndarray:
     return read(path, name, grey=grey)
 
 
-def check_outputs(out_dir: str, video: str | None) -> None:
-    """OUT_DIR: a folder that exists or can be created, writable; the video: a writable .mp4
-    or .gif file. Creates nothing."""
-    check_output_dir(out_dir, "-o")
+def frame_names(count: int) -> list[str]:
+    """The names of ``count`` frames in OUT_DIR: ``frame_0000.png`` …"""
+    return [f"frame_{k:04d}.png" for k in range(count)]
+
+
+def check_outputs(out_dir: str, video: str | None, frames: int = 0) -> list[str]:
+    """OUT_DIR: a folder that exists or can be created, writable, where none of the names of
+    ``frames`` frames is a directory or special file, and holding no ``frame_NNNN.png`` this
+    run would not write (an earlier, longer run's: a mix of two runs); the video: a writable
+    .mp4 or .gif file. Creates nothing → the frame names."""
+    names = frame_names(frames)
+    check_output_dir(out_dir, "-o", names)
+    if os.path.isdir(out_dir):
+        stale = sorted(set(n for n in os.listdir(out_dir) if FRAME_NAME.fullmatch(n)) - set(names))
+        if stale:
+            raise InvalidInput(
+                f"-o: {out_dir} holds {len(stale)} frame(s) this run would not write ({stale[0]}"
+                f"{' …' if len(stale) > 1 else ''}: an earlier run's); remove them or choose another folder"
+            )
     if video is not None:
         if os.path.splitext(video)[1].lower() not in VIDEO_EXTENSIONS:
             raise InvalidInput(f"--video: expected a .mp4 or .gif file, got {video!r}")
         check_output_file(video, "--video")
+    return names
 
 
 def _set_image(set_dir: str, data, view: str) -> np.ndarray:
@@ -168,13 +188,14 @@ def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=
     conf_j = np.where(blank_border(image_j), 0.0, dense.conf_j).astype(np.float32)
     plan = RenderPlan(model, image_i, dense.mu_i, conf_i=conf_i, image_j=image_j, mu_j=dense.mu_j, conf_j=conf_j,
                       device=device)  # fmt: skip
-    names = [f"frame_{k:04d}.png" for k in range(len(times))]
-    with contextlib.ExitStack() as stack:
-        stage = stack.enter_context(staged_outputs(out_dir))  # moved into OUT_DIR at the end, removed on failure
+    names = check_outputs(out_dir, video, len(times))  # (again: run_render checked before the fit)
+    with contextlib.ExitStack() as stack:  # contexts close last in, first out:
+        video_path = stack.enter_context(atomic_path(video)) if video is not None else None  # renamed last,
+        stage = stack.enter_context(staged_outputs(out_dir))  # after the frames moved into OUT_DIR;
         writer = None
         if video is not None:
-            writer = _video_writer(stack.enter_context(atomic_path(video)), fps)
-            stack.callback(writer.close)  # (before the rename: contexts close last in, first out)
+            writer = _video_writer(video_path, fps)
+            stack.callback(writer.close)  # closed first; any failure removes the frames and the video
         for name, t in zip(names, tqdm(times, desc="vsynth render", unit="frame", disable=None if progress else True)):
             frame = plan.render(float(t)).numpy()  # (H, W[, C]) uint8, aliases the plan's output
             iio.imwrite(stage(name), frame, extension=".png")
@@ -189,7 +210,7 @@ def run_render(args) -> str:
     from .fields import dense_structure
 
     times = frame_times(None if args.t is None else check_values(args.t, "-t", MAX_TIMES), args.frames)
-    check_outputs(args.out, args.video)
+    check_outputs(args.out, args.video, len(times))
     if not (np.isfinite(args.fps) and args.fps > 0):
         raise InvalidInput(f"--fps: expected a positive number, got {args.fps!r}")
     if args.dense != "flow" and args.flow is not None:
@@ -247,6 +268,7 @@ __all__ = [
     "check_outputs",
     "fit_scene",
     "fit_set",
+    "frame_names",
     "frame_times",
     "read_image",
     "render_frames",
