@@ -94,7 +94,7 @@ def test_the_video_is_published_after_the_frames(scene, tmp_path, monkeypatch):
     monkeypatch.setattr(vsynth._io, "_publish", failing)
     video = tmp_path / "v.gif"
     flow = ("--dense", "flow", "--flow", scene[1]["flow"])
-    assert _render(scene, tmp_path / "frames", "--video", str(video), *flow) != 0  # an OSError: status 1
+    assert _render(scene, tmp_path / "frames", "--video", str(video), *flow) == 2  # an OSError: one line, status 2
     assert not video.exists() and not os.listdir(tmp_path / "frames")
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
 
