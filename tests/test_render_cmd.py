@@ -99,6 +99,19 @@ def test_the_video_is_published_after_the_frames(scene, tmp_path, monkeypatch):
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
 
 
+def test_a_huge_t_is_refused_before_the_matching(scene, tmp_path, capsys, monkeypatch):
+    import vsynth.fields
+
+    def no_matching(*args, **kwargs):
+        raise AssertionError("the dense matching ran")
+
+    monkeypatch.setattr(vsynth.fields, "dense_structure", no_matching)
+    assert _render(scene, tmp_path / "frames", times=("-t", "0", "1e300")) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"error: -t: M\^t or M\^\(t−1\) overflows at t = 1e\+300", err), err
+    assert not os.path.exists(tmp_path / "frames")
+
+
 def test_blank_border_rows_and_columns():
     a = np.full((6, 5, 3), 7, np.uint8)
     a[-2:] = 0  # two blank rows at the bottom (VGG Corridor's frame grabber)

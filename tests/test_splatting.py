@@ -11,7 +11,7 @@ from vsynth import InvalidInput, kernels
 from vsynth import splat_twins as twins
 from vsynth.groundtruth import corridor_pair
 from vsynth.motion import transfer_matrices
-from vsynth.splat import RenderPlan, render_view
+from vsynth.splat import RenderPlan, check_frame_times, render_view
 
 # ------------------------------------------------------------------ scenes
 
@@ -380,6 +380,11 @@ def test_bad_input(rng):
     plan = RenderPlan(M, image, mu, device="cpu")
     with pytest.raises(InvalidInput, match="t: expected one value"):
         plan.set_time([0.1, 0.2])
+    with pytest.raises(InvalidInput, match=r"^t: M\^t or M\^\(t−1\) overflows at t = 1e\+300"):
+        RenderPlan(np.diag([2.0, 2.0, 2.0, 1.0]), image, mu, device="cpu").set_time(1e300)  # 2^1e300
+    assert check_frame_times(M, [0.0, 1e300]).tolist() == [0.0, 1e300]  # M = I: every power is I
+    with pytest.raises(InvalidInput, match=r"^-t: M\^t or M\^\(t−1\) overflows at t = 1e\+300"):
+        check_frame_times(np.diag([2.0, 2.0, 2.0, 1.0]), [0.5, 1e300, 2.0], "-t")
     with pytest.raises(InvalidInput, match="t"):
         render_view(M, image, mu, [])
     with pytest.raises(InvalidInput, match="out: expected"):

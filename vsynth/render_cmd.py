@@ -208,6 +208,7 @@ def run_render(args) -> str:
     """``vsynth render`` on parsed arguments → the summary line (stdout); notes go to stderr."""
     from .cliargs import MAX_TIMES, check_values
     from .fields import dense_structure
+    from .splat import check_frame_times
 
     times = frame_times(None if args.t is None else check_values(args.t, "-t", MAX_TIMES), args.frames)
     check_outputs(args.out, args.video, len(times))
@@ -254,6 +255,7 @@ def run_render(args) -> str:
             refine=bool(args.refine),
             seed=args.seed,
         )  # fmt: skip  (vsynth synth's default: off)
+    check_frame_times(model, times, "-t")  # M^t of every t, before the matching
     dense = dense_structure(model, image_i, image_j, method=args.dense, flow=flow, device=args.device)
     paths = render_frames(model, image_i, image_j, dense, times, args.out, video=args.video, fps=args.fps,
                           device=args.device)  # fmt: skip

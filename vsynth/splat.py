@@ -62,6 +62,29 @@ def _motion_matrix(model) -> np.ndarray:
     return check_matrix(M, "model", (4, 4))
 
 
+def _frame_matrices(log: np.ndarray, d: np.ndarray, t: float, name: str = "t") -> np.ndarray:
+    """``[A | b]`` of M^t and M^(t−1) → (2, 3, 4); InvalidInput naming ``name`` if they overflow."""
+    try:
+        return powers_of_logarithm(log, d, np.array([t, t - 1.0]))[:, :3, :]
+    except InvalidInput:
+        raise InvalidInput(f"{name}: M^t or M^(t−1) overflows at t = {t:g} (too far beyond the two views)") from None
+
+
+def check_frame_times(model, times, name: str = "t") -> np.ndarray:
+    """The values of t as :meth:`RenderPlan.set_time` takes them — finite, M^t and M^(t−1)
+    finite for this model — checked before any work on the views → (K,) float64. Raises
+    InvalidInput naming ``name``, or NoPrincipalLogarithm."""
+    t = check_times(times, name)
+    log, d = balanced_logarithm(_motion_matrix(model))
+    try:
+        powers_of_logarithm(log, d, np.concatenate([t, t - 1.0]))  # all of them in one call
+    except InvalidInput:
+        for value in t:  # which one
+            _frame_matrices(log, d, float(value), name)
+        raise
+    return t
+
+
 class RenderPlan:
     """Everything a frame of the virtual view needs, allocated once.
 
@@ -213,7 +236,7 @@ class RenderPlan:
         if np.ndim(t) != 0:
             raise InvalidInput(f"t: expected one value for one frame, got shape {np.shape(t)}")
         t = float(check_times(t)[0])
-        mats = powers_of_logarithm(self._log, self._d, np.array([t, t - 1.0]))[:, :3, :]  # M^t, M^(t−1): [A | b]
+        mats = _frame_matrices(self._log, self._d, t)  # M^t, M^(t−1): [A | b]
         weights = [1.0, 0.0] if len(self._views) == 1 else [min(max(1.0 - t, 0.0), 1.0), min(max(t, 0.0), 1.0)]
         self._slot = (self._slot + 1) % len(self._host)
         if self._copied[self._slot] is not None:  # its previous copy must have read it
@@ -333,4 +356,4 @@ def render_view(
     return frames
 
 
-__all__ = ["RenderPlan", "Z_TOLERANCE", "render_view"]
+__all__ = ["RenderPlan", "Z_TOLERANCE", "check_frame_times", "render_view"]
