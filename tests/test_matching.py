@@ -351,6 +351,24 @@ def test_parameters_and_images_are_checked(scene):
         SweepParameters(p2=9000).checked()
     with pytest.raises(InvalidInput, match="band"):
         SweepParameters(band=10).checked()
+    for change, message in [
+        (dict(mu_range_i=(1.0, 0.5)), r"mu_range_i: expected None or finite \(lo, hi\) with lo < hi, got \(1.0, 0.5\)"),
+        (dict(mu_range_j=(0.0, np.inf)), "mu_range_j: expected None or finite"),
+        (dict(mu_range_j=(0.0,)), "mu_range_j: expected None or finite"),
+        (dict(margin=-0.1), r"margin: expected a finite number >= 0, got -0.1"),
+        (dict(margin=np.nan), "margin: expected a finite number"),
+        (dict(percentiles=(99.0, 1.0)), r"percentiles: expected \(lo, hi\) with 0 <= lo < hi <= 100"),
+        (dict(percentiles=(-1.0, 50.0)), "percentiles"),
+        (dict(percentiles=(1.0, 101.0)), "percentiles"),
+        (dict(max_pixels=0), "max_pixels: expected an integer >= 1, got 0"),
+        (dict(max_pixels=1e6), "max_pixels: expected an integer >= 1, got 1000000.0"),
+        (dict(levels=-1), "levels: expected an integer >= 0, got -1"),
+        (dict(levels=1.5), "levels: expected an integer >= 0, got 1.5"),
+        (dict(max_planes=512.0), "max_planes: expected an integer"),
+    ]:
+        with pytest.raises(InvalidInput, match=message):
+            SweepParameters(**change).checked()
+    assert SweepParameters(mu_range_i=(0.0, 0.5), levels=0, margin=0.0, percentiles=(0, 100)).checked()
     m = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, device=DEV)
     with pytest.raises(InvalidInput, match="image_j"):
         m.match(scene.image_i, scene.image_j[:-1])

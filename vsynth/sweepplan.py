@@ -71,9 +71,37 @@ class SweepParameters:
                 raise InvalidInput(f"{name}: expected a positive number, got {value!r}")
         if self.aggregation not in (None, "fronts", "scanlines"):
             raise InvalidInput(f"aggregation: expected 'fronts' or 'scanlines', got {self.aggregation!r}")
-        if self.max_planes < mk.BLOCK:
-            raise InvalidInput(f"max_planes: expected at least {mk.BLOCK}, got {self.max_planes}")
+        _integer("max_planes", self.max_planes, mk.BLOCK)
+        _integer("max_pixels", self.max_pixels, 1)
+        if self.levels is not None:
+            _integer("levels", self.levels, 0)  # (against the image sizes: the matcher)
+        if not (_is_real(self.margin) and np.isfinite(self.margin) and self.margin >= 0):
+            raise InvalidInput(f"margin: expected a finite number >= 0, got {self.margin!r}")
+        if not (_pair(self.percentiles) and 0 <= self.percentiles[0] < self.percentiles[1] <= 100):
+            raise InvalidInput(f"percentiles: expected (lo, hi) with 0 <= lo < hi <= 100, got {self.percentiles!r}")
+        for name in ("mu_range_i", "mu_range_j"):
+            value = getattr(self, name)
+            if value is not None and not (_pair(value) and value[0] < value[1]):
+                raise InvalidInput(f"{name}: expected None or finite (lo, hi) with lo < hi, got {value!r}")
         return self
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _pair(value) -> bool:
+    """Two finite real numbers."""
+    return (
+        isinstance(value, (tuple, list, np.ndarray))
+        and len(value) == 2
+        and all(_is_real(v) and np.isfinite(v) for v in value)
+    )
+
+
+def _integer(name: str, value, minimum: int) -> None:
+    if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= minimum):
+        raise InvalidInput(f"{name}: expected an integer >= {minimum}, got {value!r}")
 
 
 def sparse_structure_j(model) -> np.ndarray:
