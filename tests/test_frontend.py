@@ -9,7 +9,7 @@ import pytest
 import vsynth
 from vsynth import DegenerateConfiguration, InvalidInput
 from vsynth.confidence import UnreliableFit
-from vsynth.texscene import render_room
+from vsynth.texscene import POSES, render_room
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
 CORRIDOR = os.path.join(DATA, "oxford_corridor")
@@ -93,6 +93,19 @@ def test_bad_inputs_fail_with_one_reason(tmp_path):
         vsynth.from_images(r.image_i, blobs)
     with pytest.raises(InvalidInput, match="methods"):
         vsynth.from_images(r.image_i, r.image_j, methods=("ppm",))
+
+
+def test_render_room_refuses_bad_arguments():
+    inside = ((0.0, 0.0, 5.0), (0.0, 0.0, 8.0))  # the floor, walls and ceiling run behind this camera
+    for kwargs, message in [
+        (dict(objects=0), "objects: expected an integer >= 1, got 0"),
+        (dict(objects=2.5), "objects: expected an integer"),
+        (dict(poses=((0.0, 0.0, 0.0),)), r"poses: expected shape \(2, 2, 3\)"),
+        (dict(poses=(POSES[0], ((0.0, 0.0, 1.0), (0.0, 5.0, 1.0)))), "poses: camera j looks along the up axis"),
+        (dict(poses=(POSES[0], inside)), "poses: the .* crosses the plane of camera j; keep the cameras inside"),
+    ]:
+        with pytest.raises(InvalidInput, match=message):
+            render_room(size=(64, 48), focal=42.0, tile_px=8, **kwargs)
 
 
 def test_a_rotation_about_the_centre_has_no_epipolar_geometry():

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import check_integer, check_matrix
+from .errors import InvalidInput
 from .synthetic import Scene, camera_matrix, look_at
 
 #: The room: walls x = ±HALF_WIDTH, floor y = −HALF_HEIGHT, ceiling y = +HALF_HEIGHT, from
@@ -87,8 +89,9 @@ def _tile_texture(rng, n_u: int, n_v: int, tile_px: int) -> np.ndarray:
     return tex
 
 
-def _warp(img, labels, P, tex, origin, u, v, ext_u, ext_v, label):
-    """Composite one textured quad into img/labels (in place)."""
+def _warp(img, labels, P, tex, origin, u, v, ext_u, ext_v, label, camera: str = "camera"):
+    """Composite one textured quad into img/labels (in place); InvalidInput naming ``poses``
+    if the quad crosses the camera plane of ``camera``."""
     import cv2
 
     h, w = labels.shape
@@ -97,7 +100,8 @@ def _warp(img, labels, P, tex, origin, u, v, ext_u, ext_v, label):
     G = P @ np.column_stack([np.r_[u * ext_u / n_u, 0.0], np.r_[v * ext_v / n_v, 0.0], np.r_[origin, 1.0]])
     corners = np.array([[0, 0, 1], [n_u, 0, 1], [0, n_v, 1], [n_u, n_v, 1]], float) @ G.T
     if np.any(corners[:, 2] <= 0):
-        raise ValueError("a textured quad crosses the camera plane; keep the cameras inside the room")
+        what = FACES[label] if label < len(FACES) else f"floating square {label - 100}"
+        raise InvalidInput(f"poses: the {what} crosses the plane of {camera}; keep the cameras inside the room")
     corners = corners[:, :2] / corners[:, 2:]
     x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int) - 1, 0)
     x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 2, (w, h))
@@ -140,7 +144,16 @@ def render_room(*, size=(640, 480), focal: float = 420.0, seed: int = 0, objects
     seed : of the textures and floating squares. objects : floating squares.
     tile_px : texels per tile. poses : ((centre, target) of camera i, of camera j).
     room : False renders the floating squares alone, each turned at random (a scene of no
-    parallel planes and no common directions)."""
+    parallel planes and no common directions).
+
+    Raises InvalidInput for ``objects`` < 1 and for poses that are not (2, 2, 3), look
+    straight up or down (or at their own centre), or see a quad cross their camera plane."""
+    objects = check_integer(objects, "objects", low=1)
+    poses = check_matrix(poses, "poses", (2, 2, 3))
+    for k, (c, target) in enumerate(poses):
+        ahead = target - c
+        if np.linalg.norm(np.cross(ahead, (0.0, 1.0, 0.0))) <= 1e-9 * max(np.linalg.norm(ahead), 1.0):
+            raise InvalidInput(f"poses: camera {'ij'[k]} looks along the up axis (or at its own centre)")
     rng = np.random.default_rng(seed)
     w, h = size
     K = np.array([[focal, 0.0, w / 2], [0.0, focal, h / 2], [0.0, 0.0, 1.0]])
@@ -155,13 +168,13 @@ def render_room(*, size=(640, 480), focal: float = 420.0, seed: int = 0, objects
         quads.append((100 + k, c - u - v, u / np.linalg.norm(u), v / np.linalg.norm(v), 2 * np.linalg.norm(u),
                       2 * np.linalg.norm(v), tex))  # fmt: skip
     images, label_maps = [], []
-    for P in (P_i, P_j):
+    for camera, P in (("camera i", P_i), ("camera j", P_j)):
         img = np.full((h, w, 3), 90.0)
         labels = np.full((h, w), -1, dtype=np.int64)
         centre = -np.linalg.solve(P[:, :3], P[:, 3])
         far_first = sorted(quads, key=lambda q: -np.linalg.norm(q[1] + q[2] * q[4] / 2 + q[3] * q[5] / 2 - centre))
         for label, origin, u, v, eu, ev, tex in far_first:
-            _warp(img, labels, P, tex, origin, u, v, eu, ev, label)
+            _warp(img, labels, P, tex, origin, u, v, eu, ev, label, camera)
         images.append(np.clip(np.round(img), 0, 255).astype(np.uint8))
         label_maps.append(labels)
     points, plane = _visible_points(P_i, P_j, label_maps, size, floating, room)
