@@ -1,6 +1,6 @@
 """Issue 10's measured targets: whole-image synthesis against ground truth, on real views, and speed.
 
-``python docs/images_report.py [--write] [--set PATH]`` (about 2 minutes on the 2-core CPU)
+``python docs/images_report.py [--write] [--set PATH]`` (a few minutes on a 2-core CPU)
 
 Prints the table of ``docs/images.md`` (section "Measured targets") and, with ``--write``,
 puts it there (between the ``images_report`` markers) and writes the strip of frames

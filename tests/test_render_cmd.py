@@ -132,6 +132,8 @@ def _bad_cases(scene, tmp_path):
     small_i, small_j = tmp_path / "small_i.png", tmp_path / "small_j.png"
     iio.imwrite(small_i, pair.view_i.uint8()[:40, :50])
     iio.imwrite(small_j, pair.view_j.uint8()[:40, :50])
+    big_j = tmp_path / "big_j.png"  # view j in a larger frame: the correspondences still lie inside it
+    iio.imwrite(big_j, np.pad(pair.view_j.uint8(), ((0, 8), (0, 4), (0, 0))))
     wrong_flow = tmp_path / "flow.npy"
     np.save(wrong_flow, np.zeros((10, 10, 2), np.float32))
     a_file = tmp_path / "a_file"
@@ -142,6 +144,7 @@ def _bad_cases(scene, tmp_path):
         (["--images", p["i"], str(tmp_path / "missing.png")], "IMAGE_J: no such file"),
         (["--images", p["i"], str(grey)], "IMAGE_J: 1 channel"),
         (["--images", str(small_i), str(small_j)], "x_i: .* correspondences lie outside IMAGE_I .* disagree"),
+        (["--images", p["i"], str(big_j), "--dense", "dis"], "IMAGE_J: 100×80 pixels, IMAGE_I 96×72: --dense dis"),
         (
             ["--images", p["i"], p["j"], "--dense", "flow", "--flow", str(wrong_flow)],
             r"--flow: expected a flow of shape \(72, 96, 2\)",

@@ -227,15 +227,20 @@ def run_render(args) -> str:
             raise InvalidInput(f"--method: a VGG set takes one of {SET_METHODS}, got {args.method!r}")
         data = VGGSet(args.path)
         image_i, image_j = (_set_image(args.path, data, v) for v in args.views)
+        names = tuple(f"the image of view {v}" for v in args.views)
     else:
         if args.images is None or args.views is not None:
             raise InvalidInput(f"{args.path}: a scene file takes --images IMAGE_I IMAGE_J (not --views)")
         if args.planes is not None:
             raise InvalidInput("--planes: only for a VGG set folder")
-        image_i, image_j = (read_image(p, n) for p, n in zip(args.images, ("IMAGE_I", "IMAGE_J")))
+        names = ("IMAGE_I", "IMAGE_J")
+        image_i, image_j = (read_image(p, n) for p, n in zip(args.images, names))
     c_i, c_j = (1 if a.ndim == 2 else a.shape[2] for a in (image_i, image_j))
     if c_i != c_j:
-        raise InvalidInput(f"IMAGE_J: {c_j} channel(s), expected {c_i} like IMAGE_I")
+        raise InvalidInput(f"{names[1]}: {c_j} channel(s), expected {c_i} like {names[0]}")
+    if args.dense == "dis" and image_i.shape[:2] != image_j.shape[:2]:  # (before the fit, not after it)
+        (h_i, w_i), (h_j, w_j) = image_i.shape[:2], image_j.shape[:2]
+        raise InvalidInput(f"{names[1]}: {w_j}×{h_j} pixels, {names[0]} {w_i}×{h_i}: --dense dis needs one size")
     flow = None
     if args.dense == "flow":
         from .flowstructure import load_flow
