@@ -130,10 +130,10 @@ def epipolar_offsets(model, image_i, image_j) -> list[tuple[int, int, float, int
 
 def real(set_dir: str, write: bool) -> dict:
     from vsynth.datasets import VGGSet
-    from vsynth.render_cmd import _set_image, blank_border, fit_set
+    from vsynth.render_cmd import blank_border, fit_set, set_image
 
     data = VGGSet(set_dir)
-    image_i, image_j = _set_image(set_dir, data, "000"), _set_image(set_dir, data, "004")
+    image_i, image_j = set_image(data, "000"), set_image(data, "004")
     content = ~blank_border(image_j)  # 004's last two rows are blank (0): no image to compare with
     out = dict(identity=psnr8(image_i, image_j), models={}, blank=int((~content).sum()))
     for which in (None, "ppm"):
@@ -173,7 +173,7 @@ def speed(set_dir: str) -> dict:
     from bench.render_images import Clock, frame_bytes, scene, synthetic_model
     from vsynth.datasets import VGGSet
     from vsynth.matching import SweepMatcher
-    from vsynth.render_cmd import _set_image, fit_set
+    from vsynth.render_cmd import fit_set, set_image
 
     device = wp.get_device("cpu")
     rng = np.random.default_rng(0)
@@ -189,7 +189,7 @@ def speed(set_dir: str) -> dict:
     copy_s = statistics.median(clock.time(lambda k: copy(), 15))
     out = dict(frame_s=frame, bytes=nbytes, pixels=plan.pixels, copy_s=copy_s)
     data = VGGSet(set_dir)
-    image_i, image_j = _set_image(set_dir, data, "000"), _set_image(set_dir, data, "004")
+    image_i, image_j = set_image(data, "000"), set_image(data, "004")
     out["matching"] = []
     for which in (None, "ppm"):
         model, method, _ = fit_set(set_dir, "000", "004", method=which)

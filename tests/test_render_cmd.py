@@ -8,9 +8,10 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from vsynth import InvalidInput
 from vsynth.cli import main
 from vsynth.groundtruth import corridor_pair
-from vsynth.render_cmd import blank_border
+from vsynth.render_cmd import blank_border, set_image
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "oxford_corridor")
 SIZE = (96, 72)  # (W, H)
@@ -110,6 +111,24 @@ def test_a_huge_t_is_refused_before_the_matching(scene, tmp_path, capsys, monkey
     err = capsys.readouterr().err
     assert re.search(r"error: -t: M\^t or M\^\(t−1\) overflows at t = 1e\+300", err), err
     assert not os.path.exists(tmp_path / "frames")
+
+
+def test_a_set_whose_path_has_glob_characters(paper, tmp_path):
+    from conftest import write_vgg_set
+
+    from vsynth.datasets import VGGSet
+
+    folder = write_vgg_set(tmp_path / "set [1] *?", paper)
+    os.makedirs(os.path.join(folder, "images"))
+    image = np.arange(120, dtype=np.uint8).reshape(10, 12)
+    iio.imwrite(os.path.join(folder, "images", "s.001.png"), image)
+    data = VGGSet(folder)
+    assert data.image_path("001") == os.path.join(folder, "images", "s.001.png")
+    np.testing.assert_array_equal(set_image(data, "001"), image)  # (the glob was not escaped: "no image")
+    np.testing.assert_array_equal(data.image("001"), image)
+    assert data.image_path("000") is None and data.image("000") is None
+    with pytest.raises(InvalidInput, match=r"--views: the set has no image of view '000' in .*set \[1\] \*\?"):
+        set_image(data, "000")
 
 
 def test_blank_border_rows_and_columns():

@@ -203,13 +203,17 @@ class VGGSet:
         table = _read_numbers(path, self.path, (4, None), "segments u0 v0 u1 v1")
         return table[:, :4].reshape(-1, 2, 2)  # Model House adds two unexplained columns
 
+    def image_path(self, view) -> str | None:
+        """The image file of a view (``images/<prefix><view>.*``, the first by name), or None
+        where the set has none."""
+        pattern = f"{glob.escape(self.prefix)}{glob.escape(self.views[self.index(view)])}.*"
+        found = sorted(glob.glob(os.path.join(glob.escape(self.path), "images", pattern)))
+        return found[0] if found else None
+
     def image(self, view) -> np.ndarray | None:
         """The grey image of a view as a 2-D array, or None where the set has no images."""
-        pattern = f"{glob.escape(self.prefix)}{self.views[self.index(view)]}.*"
-        found = sorted(glob.glob(os.path.join(glob.escape(self.path), "images", pattern)))
-        if not found:
-            return None
-        return read_image(found[0], _rel(found[0], self.path), grey=True)
+        path = self.image_path(view)
+        return None if path is None else read_image(path, _rel(path, self.path), grey=True)
 
     def image_size(self, view) -> tuple[int, int]:
         """(width, height): of the image, or bounding the corners where there is none."""

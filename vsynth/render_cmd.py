@@ -31,7 +31,6 @@ naming it; :mod:`vsynth.cliruntime` makes it one line and exit status 2. Images 
 from __future__ import annotations
 
 import contextlib
-import glob
 import os
 import re
 import sys
@@ -99,11 +98,13 @@ def check_outputs(out_dir: str, video: str | None, frames: int = 0) -> list[str]
     return names
 
 
-def _set_image(set_dir: str, data, view: str) -> np.ndarray:
-    found = sorted(glob.glob(os.path.join(set_dir, "images", f"{data.prefix}{data.views[data.index(view)]}.*")))
-    if not found:
-        raise InvalidInput(f"--views: the set has no image of view {view!r} in {os.path.join(set_dir, 'images')}")
-    return read_image(found[0], f"image of view {view}")
+def set_image(data, view: str) -> np.ndarray:
+    """The image of a view of a :class:`vsynth.datasets.VGGSet` as :func:`read_image` reads it
+    (grey or RGB); InvalidInput naming ``--views`` where the set has none."""
+    path = data.image_path(view)
+    if path is None:
+        raise InvalidInput(f"--views: the set has no image of view {view!r} in {os.path.join(data.path, 'images')}")
+    return read_image(path, f"image of view {view}")
 
 
 def fit_set(set_dir: str, a: str, b: str, *, method=None, planes="3d", refine=True, seed=0):
@@ -226,7 +227,7 @@ def run_render(args) -> str:
         if args.method is not None and args.method not in SET_METHODS:
             raise InvalidInput(f"--method: a VGG set takes one of {SET_METHODS}, got {args.method!r}")
         data = VGGSet(args.path)
-        image_i, image_j = (_set_image(args.path, data, v) for v in args.views)
+        image_i, image_j = (set_image(data, v) for v in args.views)
         names = tuple(f"the image of view {v}" for v in args.views)
     else:
         if args.images is None or args.views is not None:
@@ -280,4 +281,5 @@ __all__ = [
     "read_image",
     "render_frames",
     "run_render",
+    "set_image",
 ]
