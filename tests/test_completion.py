@@ -9,9 +9,10 @@ from vsynth.kernels import completion as kc
 
 from vsynth import InvalidInput
 from vsynth import fill_twins as tw
-from vsynth.completion import CompletionParameters, complete_structure, fit_planes, transfer_rate
+from vsynth.completion import CompletionParameters, complete_structure, fit_planes
 from vsynth.matching import SweepMatcher
 from vsynth.planar_scene import planar_pair
+from vsynth.planefit import transfer_rate
 
 DEV = "cpu"
 

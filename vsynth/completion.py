@@ -54,7 +54,15 @@ from vsynth.kernels import completion as kc
 
 from .errors import InvalidInput
 from .images import check_image, grey
-from .planefit import fit_planes, merge_planes, nearest_plane, photometric_error, plane_regions, refine_planes
+from .planefit import (
+    fit_planes,
+    merge_planes,
+    nearest_plane,
+    photometric_error,
+    plane_regions,
+    refine_planes,
+    transfer_rate,
+)
 
 
 @dataclass(frozen=True)
@@ -102,13 +110,6 @@ class Completion:
     source: np.ndarray  # (H, W) uint8: 0 matched, 1 plane, 2 background side, 3 none
     planes: np.ndarray  # (P, 3) v of each plane, μ = vᵀ(u, v, 1)
     label: np.ndarray  # (H, W) int32 plane of each confident pixel, −1 none
-
-
-def transfer_rate(A, e, x: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """``|dx_b/dμ|`` px per unit μ at pixels x (N, 2) with μ (N,): ``|e₁₂ − x_b e₃| / w``."""
-    q = np.column_stack([x, np.ones(len(x))]) @ np.asarray(A).T + mu[:, None] * np.asarray(e)
-    xb = q[:, :2] / q[:, 2:]
-    return np.linalg.norm(np.asarray(e)[:2] - xb * e[2], axis=1) / np.abs(q[:, 2])
 
 
 def sparse_planes(model, view: int = 0) -> np.ndarray:
@@ -243,5 +244,4 @@ __all__ = [
     "edge_map",
     "fit_planes",
     "sparse_planes",
-    "transfer_rate",
 ]  # fmt: skip  (fit_planes: re-exported from vsynth.planefit)

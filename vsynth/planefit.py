@@ -32,6 +32,16 @@ import numpy as np
 from .images import grey
 
 
+def transfer_rate(A, e, x: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """``|dx_b/dμ|`` px per unit μ at pixels x (N, 2) with μ (N,): ``|e₁₂ − x_b e₃| / |w|``,
+    x_b = dehom(q), q = A x + μ e, w = q₃ (the host side; the kernels' is
+    ``kernels.completion.transfer_rate``)."""
+    e = np.asarray(e, np.float64)
+    q = np.column_stack([x, np.ones(len(x))]) @ np.asarray(A, np.float64).T + np.asarray(mu)[:, None] * e
+    xb = q[:, :2] / q[:, 2:]
+    return np.linalg.norm(e[:2] - xb * e[2], axis=1) / np.abs(q[:, 2])
+
+
 def _fit(X, mu, w):
     """Weighted least squares of μ = vᵀx (weights: px per unit μ, so residuals are in px)."""
     return np.linalg.lstsq(X * w[:, None], mu * w, rcond=None)[0]
@@ -210,9 +220,7 @@ def refine_planes(planes, label, image, other, A, e, params) -> np.ndarray:
         x = np.column_stack([cols[pick], rows[pick]]).astype(np.float64)
         refined, before, after = _photometric_fit(v, x, g_a, g_b, gx_b, gy_b, A, e, params.refine_iterations)
         X = np.column_stack([x, np.ones(len(x))])
-        q = X @ A.T + (X @ v)[:, None] * e
-        rate = np.linalg.norm(e[:2][None] - q[:, :2] / q[:, 2:] * e[2], axis=1) / np.abs(q[:, 2])
-        moved = float(np.median(np.abs(X @ (refined - v)) * rate))
+        moved = float(np.median(np.abs(X @ (refined - v)) * transfer_rate(A, e, x, X @ v)))
         if after < before and moved < params.label_threshold:
             out[k] = refined
     return out
@@ -266,4 +274,12 @@ def photometric_error(mu, image, other, A, e, window: int = 7) -> np.ndarray:
     return np.where(valid, total / np.maximum(count, 1), np.nan).astype(np.float32)
 
 
-__all__ = ["fit_planes", "merge_planes", "nearest_plane", "photometric_error", "plane_regions", "refine_planes"]
+__all__ = [
+    "fit_planes",
+    "merge_planes",
+    "nearest_plane",
+    "photometric_error",
+    "plane_regions",
+    "refine_planes",
+    "transfer_rate",
+]

@@ -16,6 +16,7 @@ import numpy as np
 from vsynth.kernels import matching as mk
 
 from .errors import DegenerateConfiguration, InvalidInput
+from .planefit import transfer_rate
 from .twins import relative_affine_structure
 
 #: The eight path directions (dr, dc); the first four are the 4-path set.
@@ -140,7 +141,7 @@ def candidate_step(A, e, lo: float, hi: float, width: int, height: int, max_step
         q = y + mu * np.asarray(e)
         front = q[:, 2] > 0
         xb = q[front, :2] / q[front, 2:]
-        r = np.linalg.norm(e[:2] - xb * e[2], axis=1) / q[front, 2]
+        r = transfer_rate(A, e, x[front, :2], np.full(int(front.sum()), mu))
         anywhere.append(r)
         if size_b is not None:
             wb, hb = size_b
