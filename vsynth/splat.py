@@ -38,6 +38,7 @@ with exact μ (``python -m bench.splat_quality``, 512×384):
 
 from __future__ import annotations
 
+import contextlib
 import os
 from concurrent.futures import ThreadPoolExecutor
 
@@ -269,7 +270,7 @@ class RenderPlan:
         if self.device.is_cpu:
             self._frame(flat)
         else:
-            with wp.ScopedStream(stream) if stream is not None else _Nothing():
+            with wp.ScopedStream(stream) if stream is not None else contextlib.nullcontext():
                 self._frame(flat)
         return self.output if out is None else out
 
@@ -325,14 +326,6 @@ class RenderPlan:
         """A gather over n pixels, split over the lanes' threads: inputs [*before, first, *after]."""
         ranges = self._split(n)
         self._parallel(lambda r: self._launch(kernel, r[1] - r[0], [*before, r[0], *after]), ranges)
-
-
-class _Nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def render_view(
