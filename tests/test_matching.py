@@ -344,6 +344,26 @@ def test_coarse_to_fine_agrees_with_the_full_sweep(scene, matched):
     assert np.mean(d[both] < 0.5) > 0.95
 
 
+def _allocated_bytes(matcher) -> int:
+    """Bytes of every Warp array the matcher's per-level buffers hold."""
+    total = 0
+    for sweep in matcher._sweeps.values():
+        for value in vars(sweep).values():
+            for a in value if isinstance(value, list) else [value]:
+                if isinstance(a, wp.array):
+                    total += a.size * wp.types.type_size_in_bytes(a.dtype)
+    return total
+
+
+def test_memory_bytes_counts_every_buffer_of_every_level(scene, matched):
+    m, res = matched
+    assert m.memory_bytes() == _allocated_bytes(m) == res.info["memory_bytes"]
+    fine = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, SweepParameters(levels=1), DEV)
+    fine.match(scene.image_i, scene.image_j)
+    assert len(fine._sweeps) == 4  # two views × two levels, all kept
+    assert fine.memory_bytes() == _allocated_bytes(fine)
+
+
 def test_parameters_and_images_are_checked(scene):
     with pytest.raises(InvalidInput, match="directions"):
         SweepParameters(directions=6).checked()

@@ -16,9 +16,10 @@ on a 2× pyramid: the full range at the coarsest level, then a band of ``band`` 
 around the upsampled result at each finer level (Δμ halves with the pixel size). A 4K pair
 thus costs about ``band`` candidates per full-resolution pixel instead of hundreds.
 
-Memory per pixel of the level (float32 unless said): cost volume and aggregated volume
-2 × 2 B × Dp (uint16), a block of 16 planes (2 B × 16), 9 padded-grid buffers (two of them float64), 6
-row-padded ones, 4 per-pixel ones ≈ 4·Dp + 116 B; see :meth:`SweepMatcher.memory_bytes`.
+Memory per pixel of a level and view (float32 unless said): cost volume and aggregated
+volume 2 × 2 B × Dp (uint16), a block of 16 planes (2 B × 16), 10 padded-grid buffers (two of
+them float64: 48 B), 6 row-padded ones (24 B), 3 per-pixel ones (12 B) ≈ 4·Dp + 116 B, every
+level kept allocated; see :meth:`SweepMatcher.memory_bytes`.
 
 Confidence of a pixel (float32 in [0, 1]): ``min(1, (1 − S₁/S₂)/distinct_full)`` (S₁ the
 aggregated cost of the winner, S₂ the best one more than two candidates away) times the
@@ -139,9 +140,12 @@ class SweepMatcher:
         self._sweeps = {}
 
     def memory_bytes(self) -> int:
-        """Device bytes of the largest level's buffers (both views)."""
-        return max(sum(_ViewSweep.memory_bytes(h, w, d, self.params.radius) for h, w, d in sizes)
-                   for _, sizes in self.plan)  # fmt: skip
+        """Device bytes of the matcher's buffers: both views, every level (each level's stay
+        allocated from the first match on, for the next); the images' grey copies and
+        pyramids, made per match, not counted."""
+        scanlines = self.params.aggregation == "scanlines"
+        return sum(_ViewSweep.memory_bytes(h, w, d, self.params.radius, scanlines)
+                   for _, sizes in self.plan for h, w, d in sizes)  # fmt: skip
 
     def _sweep(self, view: int, level: int, size) -> _ViewSweep:
         key = (view, level)

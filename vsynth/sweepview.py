@@ -43,10 +43,18 @@ class _ViewSweep:
         self.scratch = None  # scanline aggregation: L of each scanline, allocated on first use
 
     @staticmethod
-    def memory_bytes(height: int, width: int, planes: int, radius: int) -> int:
+    def memory_bytes(height: int, width: int, planes: int, radius: int, scanlines: bool = False) -> int:
+        """Device bytes of the buffers of ``__init__`` (and, ``scanlines``, of the scanline
+        aggregation's scratch): per pixel of the padded grid 8 float32 + 2 float64 (48 B), of
+        the row-padded grid 6 float32 (24 B) and the cost, aggregated and block volumes (uint16:
+        4·Dp + 32 B), per pixel 3 float32 (12 B); per line the fronts' L, m and jumps."""
         npad = (width + 2 * radius) * (height + 2 * radius)
         nrow = (width + 2 * radius) * height
-        return 4 * nrow * planes + 2 * mk.BLOCK * nrow + 4 * (11 * npad + 6 * nrow + 4 * width * height)
+        lines = max(height, width)
+        per_pixel = 4 * nrow * planes + 2 * mk.BLOCK * nrow + 48 * npad + 24 * nrow + 12 * width * height
+        per_line = (lines + 2) * planes * sum(wp.types.type_size_in_bytes(t) for t in mk.L_TYPES)
+        per_line += 2 * 8 * (lines + 2) + 8 * lines
+        return per_pixel + per_line + (4 * (height + width - 1) * planes if scanlines else 0)
 
     def run(self, grey_a, grey_b, size_b, A, e, prior, delta_mu: float, params: SweepParameters, timer) -> None:
         """Fill ``mu`` and ``conf`` (before the LR check) for view a against view b.
