@@ -9,7 +9,8 @@
   the median wall time of a whole match (both views, left–right check; on the CPU the two
   views run on two threads unless ``--threads 1``), then one profiled match whose stages are
   timed with a device synchronisation between them (so their sum exceeds the median a bit),
-  per view, and the device bytes of the largest level. A copy of the cost volume's bytes on
+  on one thread, summed over both views, and the device bytes of the matcher's buffers
+  (:meth:`vsynth.matching.SweepMatcher.memory_bytes`: both views, every level). A copy of the cost volume's bytes on
   the same device is timed in the same process as a reference (the machine is shared: quote
   ratios to it).
 """
