@@ -39,7 +39,8 @@ class SweepParameters:
     distinct_full: float = 0.15  # distinctiveness 1 − S₁/S₂ given full confidence
     max_step: float = 1.0  # px between consecutive candidates in the other view
     max_planes: int = 1024  # candidates per pixel beyond which the sweep goes coarse-to-fine (256 cost 7 dB at
-    # t = 0.5 on the ray-cast corridor at 7.4°: its 832 candidates went to a 128 × 96 level; docs/images.md)
+    # t = 0.5 on the ray-cast corridor at 7.4°: its 832 candidates went to a 128 × 96 level; measured when
+    # commit 0db1c46 raised it from 256)
     max_pixels: int = 1_100_000  # pixels of the full sweep's level: larger images go coarse-to-fine (4K: 2 levels)
     band: int = 16  # candidates per pixel at the finer levels (a multiple of 16)
     levels: int | None = None  # pyramid levels above the full resolution (default: from max_planes)
