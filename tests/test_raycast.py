@@ -3,8 +3,11 @@ the camera path, exact correspondences and μ fields (vsynth.raycast, scenes, gr
 
 import numpy as np
 import pytest
+import warp as wp
+from vsynth.kernels import textures as tk
 
 from vsynth import InvalidInput
+from vsynth import texture_twins as tt
 from vsynth.conventions import dehomogenize, homogeneous
 from vsynth.groundtruth import (
     TexturedPair,
@@ -73,6 +76,46 @@ def test_kernels_match_the_float64_twin(seed):
     g = ok[:n_grid] & (face[:n_grid] >= 0)
     np.testing.assert_allclose(view.depth.ravel()[g], depth[:n_grid][g], rtol=1e-7)  # float32 storage
     np.testing.assert_allclose(view.points.reshape(-1, 3)[g], points[:n_grid][g], rtol=0, atol=1e-12)
+
+
+@wp.kernel
+def _edge_filter(x: wp.array(dtype=float), period: wp.array(dtype=float), width: wp.array(dtype=float),
+                 w: wp.array(dtype=float), psi: wp.array(dtype=float), pulse: wp.array(dtype=float),
+                 weight: wp.array(dtype=float)):  # fmt: skip
+    i = wp.tid()
+    psi[i] = tk.pulse_second_integral(x[i], period[i], width[i])
+    pulse[i] = tk.filtered_pulse(x[i], period[i], width[i], w[i])
+    weight[i] = tk.octave_weight(1.0 / period[i], w[i])
+
+
+def test_texture_edge_filter_matches_the_float64_twin():
+    """The edge filter that decides the textures' mortar, checker and grout (kernels/textures.py)
+    against vsynth.texture_twins, on random pulse trains and footprints from 1 % of the period
+    (edges sharp) to a whole period (faded to the mean)."""
+    rng = np.random.default_rng(11)
+    n = 20_000
+    period = rng.uniform(0.05, 2.0, n)
+    width = period * rng.uniform(0.05, 0.95, n)
+    x = rng.uniform(-5.0, 5.0, n)
+    w = period * 10.0 ** rng.uniform(-2.0, 0.0, n)
+    inputs = [wp.array(a.astype(np.float32), device="cpu") for a in (x, period, width, w)]
+    outputs = [wp.empty(n, dtype=float, device="cpu") for _ in range(3)]
+    wp.launch(_edge_filter, dim=n, inputs=inputs, outputs=outputs, device="cpu")
+    psi, pulse, weight = (o.numpy() for o in outputs)
+    x, period, width, w = (a.numpy().astype(np.float64) for a in inputs)  # the kernel's inputs, exactly
+    np.testing.assert_allclose(psi, tt.pulse_second_integral(x, period, width), rtol=2e-5, atol=1e-6)
+    twin = tt.filtered_pulse(x, period, width, w)
+    np.testing.assert_allclose(pulse, twin, atol=2e-3)  # float32 second differences over h >= 1.5 % of the period
+    np.testing.assert_allclose(weight, tt.octave_weight(1.0 / period, w), atol=1e-6)
+    # the twin's values: sharp (weight 1) well inside a pulse → 1, well outside → 0; faded → the mean
+    x0 = x - np.floor(x / period) * period
+    h = tt.EDGE * w
+    sharp = w / period < tt.BAND_PASS
+    np.testing.assert_allclose(twin[sharp & (x0 > h) & (x0 < width - h)], 1.0, atol=1e-9)
+    np.testing.assert_allclose(twin[sharp & (x0 > width + h) & (x0 < period - h)], 0.0, atol=1e-9)
+    gone = w / period >= tt.BAND_STOP
+    np.testing.assert_allclose(twin[gone], (width / period)[gone])
+    assert sharp.sum() > 1000 and gone.sum() > 1000
 
 
 def test_corner_kernel_matches_the_twin():
