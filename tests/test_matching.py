@@ -344,6 +344,26 @@ def test_coarse_to_fine_agrees_with_the_full_sweep(scene, matched):
     assert np.mean(d[both] < 0.5) > 0.95
 
 
+def _allocated_bytes(matcher) -> int:
+    """Bytes of every Warp array the matcher's per-level buffers hold."""
+    total = 0
+    for sweep in matcher._sweeps.values():
+        for value in vars(sweep).values():
+            for a in value if isinstance(value, list) else [value]:
+                if isinstance(a, wp.array):
+                    total += a.size * wp.types.type_size_in_bytes(a.dtype)
+    return total
+
+
+def test_memory_bytes_counts_every_buffer_of_every_level(scene, matched):
+    m, res = matched
+    assert m.memory_bytes() == _allocated_bytes(m) == res.info["memory_bytes"]
+    fine = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, SweepParameters(levels=1), DEV)
+    fine.match(scene.image_i, scene.image_j)
+    assert len(fine._sweeps) == 4  # two views × two levels, all kept
+    assert fine.memory_bytes() == _allocated_bytes(fine)
+
+
 def test_parameters_and_images_are_checked(scene):
     with pytest.raises(InvalidInput, match="directions"):
         SweepParameters(directions=6).checked()
@@ -351,6 +371,24 @@ def test_parameters_and_images_are_checked(scene):
         SweepParameters(p2=9000).checked()
     with pytest.raises(InvalidInput, match="band"):
         SweepParameters(band=10).checked()
+    for change, message in [
+        (dict(mu_range_i=(1.0, 0.5)), r"mu_range_i: expected None or finite \(lo, hi\) with lo < hi, got \(1.0, 0.5\)"),
+        (dict(mu_range_j=(0.0, np.inf)), "mu_range_j: expected None or finite"),
+        (dict(mu_range_j=(0.0,)), "mu_range_j: expected None or finite"),
+        (dict(margin=-0.1), r"margin: expected a finite number >= 0, got -0.1"),
+        (dict(margin=np.nan), "margin: expected a finite number"),
+        (dict(percentiles=(99.0, 1.0)), r"percentiles: expected \(lo, hi\) with 0 <= lo < hi <= 100"),
+        (dict(percentiles=(-1.0, 50.0)), "percentiles"),
+        (dict(percentiles=(1.0, 101.0)), "percentiles"),
+        (dict(max_pixels=0), "max_pixels: expected an integer >= 1, got 0"),
+        (dict(max_pixels=1e6), "max_pixels: expected an integer >= 1, got 1000000.0"),
+        (dict(levels=-1), "levels: expected an integer >= 0, got -1"),
+        (dict(levels=1.5), "levels: expected an integer >= 0, got 1.5"),
+        (dict(max_planes=512.0), "max_planes: expected an integer"),
+    ]:
+        with pytest.raises(InvalidInput, match=message):
+            SweepParameters(**change).checked()
+    assert SweepParameters(mu_range_i=(0.0, 0.5), levels=0, margin=0.0, percentiles=(0, 100)).checked()
     m = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, device=DEV)
     with pytest.raises(InvalidInput, match="image_j"):
         m.match(scene.image_i, scene.image_j[:-1])
@@ -358,3 +396,8 @@ def test_parameters_and_images_are_checked(scene):
     bad[3, 4] = np.nan
     with pytest.raises(InvalidInput, match="NaN"):
         m.match(bad, scene.image_j)
+    signed = scene.image_i.astype(np.float32) * 2 - 1  # [-1, 1]: its negative greys read as "outside view b"
+    with pytest.raises(InvalidInput, match=r"image_i: expected float pixels in \[0, 1\], got values in \[-"):
+        m.match(signed, scene.image_j)
+    with pytest.raises(InvalidInput, match=r"image_j: expected float pixels in \[0, 1\], got values in \[0.1, 1.9\]"):
+        m.match(scene.image_i, scene.image_j.astype(np.float32) * 2)

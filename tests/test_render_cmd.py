@@ -8,9 +8,10 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from vsynth import InvalidInput
 from vsynth.cli import main
 from vsynth.groundtruth import corridor_pair
-from vsynth.render_cmd import blank_border
+from vsynth.render_cmd import blank_border, set_image
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "oxford_corridor")
 SIZE = (96, 72)  # (W, H)
@@ -64,6 +65,72 @@ def test_frames_evenly_spaced_into_an_existing_folder(scene, tmp_path):
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
 
 
+def test_out_dir_problems_are_found_before_any_frame_is_written(scene, tmp_path, capsys):
+    out = tmp_path / "frames"
+    out.mkdir()
+    (out / "frame_0000.png").write_bytes(b"an earlier run's")
+    (out / "frame_0001.png").mkdir()  # found before the fit, not after frame_0000.png was replaced
+    assert _render(scene, out) == 2
+    assert re.search(r"error: -o: .*frame_0001.png exists and is not a regular file", capsys.readouterr().err)
+    assert (out / "frame_0000.png").read_bytes() == b"an earlier run's"
+    (out / "frame_0001.png").rmdir()
+    (out / "frame_0003.png").write_bytes(b"an earlier run's")  # three frames now: a mix of two runs
+    assert _render(scene, out) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"error: -o: .* holds 1 frame\(s\) this run would not write \(frame_0003.png", err), err
+    assert sorted(os.listdir(out)) == ["frame_0000.png", "frame_0003.png"]
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
+
+
+def test_the_video_is_published_after_the_frames(scene, tmp_path, monkeypatch):
+    import vsynth._io
+
+    publish = vsynth._io._publish
+
+    def failing(tmp, path):
+        if path.endswith("frame_0000.png"):
+            raise OSError(28, "No space left on device")
+        publish(tmp, path)
+
+    monkeypatch.setattr(vsynth._io, "_publish", failing)
+    video = tmp_path / "v.gif"
+    flow = ("--dense", "flow", "--flow", scene[1]["flow"])
+    assert _render(scene, tmp_path / "frames", "--video", str(video), *flow) == 2  # an OSError: one line, status 2
+    assert not video.exists() and not os.listdir(tmp_path / "frames")
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
+
+
+def test_a_huge_t_is_refused_before_the_matching(scene, tmp_path, capsys, monkeypatch):
+    import vsynth.fields
+
+    def no_matching(*args, **kwargs):
+        raise AssertionError("the dense matching ran")
+
+    monkeypatch.setattr(vsynth.fields, "dense_structure", no_matching)
+    assert _render(scene, tmp_path / "frames", times=("-t", "0", "1e300")) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"error: -t: M\^t or M\^\(t−1\) overflows at t = 1e\+300", err), err
+    assert not os.path.exists(tmp_path / "frames")
+
+
+def test_a_set_whose_path_has_glob_characters(paper, tmp_path):
+    from conftest import write_vgg_set
+
+    from vsynth.datasets import VGGSet
+
+    folder = write_vgg_set(tmp_path / "set [1] *?", paper)
+    os.makedirs(os.path.join(folder, "images"))
+    image = np.arange(120, dtype=np.uint8).reshape(10, 12)
+    iio.imwrite(os.path.join(folder, "images", "s.001.png"), image)
+    data = VGGSet(folder)
+    assert data.image_path("001") == os.path.join(folder, "images", "s.001.png")
+    np.testing.assert_array_equal(set_image(data, "001"), image)  # (the glob was not escaped: "no image")
+    np.testing.assert_array_equal(data.image("001"), image)
+    assert data.image_path("000") is None and data.image("000") is None
+    with pytest.raises(InvalidInput, match=r"--views: the set has no image of view '000' in .*set \[1\] \*\?"):
+        set_image(data, "000")
+
+
 def test_blank_border_rows_and_columns():
     a = np.full((6, 5, 3), 7, np.uint8)
     a[-2:] = 0  # two blank rows at the bottom (VGG Corridor's frame grabber)
@@ -84,6 +151,8 @@ def _bad_cases(scene, tmp_path):
     small_i, small_j = tmp_path / "small_i.png", tmp_path / "small_j.png"
     iio.imwrite(small_i, pair.view_i.uint8()[:40, :50])
     iio.imwrite(small_j, pair.view_j.uint8()[:40, :50])
+    big_j = tmp_path / "big_j.png"  # view j in a larger frame: the correspondences still lie inside it
+    iio.imwrite(big_j, np.pad(pair.view_j.uint8(), ((0, 8), (0, 4), (0, 0))))
     wrong_flow = tmp_path / "flow.npy"
     np.save(wrong_flow, np.zeros((10, 10, 2), np.float32))
     a_file = tmp_path / "a_file"
@@ -94,6 +163,7 @@ def _bad_cases(scene, tmp_path):
         (["--images", p["i"], str(tmp_path / "missing.png")], "IMAGE_J: no such file"),
         (["--images", p["i"], str(grey)], "IMAGE_J: 1 channel"),
         (["--images", str(small_i), str(small_j)], "x_i: .* correspondences lie outside IMAGE_I .* disagree"),
+        (["--images", p["i"], str(big_j), "--dense", "dis"], "IMAGE_J: 100×80 pixels, IMAGE_I 96×72: --dense dis"),
         (
             ["--images", p["i"], p["j"], "--dense", "flow", "--flow", str(wrong_flow)],
             r"--flow: expected a flow of shape \(72, 96, 2\)",

@@ -16,10 +16,12 @@
    .mp4 (ffmpeg, H.264; odd sizes padded to even by the encoder's block size) or a .gif.
 
 Nothing half-written: the output folder and the video are checked before any work
-(:func:`vsynth._io.check_output_dir`, ``check_output_file``: at parse time on the command
-line); the frames are staged beside OUT_DIR and moved in at the end
-(:func:`vsynth._io.staged_outputs`), the video written to a temporary renamed at the end
-(:func:`vsynth._io.atomic_path`); any failure or interrupt removes them. Bad input (an
+(:func:`check_outputs`: OUT_DIR writable, none of this run's frame names a directory, no
+``frame_NNNN.png`` of an earlier, longer run in it — refused, not removed — and the video a
+writable file; OUT_DIR and the video also at parse time on the command line); the frames are
+staged beside OUT_DIR and moved in one by one at the end (:func:`vsynth._io.staged_outputs`),
+then the video, written to a temporary, is renamed (:func:`vsynth._io.atomic_path`); any
+failure or interrupt before the moves removes them all. Bad input (an
 unreadable image, images of different channels, correspondences outside the images, a flow
 of the wrong shape, an unwritable output) raises :class:`~vsynth.errors.InvalidInput`
 naming it; :mod:`vsynth.cliruntime` makes it one line and exit status 2. Images are read by
@@ -29,8 +31,8 @@ naming it; :mod:`vsynth.cliruntime` makes it one line and exit status 2. Images 
 from __future__ import annotations
 
 import contextlib
-import glob
 import os
+import re
 import sys
 
 import numpy as np
@@ -41,6 +43,7 @@ from .errors import DegenerateConfiguration, InvalidInput
 
 VIDEO_EXTENSIONS = (".mp4", ".gif")
 SET_METHODS = ("pln", "plnvp", "ppm")  # vsynth real's; without --method tried in this order
+FRAME_NAME = re.compile(r"frame_[0-9]+\.png")  # a frame of a run, this one's or an earlier one's
 
 
 def frame_times(t=None, frames: int | None = None) -> np.ndarray:
@@ -69,21 +72,39 @@ def read_image(path: str, name: str) -> np.ndarray:
     return read(path, name, grey=grey)
 
 
-def check_outputs(out_dir: str, video: str | None) -> None:
-    """OUT_DIR: a folder that exists or can be created, writable; the video: a writable .mp4
-    or .gif file. Creates nothing."""
-    check_output_dir(out_dir, "-o")
+def frame_names(count: int) -> list[str]:
+    """The names of ``count`` frames in OUT_DIR: ``frame_0000.png`` …"""
+    return [f"frame_{k:04d}.png" for k in range(count)]
+
+
+def check_outputs(out_dir: str, video: str | None, frames: int = 0) -> list[str]:
+    """OUT_DIR: a folder that exists or can be created, writable, where none of the names of
+    ``frames`` frames is a directory or special file, and holding no ``frame_NNNN.png`` this
+    run would not write (an earlier, longer run's: a mix of two runs); the video: a writable
+    .mp4 or .gif file. Creates nothing → the frame names."""
+    names = frame_names(frames)
+    check_output_dir(out_dir, "-o", names)
+    if os.path.isdir(out_dir):
+        stale = sorted(set(n for n in os.listdir(out_dir) if FRAME_NAME.fullmatch(n)) - set(names))
+        if stale:
+            raise InvalidInput(
+                f"-o: {out_dir} holds {len(stale)} frame(s) this run would not write ({stale[0]}"
+                f"{' …' if len(stale) > 1 else ''}: an earlier run's); remove them or choose another folder"
+            )
     if video is not None:
         if os.path.splitext(video)[1].lower() not in VIDEO_EXTENSIONS:
             raise InvalidInput(f"--video: expected a .mp4 or .gif file, got {video!r}")
         check_output_file(video, "--video")
+    return names
 
 
-def _set_image(set_dir: str, data, view: str) -> np.ndarray:
-    found = sorted(glob.glob(os.path.join(set_dir, "images", f"{data.prefix}{data.views[data.index(view)]}.*")))
-    if not found:
-        raise InvalidInput(f"--views: the set has no image of view {view!r} in {os.path.join(set_dir, 'images')}")
-    return read_image(found[0], f"image of view {view}")
+def set_image(data, view: str) -> np.ndarray:
+    """The image of a view of a :class:`vsynth.datasets.VGGSet` as :func:`read_image` reads it
+    (grey or RGB); InvalidInput naming ``--views`` where the set has none."""
+    path = data.image_path(view)
+    if path is None:
+        raise InvalidInput(f"--views: the set has no image of view {view!r} in {os.path.join(data.path, 'images')}")
+    return read_image(path, f"image of view {view}")
 
 
 def fit_set(set_dir: str, a: str, b: str, *, method=None, planes="3d", refine=True, seed=0):
@@ -168,13 +189,14 @@ def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=
     conf_j = np.where(blank_border(image_j), 0.0, dense.conf_j).astype(np.float32)
     plan = RenderPlan(model, image_i, dense.mu_i, conf_i=conf_i, image_j=image_j, mu_j=dense.mu_j, conf_j=conf_j,
                       device=device)  # fmt: skip
-    names = [f"frame_{k:04d}.png" for k in range(len(times))]
-    with contextlib.ExitStack() as stack:
-        stage = stack.enter_context(staged_outputs(out_dir))  # moved into OUT_DIR at the end, removed on failure
+    names = check_outputs(out_dir, video, len(times))  # (again: run_render checked before the fit)
+    with contextlib.ExitStack() as stack:  # contexts close last in, first out:
+        video_path = stack.enter_context(atomic_path(video)) if video is not None else None  # renamed last,
+        stage = stack.enter_context(staged_outputs(out_dir))  # after the frames moved into OUT_DIR;
         writer = None
         if video is not None:
-            writer = _video_writer(stack.enter_context(atomic_path(video)), fps)
-            stack.callback(writer.close)  # (before the rename: contexts close last in, first out)
+            writer = _video_writer(video_path, fps)
+            stack.callback(writer.close)  # closed first; any failure removes the frames and the video
         for name, t in zip(names, tqdm(times, desc="vsynth render", unit="frame", disable=None if progress else True)):
             frame = plan.render(float(t)).numpy()  # (H, W[, C]) uint8, aliases the plan's output
             iio.imwrite(stage(name), frame, extension=".png")
@@ -187,9 +209,10 @@ def run_render(args) -> str:
     """``vsynth render`` on parsed arguments → the summary line (stdout); notes go to stderr."""
     from .cliargs import MAX_TIMES, check_values
     from .fields import dense_structure
+    from .splat import check_frame_times
 
     times = frame_times(None if args.t is None else check_values(args.t, "-t", MAX_TIMES), args.frames)
-    check_outputs(args.out, args.video)
+    check_outputs(args.out, args.video, len(times))
     if not (np.isfinite(args.fps) and args.fps > 0):
         raise InvalidInput(f"--fps: expected a positive number, got {args.fps!r}")
     if args.dense != "flow" and args.flow is not None:
@@ -204,16 +227,21 @@ def run_render(args) -> str:
         if args.method is not None and args.method not in SET_METHODS:
             raise InvalidInput(f"--method: a VGG set takes one of {SET_METHODS}, got {args.method!r}")
         data = VGGSet(args.path)
-        image_i, image_j = (_set_image(args.path, data, v) for v in args.views)
+        image_i, image_j = (set_image(data, v) for v in args.views)
+        names = tuple(f"the image of view {v}" for v in args.views)
     else:
         if args.images is None or args.views is not None:
             raise InvalidInput(f"{args.path}: a scene file takes --images IMAGE_I IMAGE_J (not --views)")
         if args.planes is not None:
             raise InvalidInput("--planes: only for a VGG set folder")
-        image_i, image_j = (read_image(p, n) for p, n in zip(args.images, ("IMAGE_I", "IMAGE_J")))
+        names = ("IMAGE_I", "IMAGE_J")
+        image_i, image_j = (read_image(p, n) for p, n in zip(args.images, names))
     c_i, c_j = (1 if a.ndim == 2 else a.shape[2] for a in (image_i, image_j))
     if c_i != c_j:
-        raise InvalidInput(f"IMAGE_J: {c_j} channel(s), expected {c_i} like IMAGE_I")
+        raise InvalidInput(f"{names[1]}: {c_j} channel(s), expected {c_i} like {names[0]}")
+    if args.dense == "dis" and image_i.shape[:2] != image_j.shape[:2]:  # (before the fit, not after it)
+        (h_i, w_i), (h_j, w_j) = image_i.shape[:2], image_j.shape[:2]
+        raise InvalidInput(f"{names[1]}: {w_j}×{h_j} pixels, {names[0]} {w_i}×{h_i}: --dense dis needs one size")
     flow = None
     if args.dense == "flow":
         from .flowstructure import load_flow
@@ -233,6 +261,7 @@ def run_render(args) -> str:
             refine=bool(args.refine),
             seed=args.seed,
         )  # fmt: skip  (vsynth synth's default: off)
+    check_frame_times(model, times, "-t")  # M^t of every t, before the matching
     dense = dense_structure(model, image_i, image_j, method=args.dense, flow=flow, device=args.device)
     paths = render_frames(model, image_i, image_j, dense, times, args.out, video=args.video, fps=args.fps,
                           device=args.device)  # fmt: skip
@@ -247,8 +276,10 @@ __all__ = [
     "check_outputs",
     "fit_scene",
     "fit_set",
+    "frame_names",
     "frame_times",
     "read_image",
     "render_frames",
     "run_render",
+    "set_image",
 ]

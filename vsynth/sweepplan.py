@@ -16,6 +16,7 @@ import numpy as np
 from vsynth.kernels import matching as mk
 
 from .errors import DegenerateConfiguration, InvalidInput
+from .planefit import transfer_rate
 from .twins import relative_affine_structure
 
 #: The eight path directions (dr, dc); the first four are the 4-path set.
@@ -38,7 +39,8 @@ class SweepParameters:
     distinct_full: float = 0.15  # distinctiveness 1 − S₁/S₂ given full confidence
     max_step: float = 1.0  # px between consecutive candidates in the other view
     max_planes: int = 1024  # candidates per pixel beyond which the sweep goes coarse-to-fine (256 cost 7 dB at
-    # t = 0.5 on the ray-cast corridor at 7.4°: its 832 candidates went to a 128 × 96 level; docs/images.md)
+    # t = 0.5 on the ray-cast corridor at 7.4°: its 832 candidates went to a 128 × 96 level; measured when
+    # commit 0db1c46 raised it from 256)
     max_pixels: int = 1_100_000  # pixels of the full sweep's level: larger images go coarse-to-fine (4K: 2 levels)
     band: int = 16  # candidates per pixel at the finer levels (a multiple of 16)
     levels: int | None = None  # pyramid levels above the full resolution (default: from max_planes)
@@ -71,9 +73,37 @@ class SweepParameters:
                 raise InvalidInput(f"{name}: expected a positive number, got {value!r}")
         if self.aggregation not in (None, "fronts", "scanlines"):
             raise InvalidInput(f"aggregation: expected 'fronts' or 'scanlines', got {self.aggregation!r}")
-        if self.max_planes < mk.BLOCK:
-            raise InvalidInput(f"max_planes: expected at least {mk.BLOCK}, got {self.max_planes}")
+        _integer("max_planes", self.max_planes, mk.BLOCK)
+        _integer("max_pixels", self.max_pixels, 1)
+        if self.levels is not None:
+            _integer("levels", self.levels, 0)  # (against the image sizes: the matcher)
+        if not (_is_real(self.margin) and np.isfinite(self.margin) and self.margin >= 0):
+            raise InvalidInput(f"margin: expected a finite number >= 0, got {self.margin!r}")
+        if not (_pair(self.percentiles) and 0 <= self.percentiles[0] < self.percentiles[1] <= 100):
+            raise InvalidInput(f"percentiles: expected (lo, hi) with 0 <= lo < hi <= 100, got {self.percentiles!r}")
+        for name in ("mu_range_i", "mu_range_j"):
+            value = getattr(self, name)
+            if value is not None and not (_pair(value) and value[0] < value[1]):
+                raise InvalidInput(f"{name}: expected None or finite (lo, hi) with lo < hi, got {value!r}")
         return self
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _pair(value) -> bool:
+    """Two finite real numbers."""
+    return (
+        isinstance(value, (tuple, list, np.ndarray))
+        and len(value) == 2
+        and all(_is_real(v) and np.isfinite(v) for v in value)
+    )
+
+
+def _integer(name: str, value, minimum: int) -> None:
+    if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= minimum):
+        raise InvalidInput(f"{name}: expected an integer >= {minimum}, got {value!r}")
 
 
 def sparse_structure_j(model) -> np.ndarray:
@@ -112,7 +142,7 @@ def candidate_step(A, e, lo: float, hi: float, width: int, height: int, max_step
         q = y + mu * np.asarray(e)
         front = q[:, 2] > 0
         xb = q[front, :2] / q[front, 2:]
-        r = np.linalg.norm(e[:2] - xb * e[2], axis=1) / q[front, 2]
+        r = transfer_rate(A, e, x[front, :2], np.full(int(front.sum()), mu))
         anywhere.append(r)
         if size_b is not None:
             wb, hb = size_b
