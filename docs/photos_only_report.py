@@ -97,7 +97,7 @@ def vgg_rows(data: str) -> list[dict]:
             if fit is not None and (name, a, b) == ("oxford_corridor", "000", "004"):
                 from vsynth.fitreport import write_report
 
-                write_report(os.path.join(HERE, "photos-only", "corridor_000-004"), *images, cues, fit=fit,
+                write_report(os.path.join(HERE, "photos-only", "corridor_000-004"), *images, cues,
                              command="vsynth fit bt.000.pgm bt.004.pgm -o scene.npz --report corridor_000-004", dpi=72)  # fmt: skip
     return rows
 

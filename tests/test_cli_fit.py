@@ -33,6 +33,7 @@ def test_fit_then_synth_reproduces_the_fit(photos, tmp_path, capsys):
     assert (report / "cues.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = (report / "report.md").read_text()
     assert "## Sources of A∞ tried" in text and "**kept**" in text and "## Where the time went" in text
+    assert f"Command: `vsynth fit {img_i} {img_j} -o {scene} --report {report} --quiet`" in text  # main's argv
     with np.load(scene) as s:
         assert str(s["method"]) in ("pln", "plnvp", "vp3") and bool(s["refine"]) and bool(s["cue_accepted"])
         assert s["x_i"].shape == s["x_j"].shape and s["plane"].shape == (len(s["x_i"]),)
@@ -55,6 +56,23 @@ def test_fit_then_synth_reproduces_the_fit(photos, tmp_path, capsys):
         assert np.sqrt(np.mean(err**2)) < 0.1  # measured 0.045 px (a JPEG image j: 0.05)
         assert np.all(o["mu"] > 0)  # every point in front of both cameras
     assert not _leftovers(tmp_path)
+
+
+@pytest.mark.parametrize("stage", ["plot_cues", "report_text"])
+def test_report_failure_leaves_nothing(photos, tmp_path, monkeypatch, capsys, stage):
+    """An interrupt while the report is written, after the fit: neither SCENE.npz nor the
+    report folder appears, and no temporary is left."""
+    import vsynth.fitreport as fitreport
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fitreport, "_save_cues_figure" if stage == "plot_cues" else "report_text", interrupted)
+    _, (img_i, img_j) = photos
+    scene, report = tmp_path / "scene.npz", tmp_path / "report"
+    assert main(["fit", img_i, img_j, "-o", str(scene), "--report", str(report), "--quiet"]) == 130
+    assert capsys.readouterr().err.strip().count("\n") == 0
+    assert not scene.exists() and not report.exists() and not _leftovers(tmp_path)
 
 
 def test_bad_points_file(photos, tmp_path, capsys):

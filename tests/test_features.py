@@ -87,3 +87,14 @@ def test_blank_images_have_too_few_keypoints():
         match_points(np.full((64, 64), 128, np.uint8), np.full((64, 64), 128, np.uint8))
     with pytest.raises(InvalidInput, match="ratio"):
         match_points(np.zeros((64, 64), np.uint8), np.zeros((64, 64), np.uint8), ratio=1.5)
+
+
+def test_match_points_refuses_images_that_are_not_grey_uint8():
+    """A float or colour image is refused naming the argument (it used to reach cv2.error)."""
+    grey = np.zeros((64, 64), np.uint8)
+    with pytest.raises(InvalidInput, match=r"grey_i: expected a grey uint8 image \(H, W\).*float64"):
+        match_points(np.zeros((64, 64)), grey)
+    with pytest.raises(InvalidInput, match=r"grey_j: expected a grey uint8 image \(H, W\).*\(64, 64, 3\)"):
+        match_points(grey, np.zeros((64, 64, 3), np.uint8))
+    with pytest.raises(InvalidInput, match=r"ratio: expected a number in \(0, 1\], got '0.8'"):
+        match_points(grey, grey, ratio="0.8")

@@ -95,6 +95,37 @@ def test_bad_inputs_fail_with_one_reason(tmp_path):
         vsynth.from_images(r.image_i, r.image_j, methods=("ppm",))
 
 
+@pytest.mark.parametrize(
+    "option, value, message",
+    [
+        ("seed", -1, "seed: expected an integer seed 0 to"),
+        ("seed", 1.5, "seed: expected an integer seed, got 1.5"),
+        ("max_error", float("nan"), "max_error: expected a positive number of pixels, got nan"),
+        ("max_error", 0, "max_error: expected a positive number"),
+        ("replicates", 3, "replicates: expected an integer >= 4, got 3"),
+        ("replicates", 8.0, "replicates: expected an integer, got 8.0"),
+        ("methods", "pln", "methods: expected a non-empty list or tuple"),
+        ("methods", (), "methods: expected a non-empty subset"),
+        ("refuse", "no", "refuse: expected True or False, got 'no'"),
+        ("progress", 1, "progress: expected True or False, got 1"),
+        ("ratio", "0.8", r"ratio: expected a number in \(0, 1\], got '0.8'"),
+        ("ratio", 1.5, r"ratio: expected a number in \(0, 1\], got 1.5"),
+        ("max_features", 4, "max_features: expected an integer >= 8, got 4"),
+        ("max_features", 100.0, "max_features: expected an integer, got 100.0"),
+    ],
+)
+def test_bad_options_are_refused_before_any_work(monkeypatch, option, value, message):
+    import vsynth.frontend as frontend
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the images were read before the options were checked")
+
+    monkeypatch.setattr(frontend, "find_cues", no_work)
+    image = np.zeros((64, 64), np.uint8)
+    with pytest.raises(InvalidInput, match=message):
+        vsynth.from_images(image, image, **{option: value})
+
+
 def test_a_rotation_about_the_centre_has_no_epipolar_geometry():
     r = render_room(poses=(((0.0, 0.0, 0.8), (0.3, 0.0, 8.0)), ((0.0, 0.0, 0.8), (-0.4, 0.1, 8.0))))
     with pytest.raises(DegenerateConfiguration, match="motion: one homography explains 9[0-9] %") as info:

@@ -15,6 +15,7 @@ from vsynth._io import (
     check_output_file,
     remove_stale_temporaries,
     staged_outputs,
+    staged_paths,
 )
 from vsynth.errors import InvalidInput
 
@@ -69,6 +70,22 @@ def test_staged_outputs_appear_together_or_not_at_all(tmp_path):
             open(tmp, "w").write("b")
         assert not folder.exists()
     assert sorted(os.listdir(folder)) == ["a.csv", "b.png"] and leftovers(tmp_path) == []
+
+
+def test_staged_paths_of_several_folders_appear_together_or_not_at_all(tmp_path):
+    """A file and a new folder's files (vsynth fit: SCENE.npz and its report) published at
+    the end, all of them, or none on a failure."""
+    scene, report = tmp_path / "scene.npz", tmp_path / "new" / "report"
+    with pytest.raises(KeyboardInterrupt), staged_paths() as stage:
+        open(stage(scene), "w").write("s")
+        open(stage(report / "report.md"), "w").write("r")
+        raise KeyboardInterrupt
+    assert sorted(os.listdir(tmp_path)) == [] and leftovers(tmp_path) == []
+    with staged_paths() as stage:
+        open(stage(scene), "w").write("s")
+        open(stage(report / "report.md"), "w").write("r")
+        assert not scene.exists() and not (tmp_path / "new").exists()
+    assert scene.read_text() == "s" and (report / "report.md").read_text() == "r" and leftovers(tmp_path) == []
 
 
 def test_output_checks(tmp_path):

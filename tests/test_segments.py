@@ -107,3 +107,18 @@ def test_vanishing_point_pairs_are_the_room_axes(room):
     for v in found:  # a vanishing point is a point of the scene: on its epipolar line
         line = F @ v.vp_i
         assert abs(line @ v.vp_j) / (np.linalg.norm(line) * np.linalg.norm(v.vp_j)) < 1e-6
+
+
+def test_segment_functions_refuse_images_that_are_not_grey_uint8(room):
+    """A float image is refused naming the argument (it used to reach cv2.error)."""
+    from vsynth import InvalidInput
+
+    _, grey, _, _, seg, _ = room
+    with pytest.raises(InvalidInput, match=r"grey: expected a grey uint8 image \(H, W\).*float64"):
+        detect_segments(grey.astype(np.float64))
+    with pytest.raises(InvalidInput, match=r"grey_j: expected a grey uint8 image \(H, W\).*float32"):
+        match_segments(grey, grey.astype(np.float32), seg, seg, np.eye(3))
+    with pytest.raises(InvalidInput, match=r"seg_j: expected finite \(L >= 0, 2, 2\)"):
+        match_segments(grey, grey, seg, seg[:, 0], np.eye(3))
+    with pytest.raises(InvalidInput, match=r"F: expected shape \(3, 3\)"):
+        match_segments(grey, grey, seg, seg, np.eye(4))

@@ -302,6 +302,17 @@ def check_positive(value, name: str, unit: str = "") -> float:
     return v
 
 
+def check_grey(image, name: str) -> np.ndarray:
+    """A grey 8-bit image (H, W) uint8 of at least 32 × 32 pixels, as the detectors (SIFT, LSD)
+    take it (:func:`vsynth.features.load_image` makes one); else InvalidInput naming ``name``."""
+    if not isinstance(image, np.ndarray) or image.ndim != 2 or image.dtype != np.uint8:
+        raise InvalidInput(f"{name}: expected a grey uint8 image (H, W) (vsynth.features.load_image makes one), "
+                           f"got {describe(image)}")  # fmt: skip
+    if min(image.shape) < 32:
+        raise InvalidInput(f"{name}: image of {image.shape[1]}×{image.shape[0]} pixels is too small (at least 32×32)")
+    return image
+
+
 def check_generator(rng, name: str = "rng") -> np.random.Generator:
     """A NumPy ``Generator`` (seeded by the caller: results are reproducible given it)."""
     if not isinstance(rng, np.random.Generator):

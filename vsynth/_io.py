@@ -2,7 +2,7 @@
 
 Every output is written to a temporary beside its target, then renamed into place
 (:func:`atomic_path`); a folder of outputs is staged the same way and moved in at the end
-(:func:`staged_outputs`). Temporaries are named ``.vsynth-tmp-<pid>-<random><suffix>``:
+(:func:`staged_outputs`, :func:`staged_paths` for files of several folders). Temporaries are named ``.vsynth-tmp-<pid>-<random><suffix>``:
 an interrupted run (SIGINT, SIGTERM: any exception) removes its own; one killed outright
 (SIGKILL) leaves them, and the next run that writes into that folder removes every
 temporary whose process is gone (:func:`remove_stale_temporaries`).
@@ -96,30 +96,45 @@ def _existing_ancestor(path: str) -> str:
 
 
 @contextlib.contextmanager
-def staged_outputs(folder: str):
-    """Stage files for ``folder``: yields ``stage(name) -> temporary path``; on success the
-    folder is created if needed and every staged file moved into it; on any failure every
-    staged file is removed and nothing is created. The temporaries live in the nearest
-    existing folder on the way to ``folder`` (the same file system)."""
-    home = _existing_ancestor(folder)
-    remove_stale_temporaries(home)
+def staged_paths():
+    """Stage files for any paths: yields ``stage(path) -> temporary path``; on success every
+    staged file is moved to its path (its folder created if needed), all at the end; on any
+    failure every staged file is removed and nothing is created. Each temporary lives in the
+    nearest existing folder on the way to its path (the same file system)."""
     staged: dict[str, str] = {}
+    cleaned: set[str] = set()
 
-    def stage(name: str) -> str:
-        if name not in staged:
-            staged[name] = _temporary(home, os.path.splitext(name)[1])
-        return staged[name]
+    def stage(path) -> str:
+        path = os.path.abspath(os.fspath(path))
+        if path not in staged:
+            home = _existing_ancestor(os.path.dirname(path))
+            if home not in cleaned:
+                remove_stale_temporaries(home)
+                cleaned.add(home)
+            staged[path] = _temporary(home, os.path.splitext(path)[1])
+        return staged[path]
 
     try:
         yield stage
-        os.makedirs(folder, exist_ok=True)
-        for name, tmp in staged.items():
-            _publish(tmp, os.path.join(folder, name))
+        for path, tmp in list(staged.items()):
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            _publish(tmp, path)
+            del staged[path]
     except BaseException:
         for tmp in staged.values():
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def staged_outputs(folder: str):
+    """Stage files for ``folder``: yields ``stage(name) -> temporary path``; on success the
+    folder is created if needed and every staged file moved into it; on any failure every
+    staged file is removed and nothing is created (:func:`staged_paths`)."""
+    with staged_paths() as stage:
+        yield lambda name: stage(os.path.join(folder, name))
+        os.makedirs(folder, exist_ok=True)
 
 
 def _path_problem(path) -> tuple[str | None, str]:

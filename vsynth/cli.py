@@ -166,24 +166,33 @@ def _synth(args) -> None:
     print(f"{args.out}: {len(t)} views × {x_t.shape[1]} points, method {vs.method}, D {vs.motion}{refined}")
 
 
-def _fit(args) -> None:
+def _fit(args, argv) -> None:
+    from ._io import staged_paths
     from .confidence import MAX_ERROR_PX
+    from .features import load_pair
     from .fitreport import scene_arrays, write_report
     from .frontend import METHODS, from_images
-    from .scenefile import save_atomically
 
+    images = load_pair(args.image_i, args.image_j)  # decoded once, for the fit and the report
     vs, cues = from_images(
-        args.image_i, args.image_j, seed=args.seed, methods=tuple(args.methods or METHODS),
+        *images, seed=args.seed, methods=tuple(args.methods or METHODS),
         max_error=MAX_ERROR_PX if args.max_error is None else args.max_error,
         progress=not args.quiet and sys.stderr.isatty(),
     )  # fmt: skip
-    save_atomically(args.out, **scene_arrays(vs, cues))
-    if args.report:
-        write_report(args.report, args.image_i, args.image_j, cues, fit=vs, command="vsynth " + " ".join(sys.argv[1:]))
+    with staged_paths() as stage:  # SCENE.npz and the report appear together at the end, or nothing does
+        with open(stage(args.out), "wb") as f:
+            np.savez(f, **scene_arrays(vs, cues))
+        if args.report:
+            write_report(args.report, *images, cues, command=_command(argv), stage=stage)
     a = cues.choice.assessment
     print(f"{args.out}: {len(cues.matches)} matches, {len(cues.planes)} planes, {len(cues.vanishing)} vanishing points; "
           f"{cues.choice.description.split(' [')[0]}; predicted RMSE of x(0.5) {a.predicted_rmse:.2f} px "
           f"(model {a.model_rmse:.2f} px)")  # fmt: skip
+
+
+def _command(argv) -> str:
+    """The command line as given: ``argv`` of :func:`main`, else the process's."""
+    return "vsynth " + " ".join(sys.argv[1:] if argv is None else argv)
 
 
 def _demo(args) -> None:
@@ -196,9 +205,8 @@ def _demo(args) -> None:
 def _experiment(args, argv) -> None:
     from .experiments import run_experiment
 
-    command = "vsynth " + " ".join(sys.argv[1:] if argv is None else argv)
     print(run_experiment(args.name, trials=args.trials, seed=args.seed, out=args.out, refine=args.refine,
-                         workers=args.workers, command=command, progress=sys.stderr.isatty()))  # fmt: skip
+                         workers=args.workers, command=_command(argv), progress=sys.stderr.isatty()))  # fmt: skip
 
 
 def _real(args) -> None:
@@ -214,7 +222,9 @@ def _render(args) -> None:
     print(run_render(args))
 
 
-COMMANDS = {"demo": _demo, "real": _real, "synth": _synth, "fit": _fit, "render": _render}
+COMMANDS = {"demo": _demo, "real": _real, "synth": _synth, "render": _render}
+#: The commands that record their command line (given ``main``'s argv).
+RECORDING = {"experiment": _experiment, "fit": _fit}
 
 
 def main(argv=None) -> int:
@@ -226,8 +236,8 @@ def main(argv=None) -> int:
 
         threadpool_limits(1, user_api="blas")  # small matrices: BLAS threads only cost (2.6× measured)
         args.device = start_warp(getattr(args, "device", None))
-        if args.command == "experiment":
-            _experiment(args, argv)
+        if args.command in RECORDING:
+            RECORDING[args.command](args, argv)
         else:
             COMMANDS[args.command](args)
 

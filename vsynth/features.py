@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import check_grey, check_integer, check_real, describe
 from .errors import DegenerateConfiguration, InvalidInput
 from .imagefile import read_image
 
@@ -60,12 +61,6 @@ def _to_uint8(a: np.ndarray, name: str) -> np.ndarray:
     raise InvalidInput(f"{name}: expected a numeric image array, got dtype {a.dtype}")
 
 
-def _read(path: str, name: str) -> np.ndarray:
-    """An image file, through :func:`vsynth.imagefile.read_image` (untrusted files: the
-    declared size checked before decoding, truncated files refused) → uint8 grey or RGB."""
-    return read_image(path, name)
-
-
 def load_image(image, name: str = "image") -> Image:
     """A path or an array (H, W), (H, W, 1), (H, W, 3) RGB or (H, W, 4) RGBA, of any integer
     or float dtype (floats in [0, 1] or 0-255) → :class:`Image`."""
@@ -75,7 +70,7 @@ def load_image(image, name: str = "image") -> Image:
         return image
     if isinstance(image, str | os.PathLike):
         source = os.fspath(image)
-        a = _read(source, name)
+        a = read_image(source, name)  # untrusted files: the declared size checked before decoding
     else:
         source = "<array>"
         try:
@@ -107,6 +102,18 @@ def load_pair(image_i, image_j) -> tuple[Image, Image]:
             "one camera at one resolution (equal intrinsics)"
         )
     return a, b
+
+
+def check_matching(ratio, max_features) -> tuple[float, int]:
+    """The options of :func:`match_points`: ``ratio`` a number in (0, 1], ``max_features`` an
+    integer >= 8; else InvalidInput naming the argument."""
+    try:
+        r = check_real(ratio, "ratio")
+    except InvalidInput:
+        r = np.nan
+    if not 0 < r <= 1:
+        raise InvalidInput(f"ratio: expected a number in (0, 1], got {describe(ratio)}")
+    return r, check_integer(max_features, "max_features", low=8)
 
 
 @dataclass(frozen=True)
@@ -167,13 +174,13 @@ def match_points(grey_i: np.ndarray, grey_j: np.ndarray, *, ratio: float = RATIO
     """SIFT matches of two grey uint8 images with the ratio test and a mutual check.
 
     ``ratio``: Lowe's threshold (:data:`RATIO`); ``max_features``: keypoints kept per image.
-    Raises DegenerateConfiguration when an image has fewer than 8 keypoints."""
-    if not 0 < ratio <= 1:
-        raise InvalidInput(f"ratio: expected a number in (0, 1], got {ratio!r}")
-    if int(max_features) < 8:
-        raise InvalidInput(f"max_features: expected at least 8, got {max_features!r}")
-    p_i, s_i, d_i = sift_features(grey_i, int(max_features))
-    p_j, s_j, d_j = sift_features(grey_j, int(max_features))
+    Raises InvalidInput for an image that is not 2-D uint8 (:func:`load_image` makes one) or
+    a bad ``ratio`` / ``max_features``; DegenerateConfiguration when an image has fewer than
+    8 keypoints."""
+    ratio, max_features = check_matching(ratio, max_features)
+    grey_i, grey_j = check_grey(grey_i, "grey_i"), check_grey(grey_j, "grey_j")
+    p_i, s_i, d_i = sift_features(grey_i, max_features)
+    p_j, s_j, d_j = sift_features(grey_j, max_features)
     for name, p in (("image_i", p_i), ("image_j", p_j)):
         if len(p) < 8:
             raise DegenerateConfiguration(f"{name}: only {len(p)} SIFT keypoints (a blank or textureless image?)")
@@ -190,4 +197,5 @@ def match_points(grey_i: np.ndarray, grey_j: np.ndarray, *, ratio: float = RATIO
     return PointMatches(p_i[a], p_j[b], s_i[a], s_j[b], r[keep][first], (len(p_i), len(p_j)), len(d_i))
 
 
-__all__ = ["Image", "PointMatches", "load_image", "load_pair", "match_points", "sift_features"]
+__all__ = ["Image", "PointMatches", "check_matching", "load_image", "load_pair", "match_points",
+           "sift_features"]  # fmt: skip

@@ -17,7 +17,7 @@ import os
 
 import numpy as np
 
-from ._io import atomic_path
+from ._io import atomic_path, staged_paths
 
 _VP_COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange")
 
@@ -39,13 +39,22 @@ def _draw_vanishing(ax, v, size, colour, label):
 
 
 def plot_cues(path: str, image_i, image_j, cues, *, dpi: int = 110) -> None:
-    """``cues.png``: the cues on both images (see the module docstring)."""
+    """``cues.png`` at ``path`` (written whole or not at all): the cues on both images (see the
+    module docstring); images as :func:`vsynth.features.load_image` takes them."""
+    with atomic_path(path) as tmp:
+        _save_cues_figure(tmp, image_i, image_j, cues, dpi)
+
+
+def _save_cues_figure(path: str, image_i, image_j, cues, dpi: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from scipy.spatial import ConvexHull
 
+    from .features import load_pair
+
+    image_i, image_j = load_pair(image_i, image_j)
     w, h = cues.image_size
     fig, axes = plt.subplots(1, 2, figsize=(14, 7 * h / w + 0.8), dpi=dpi, layout="constrained")
     cmap = plt.get_cmap("tab20")
@@ -95,9 +104,10 @@ def plot_cues(path: str, image_i, image_j, cues, *, dpi: int = 110) -> None:
                             f"vanishing point {k} ({len(v.segments)} segments)")  # fmt: skip
         ax.set_title(f"image {'i' if side == 0 else 'j'}: {os.path.basename(img.source)}", fontsize=10)
     axes[1].legend(fontsize=7, loc="lower right", framealpha=0.8)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    try:
+        fig.savefig(path, format="png")
+    finally:
+        plt.close(fig)
 
 
 def _fmt_vp(v) -> str:
@@ -106,7 +116,7 @@ def _fmt_vp(v) -> str:
     return f"({v[0] / v[2]:.1f}, {v[1] / v[2]:.1f})"
 
 
-def report_text(cues, *, fit=None, command: str | None = None) -> str:
+def report_text(cues, *, command: str | None = None) -> str:
     """The markdown of the choices made, with their reasons."""
     m, sm = cues.matches, cues.segment_matches
     lines = ["# vsynth fit: what the two images gave", ""]
@@ -168,7 +178,7 @@ def scene_arrays(fit, cues) -> dict:
     c = cues.choice
     args = c.arguments
     out = dict(x_i=cues.matches.x_i, x_j=cues.matches.x_j, method=np.str_(c.method), refine=np.bool_(True),
-               seed=np.int64(args.get("seed", 0)), reference=np.int64(fit.reference))  # fmt: skip
+               seed=np.uint64(args.get("seed", 0)), reference=np.int64(fit.reference))  # fmt: skip
     if args.get("plane") is not None:
         out["plane"] = np.asarray(args["plane"], dtype=np.int64)
     if args.get("parallel") is not None:
@@ -190,18 +200,21 @@ def scene_arrays(fit, cues) -> dict:
     return out
 
 
-def write_report(
-    folder: str, image_i, image_j, cues, *, fit=None, command: str | None = None, dpi: int = 110
-) -> list[str]:
-    """``cues.png`` and ``report.md`` into ``folder`` (created) → the paths written."""
-    from .features import load_pair
+def write_report(folder: str, image_i, image_j, cues, *, command: str | None = None, dpi: int = 110,
+                 stage=None) -> list[str]:  # fmt: skip
+    """``cues.png`` and ``report.md`` into ``folder`` (created) → the paths written.
 
-    os.makedirs(folder, exist_ok=True)
-    img_i, img_j = load_pair(image_i, image_j)
+    Both appear together at the end, or neither (:func:`vsynth._io.staged_paths`); with
+    ``stage`` (the ``stage`` of a caller's ``staged_paths``) they are staged there instead, to
+    be published with the caller's other outputs. Images as :func:`vsynth.features.load_image`
+    takes them (an :class:`~vsynth.features.Image` is not decoded again)."""
+    if stage is None:
+        with staged_paths() as own:
+            return write_report(folder, image_i, image_j, cues, command=command, dpi=dpi, stage=own)
     png, md = os.path.join(folder, "cues.png"), os.path.join(folder, "report.md")
-    plot_cues(png, img_i, img_j, cues, dpi=dpi)
-    with atomic_path(md) as tmp, open(tmp, "w", encoding="utf-8") as f:
-        f.write(report_text(cues, fit=fit, command=command))
+    _save_cues_figure(stage(png), image_i, image_j, cues, dpi)
+    with open(stage(md), "w", encoding="utf-8") as f:
+        f.write(report_text(cues, command=command))
     return [png, md]
 
 

@@ -30,10 +30,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._checks import check_flag, check_integer, check_positive, check_seed, describe
 from .choice import METHODS, Candidate, candidates, cross_check, evaluate, spurious_vanishing
 from .confidence import MAX_ERROR_PX, REPLICATES, UnreliableFit
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
-from .features import MAX_FEATURES, RATIO, PointMatches, load_pair, match_points
+from .features import MAX_FEATURES, RATIO, PointMatches, check_matching, load_pair, match_points
 from .frontplanes import segment_planes
 from .planes import labels_of
 from .refine import refine_fundamental
@@ -223,12 +224,12 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
     Parameters
     ----------
     image_i, image_j : paths (any format OpenCV or imageio reads) or arrays (H, W) grey,
-        (H, W, 3) RGB or (H, W, 4) RGBA; one size.
+        (H, W, 3) RGB or (H, W, 4) RGBA, or :class:`~vsynth.features.Image`; one size.
     seed : of every random sampling (results are reproducible).
     max_error : largest predicted model RMSE of x(0.5) in pixels (default
         :data:`~vsynth.confidence.MAX_ERROR_PX`, see there why).
     replicates : bootstrap size of the kept fit's assessment.
-    methods : the A∞ sources to try, a subset of ``("pln", "plnvp", "vp3")``.
+    methods : the A∞ sources to try, a list or tuple, a subset of ``("pln", "plnvp", "vp3")``.
     refuse : raise :class:`~vsynth.confidence.UnreliableFit` when no candidate passes
         (default); with False, return the best refused one (``cues.choice.assessment``
         says why it failed).
@@ -237,7 +238,8 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
 
     Raises
     ------
-    InvalidInput : unreadable or missing image, two sizes.
+    InvalidInput : a bad option (checked before any work, the message names it), unreadable
+        or missing image, two sizes.
     DegenerateConfiguration : too few matches, F undetermined (rotation, one plane), no
         source of A∞ applies (e.g. fewer than two planes and three vanishing points). Raised
         after step 3, it carries the :class:`Cues` found so far as ``exc.cues``.
@@ -245,10 +247,9 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
         its predicted error; the message gives the reason of the best.
     """
 
-    methods = tuple(methods)
-    bad = [m for m in methods if m not in METHODS]
-    if bad or not methods:
-        raise InvalidInput(f"methods: expected a non-empty subset of {METHODS}, got {methods!r}")
+    seed, max_error, replicates, methods, refuse, progress, ratio, max_features = _check_options(
+        seed, max_error, replicates, methods, refuse, progress, ratio, max_features
+    )
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1, user_api="blas"):  # small matrices: BLAS threads only cost (as the CLI)
@@ -258,6 +259,18 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
         except VSynthError as exc:
             exc.cues = cues  # what was found, for a report of why not
             raise
+
+
+def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio, max_features) -> tuple:
+    """The options of :func:`from_images`, checked before any work; InvalidInput names the first bad one."""
+    if isinstance(methods, str) or not isinstance(methods, (list, tuple)):
+        raise InvalidInput(f"methods: expected a non-empty list or tuple of {METHODS}, got {describe(methods)}")
+    methods = tuple(methods)
+    if not methods or any(not isinstance(m, str) or m not in METHODS for m in methods):
+        raise InvalidInput(f"methods: expected a non-empty subset of {METHODS}, got {methods!r}")
+    return (check_seed(seed), check_positive(max_error, "max_error", "pixels"),
+            check_integer(replicates, "replicates", low=4), methods, check_flag(refuse, "refuse"),
+            check_flag(progress, "progress"), *check_matching(ratio, max_features))  # fmt: skip
 
 
 def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress):

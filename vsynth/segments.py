@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import map_coordinates
 
+from ._checks import check_correspondences, check_grey, check_integer, check_matrix, check_positive, check_segments
 from .conventions import homogeneous, skew
 from .twins import relative_affine_structure
 
@@ -51,11 +52,15 @@ def detect_segments(
     left of each (from endpoint 0 to endpoint 1, image axes u right, v down), longest first.
 
     ``min_length`` (pixels): default :data:`MIN_LENGTH_FRACTION` of the image diagonal;
-    ``max_segments``: the longest kept."""
+    ``max_segments``: the longest kept. Raises InvalidInput for an image that is not 2-D
+    uint8 (:func:`vsynth.features.load_image` makes one) or a bad option."""
     import cv2
 
+    grey = check_grey(grey, "grey")
+    max_segments = check_integer(max_segments, "max_segments", low=1)
     if min_length is None:
         min_length = MIN_LENGTH_FRACTION * float(np.hypot(*grey.shape))
+    min_length = check_positive(min_length, "min_length", "pixels")
     lsd = cv2.createLineSegmentDetector(cv2.LSD_REFINE_STD)
     found = lsd.detect(grey)[0]
     if found is None:
@@ -78,7 +83,8 @@ def detect_segments(
 
 
 def _sample(img: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Bilinear samples of an image at (..., 2) pixel positions (u, v); 0 outside."""
+    """Bilinear samples of an image at (..., 2) pixel positions (u, v); NaN outside (so a
+    segment whose side leaves the image compares False: not flipped)."""
     flat = xy.reshape(-1, 2)
     out = map_coordinates(img, [flat[:, 1], flat[:, 0]], order=1, mode="constant", cval=np.nan)
     return out.reshape(xy.shape[:-1])
@@ -127,9 +133,16 @@ def match_segments(grey_i, grey_j, seg_i, seg_j, F, x_i=None, x_j=None, *, min_s
     grey_i, grey_j : (H, W) uint8 images. F : (3, 3), ``x_jᵀ F x_i = 0``.
     x_i, x_j : (N, 2) inlier point matches (optional): the parallax range of the ``neighbours``
         nearest to a segment bounds where its match may lie (a wide margin is added).
+
+    Raises InvalidInput naming the argument for an image that is not 2-D uint8, segments
+    that are not (L, 2, 2), or F not a finite (3, 3).
     """
+    grey_i, grey_j = check_grey(grey_i, "grey_i"), check_grey(grey_j, "grey_j")
+    seg_i, seg_j = check_segments(seg_i, "seg_i", min_n=0), check_segments(seg_j, "seg_j", min_n=0)
+    F = check_matrix(F, "F", (3, 3))
+    if x_i is not None and x_j is not None:
+        x_i, x_j = check_correspondences(x_i, x_j)
     img_i, img_j = grey_i.astype(np.float32), grey_j.astype(np.float32)
-    F = np.asarray(F, dtype=np.float64)
     e_ij = np.linalg.svd(F)[2][-1]
     e_ji = np.linalg.svd(F.T)[2][-1]
     rejected: dict = {}
