@@ -61,7 +61,8 @@ def test_fit_then_synth_reproduces_the_fit(photos, tmp_path, capsys):
 @pytest.mark.parametrize("stage", ["plot_cues", "report_text"])
 def test_report_failure_leaves_nothing(photos, tmp_path, monkeypatch, capsys, stage):
     """An interrupt while the report is written, after the fit: neither SCENE.npz nor the
-    report folder appears, and no temporary is left."""
+    report folder appears, and no temporary is left. The largest seed: its bootstrap fits (it
+    was "unstable") and SCENE.npz's seed is made (an int64 overflowed) before the report fails."""
     import vsynth.fitreport as fitreport
 
     def interrupted(*args, **kwargs):
@@ -70,7 +71,8 @@ def test_report_failure_leaves_nothing(photos, tmp_path, monkeypatch, capsys, st
     monkeypatch.setattr(fitreport, "_save_cues_figure" if stage == "plot_cues" else "report_text", interrupted)
     _, (img_i, img_j) = photos
     scene, report = tmp_path / "scene.npz", tmp_path / "report"
-    assert main(["fit", img_i, img_j, "-o", str(scene), "--report", str(report), "--quiet"]) == 130
+    argv = ["fit", img_i, img_j, "-o", str(scene), "--report", str(report), "--quiet", "--seed", str(2**64 - 1)]
+    assert main(argv) == 130
     assert capsys.readouterr().err.strip().count("\n") == 0
     assert not scene.exists() and not report.exists() and not _leftovers(tmp_path)
 
@@ -116,3 +118,13 @@ def test_bad_photographs_fail_cleanly(photos, tmp_path, capsys):
         assert "\n" not in err and err.startswith("vsynth: error: "), err
         assert __import__("re").search(message, err), (message, err)
         assert not scene.exists() and not report.exists() and not _leftovers(tmp_path)
+
+
+def test_scene_seed_beyond_int64_round_trips(tmp_path):
+    """vsynth fit writes the seed as uint64 (seeds up to 2⁶⁴ − 1; int64 overflowed at 2⁶³) and
+    synth's reader takes it back."""
+    from vsynth.scenefile import load_scene
+
+    x = np.random.default_rng(0).random((20, 2)) * 100
+    np.savez(tmp_path / "s.npz", x_i=x, x_j=x + 1, seed=np.uint64(2**64 - 1), refine=np.bool_(True))
+    assert load_scene(str(tmp_path / "s.npz"))["seed"] == 2**64 - 1

@@ -111,3 +111,61 @@ def test_implied_shift_is_small_for_a_right_fit(paper):
     obs = paper.observe(0.5, np.random.default_rng(2))
     fit, _ = _fit(obs, "pln", [[0, 1], [2, 3]])
     assert implied_shift(fit, rotation_residual, 0.5, structure_inliers(fit)) < 0.2
+
+
+def test_a_replicate_whose_residual_fails_leaves_only_that_test(paper, monkeypatch):
+    """A vanishing point's residual that cannot be computed for some replicates: the test is
+    made on the others (its T² limit that of 7 samples); with fewer than 4 left it is not made,
+    and the assessment's notes say so (no silently dropped test)."""
+    import vsynth.conditions as conditions
+    from vsynth.errors import DegenerateConfiguration as Degenerate
+
+    obs = paper.observe(1.0, np.random.default_rng(0))
+    fit, cues = _fit(obs, "plnvp", [[0, 1]])
+    real = conditions.vanishing_residual
+    for failing, made in ((1, True), (5, False)):
+        calls = []
+
+        def flaky(A_inf, seg_i, seg_j, frame, basis=None, failing=failing, calls=calls):
+            calls.append(1)
+            if len(calls) <= failing:  # the first replicates of vanishing point 0
+                raise Degenerate("segments: parallel in the image")
+            return real(A_inf, seg_i, seg_j, frame, basis)
+
+        monkeypatch.setattr(conditions, "vanishing_residual", flaky)
+        a = assess(fit, obs.x_i, obs.x_j, replicates=8, max_error=5.0, **cues)
+        assert a.failed == 0
+        tests = {t.name: t for t in a.tests}
+        assert "vanishing point 1" in tests and tests["vanishing point 1"].limit == t2_limit(8)
+        if made:
+            assert tests["vanishing point 0"].limit == t2_limit(7) and a.notes == []
+        else:
+            assert "vanishing point 0" not in tests
+            assert a.notes == ["vanishing point 0 not tested: only 3 of 8 replicates give its residual"]
+            assert "vanishing point 0 not tested" in a.summary()
+
+
+def test_an_undetermined_predicted_error_is_refused(paper):
+    """A NaN model RMSE (no inlier of F with a valid μ) is refused, not accepted because
+    NaN > max_error is False."""
+    obs = paper.observe(1.0, np.random.default_rng(0))
+    fit, cues = _fit(obs, "pln", [[0, 1], [2, 3]])
+    a = assess(fit, obs.x_i, obs.x_j, replicates=4, max_error=5.0, **cues)
+    assert a.accepted
+    a.model_rmse = float("nan")
+    assert not a.decide().accepted and a.reason.startswith("predicted error undetermined")
+
+
+def test_the_largest_seed_gives_valid_replicate_seeds(paper):
+    """Seeds up to 2⁶⁴ − 1 are accepted; the replicates' fitting seeds stay within range (the
+    bootstrap was 'unstable: 8 of 8 resampled data sets give no fit' above ~1.8e16)."""
+    from vsynth._checks import MAX_SEED
+    from vsynth.confidence import replicate_seed
+
+    assert replicate_seed(0, 0) == 1 and replicate_seed(3, 5) == 3006  # unchanged for small seeds
+    assert all(0 <= replicate_seed(MAX_SEED, b) <= MAX_SEED for b in range(24))
+    obs = paper.observe(1.0, np.random.default_rng(0))
+    fit, cues = _fit(obs, "pln", [[0, 1], [2, 3]])
+    cues["seed"] = MAX_SEED
+    a = assess(fit, obs.x_i, obs.x_j, replicates=4, max_error=5.0, **cues)
+    assert a.failed == 0 and a.accepted, a.summary()

@@ -182,32 +182,63 @@ def _test(name, fit, r, samples, constraint, detail, t, valid, max_error) -> Tes
     return test
 
 
-def run_tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, valid, max_error, resample) -> list[Test]:
+#: Fewest replicates whose residual can be computed for a test to be made (a replicate whose
+#: residual cannot be computed is left out of that test alone).
+MIN_TEST_SAMPLES = 4
+
+
+def _samples(residual, models, used) -> list:
+    """``residual(model, seed)`` of each replicate (``used``: their (indices, seed)), those it
+    cannot be computed for left out."""
+    out = []
+    for m, (_, rng_seed) in zip(models, used):
+        try:
+            out.append(residual(m, rng_seed))
+        except (VSynthError, np.linalg.LinAlgError):
+            continue
+    return out
+
+
+def run_tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, valid, max_error, resample,
+              notes: list | None = None) -> list[Test]:  # fmt: skip
     """The necessary conditions of ``fit`` against their replicate ``models`` (``used``: their
     (indices, seed)); ``checks``: (label, seg_i, seg_j) vanishing points; ``resample(rng,
-    segments, sigma)``: how a vanishing point's segments are redrawn for each replicate."""
+    segments, sigma)``: how a vanishing point's segments are redrawn for each replicate. A test
+    whose residual cannot be computed for the fit itself, or for fewer than
+    :data:`MIN_TEST_SAMPLES` replicates, is not made: why goes to ``notes``."""
+    notes = [] if notes is None else notes
     T = fit.frame
     T_inv = np.linalg.inv(T)
     r = rotation_residual(fit.A_inf)
     samples = [rotation_residual(m.A_inf) for m in models]
     detail = f"eigenvalue log-moduli of A∞ {r[0]:+.4f}, {r[1]:+.4f} (0 for equal intrinsics)"
     tests = [_test("rotation", fit, r, samples, rotation_residual, detail, t, valid, max_error)]
+
+    def make(name, residual, own, constraint, detail):
+        samples = _samples(residual, models, used)
+        if len(samples) < MIN_TEST_SAMPLES:
+            notes.append(f"{name} not tested: only {len(samples)} of {len(models)} replicates give its residual")
+            return
+        tests.append(_test(name, fit, own, samples, constraint, detail, t, valid, max_error))
+
     for k, (label, seg_i, seg_j) in enumerate(checks):
+        name = f"vanishing point {label}"
         try:
             v_i, v_j = T @ vanishing_point_from_segments(seg_i), T @ vanishing_point_from_segments(seg_j)
             basis = tangent_basis(v_j)
             r = _tangent(T @ fit.A_inf @ T_inv @ v_i, v_j, basis)
-            samples = []
-            for m, (_, rng_seed) in zip(models, used):
-                rng = np.random.default_rng([rng_seed, 7, k])
-                si, sj = resample(rng, seg_i, sigma), resample(rng, seg_j, sigma)
-                samples.append(vanishing_residual(m.A_inf, si, sj, T, basis))
-        except VSynthError:
+        except VSynthError as exc:
+            notes.append(f"{name} not tested: {exc}")
             continue
+
+        def residual(m, rng_seed, k=k, seg_i=seg_i, seg_j=seg_j, basis=basis):
+            rng = np.random.default_rng([rng_seed, 7, k])
+            si, sj = resample(rng, seg_i, sigma), resample(rng, seg_j, sigma)
+            return vanishing_residual(m.A_inf, si, sj, T, basis)
+
         angle = np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(r)))))
         constraint = lambda A, v_i=v_i, v_j=v_j, basis=basis: _tangent(A @ v_i, v_j, basis)  # noqa: E731
-        detail = f"A∞ maps it {angle:.2f}° from its match in image j"
-        tests.append(_test(f"vanishing point {label}", fit, r, samples, constraint, detail, t, valid, max_error))
+        make(name, residual, r, constraint, f"A∞ maps it {angle:.2f}° from its match in image j")
     labels, parallel = cues.get("plane"), cues.get("parallel")
     if fit.method in ("pln", "plnvp") and labels is not None and parallel is not None:
         from .homography import homography_from_fundamental
@@ -215,20 +246,24 @@ def run_tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, valid, max_er
         pairs = np.atleast_2d(np.asarray(parallel))[: (None if fit.method == "pln" else 1)]
         e_n = T @ fit.e_ji
         for a, b in pairs:
+            name = f"parallel {int(a)}-{int(b)}"
             on = [fit.plane_inliers.get(int(k), np.asarray(labels) == k) for k in (a, b)]
             try:
                 H = [T @ homography_from_fundamental(fit.F, fit.e_ji, x_i[o], x_j[o]) @ T_inv for o in on]
                 basis = tangent_basis(vanishing_line(T @ fit.A_inf @ T_inv, H[0], e_n))
                 r = parallel_residual(fit.A_inf, fit.F, fit.e_ji, x_i, x_j, *on, T, basis)
-                samples = [parallel_residual(m.A_inf, m.F, m.e_ji, x_i, x_j, *on, T, basis) for m in models]
-            except (VSynthError, np.linalg.LinAlgError):
+            except (VSynthError, np.linalg.LinAlgError) as exc:
+                notes.append(f"{name} not tested: {exc}")
                 continue
+
+            def residual(m, _seed, on=on, basis=basis):
+                return parallel_residual(m.A_inf, m.F, m.e_ji, x_i, x_j, *on, T, basis)
+
             angle = np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(r)))))
             constraint = lambda A, H=H, b=basis: _tangent(vanishing_line(A, H[1], e_n), vanishing_line(A, H[0], e_n), b)  # noqa: E731
-            detail = f"their vanishing lines under A∞ {angle:.2f}° apart"
-            tests.append(_test(f"parallel {int(a)}-{int(b)}", fit, r, samples, constraint, detail, t, valid, max_error))
+            make(name, residual, r, constraint, f"their vanishing lines under A∞ {angle:.2f}° apart")
     return tests
 
 
-__all__ = ["P_VALUE", "SHIFT_FRACTION", "Test", "implied_shift", "parallel_residual", "rotation_residual",
+__all__ = ["MIN_TEST_SAMPLES", "P_VALUE", "SHIFT_FRACTION", "Test", "implied_shift", "parallel_residual", "rotation_residual",
            "run_tests", "t2_limit", "tangent_basis", "transfer_with", "vanishing_residual"]  # fmt: skip

@@ -27,10 +27,14 @@ geometry, and its predicted error, from the data alone.
      always planar; what parallelism adds is that its axis is the line A∞ says is at
      infinity.
 
-   A fit also fails when more than :data:`MAX_FAILED_FRACTION` of its replicates cannot be
-   fitted at all (the cues hold only by luck).
+   A replicate whose residual cannot be computed is left out of that test alone; a test
+   with fewer than :data:`~vsynth.conditions.MIN_TEST_SAMPLES` replicates, or none for the
+   fit itself, is not made (``Assessment.notes`` says why). A fit also fails when more than
+   :data:`MAX_FAILED_FRACTION` of its replicates cannot be fitted at all (the cues hold only
+   by luck).
 3. **refuses** (``accepted = False`` with a one-line ``reason``) a fit that fails a test or
-   whose predicted model error exceeds ``max_error``; :meth:`Assessment.raise_if_refused`
+   whose predicted model error exceeds ``max_error`` or cannot be predicted (no inlier with a
+   valid μ: a NaN RMSE is refused, never accepted); :meth:`Assessment.raise_if_refused`
    turns that into :class:`UnreliableFit`.
 """
 
@@ -40,6 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._checks import MAX_SEED
 from .conditions import P_VALUE, SHIFT_FRACTION, Test, implied_shift, rotation_residual, run_tests, t2_limit  # noqa: F401 (re-exported)
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .robust import sampson_distances
@@ -85,6 +90,7 @@ class Assessment:
     failures: list = field(default_factory=list)  # messages of failed replicates (distinct)
     max_error: float = MAX_ERROR_PX
     models: list = field(default_factory=list, repr=False)  # the replicate fits
+    notes: list = field(default_factory=list)  # the tests not made, and why
 
     def decide(self, ignore=()) -> Assessment:
         """Set ``accepted`` and ``reason`` from the replicates, the tests (but those named in
@@ -99,7 +105,12 @@ class Assessment:
             worst = max(failed, key=lambda k: k.chi2)
             self.accepted = False
             self.reason = f"{worst.name} test fails (T² {worst.chi2:.1f} > {worst.limit:.1f}): {worst.detail}"
-        elif self.model_rmse > self.max_error:
+        elif np.isnan(self.model_rmse):  # no inlier of F with a valid μ to predict at
+            self.accepted = False
+            self.reason = (
+                f"predicted error undetermined: no correspondence with a valid μ to predict it at t = {self.t:g}"
+            )
+        elif not self.model_rmse <= self.max_error:
             self.accepted = False
             self.reason = (f"predicted error too large: model RMSE {self.model_rmse:.3f} px at t = {self.t:g} "
                            f"> {self.max_error:g} px")  # fmt: skip
@@ -121,9 +132,10 @@ class Assessment:
     def summary(self) -> str:
         verdict = "accepted" if self.accepted else f"REFUSED: {self.reason}"
         tests = "; ".join(f"{k.name} T² {k.chi2:.1f}{'' if k.passed else ' FAIL'}" for k in self.tests)
+        untested = f" ({'; '.join(self.notes)})" if self.notes else ""
         return (f"predicted RMSE at t = {self.t:g}: {self.predicted_rmse:.3f} px (model {self.model_rmse:.3f}, noise "
                 f"{self.noise_rmse:.3f}; σ̂ {self.sigma:.3f} px; {self.replicates - self.failed}/{self.replicates} "
-                f"replicates); tests: {tests or 'none'}; {verdict}")  # fmt: skip
+                f"replicates); tests: {tests or 'none'}{untested}; {verdict}")  # fmt: skip
 
 
 #: Points per spatial block of the block bootstrap (and at most BLOCKS blocks per plane).
@@ -145,7 +157,7 @@ def spatial_blocks(x: np.ndarray, labels: np.ndarray, seed: int = 0) -> np.ndarr
         if lab < 0 or len(idx) < 2 * k:
             ids = np.arange(len(idx)) if lab < 0 else np.zeros(len(idx), int)
         else:
-            _, ids = kmeans2(x[idx], k, minit="++", seed=seed)
+            _, ids = kmeans2(x[idx], k, minit="++", seed=int(seed) % 2**32)  # SciPy seeds a RandomState: < 2³²
         block[idx] = next_id + ids
         next_id += int(ids.max()) + 1
     return block
@@ -244,6 +256,12 @@ def measured_sigma(fit, x_i, x_j) -> float:
     return float(_MAD * np.median(d))
 
 
+def replicate_seed(seed: int, b: int) -> int:
+    """The fitting seed of replicate ``b`` of a fit made with ``seed``: ``1000 seed + b + 1``,
+    modulo 2⁶⁴ (every seed up to :data:`vsynth._checks.MAX_SEED` gives valid ones)."""
+    return (int(seed) * 1000 + b + 1) % (MAX_SEED + 1)
+
+
 def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
            resample_seed: int = 0, check_vanishing=(), vanishing_labels=None, progress=None, **cues) -> Assessment:  # fmt: skip
     """Test and bootstrap a fitted ViewSynthesis (see the module docstring).
@@ -279,7 +297,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     for b in range(int(replicates)):
         rng = np.random.default_rng([resample_seed, b])
         idx, args = _replicate_arguments(rng, n, fit_cues, sigma, blocks)
-        args["seed"] = int(args.get("seed", 0)) * 1000 + b + 1
+        args["seed"] = replicate_seed(args.get("seed", 0), b)
         try:
             models.append(ViewSynthesis.fit(x_i[idx], x_j[idx], method=fit.method, motion=fit.motion, **args))
             used.append((idx, b))
@@ -303,13 +321,14 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     checks = [(lab, np.asarray(a), np.asarray(b)) for lab, (a, b) in zip(labels, fitted)]
     for k, c in enumerate(check_vanishing):
         checks.append(tuple(c) if len(c) == 3 else (len(fitted) + k, *c))
+    notes: list = []
     tests = (
-        run_tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, inl, max_error, _resample_segments)
+        run_tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, inl, max_error, _resample_segments, notes)
         if len(models) >= 4
         else []
     )
     out = Assessment(True, "", float(t), rms(total), rms(model), rms(noise), total, model, sigma, tests,
-                     int(replicates), len(failures), sorted(set(failures)), float(max_error), models)  # fmt: skip
+                     int(replicates), len(failures), sorted(set(failures)), float(max_error), models, notes)  # fmt: skip
     return out.decide()
 
 

@@ -166,6 +166,7 @@ def report_text(cues, *, command: str | None = None) -> str:
         for t in a.tests:
             lines.append(f"- test {t.name}: T² {t.chi2:.2f} (limit {t.limit:.1f}) — {t.detail} — "
                          f"{'passed' if t.passed else 'FAILED'}")  # fmt: skip
+        lines += [f"- {n}" for n in a.notes]
     lines += ["", "## Where the time went", "", "| stage | s |", "|---|---|"]
     lines += [f"| {k} | {v:.2f} |" for k, v in cues.timings.items()]
     lines.append(f"| total | {sum(cues.timings.values()):.2f} |")
