@@ -58,3 +58,35 @@ def test_parallel_pairs_check_their_inputs(paper, rng):
     for call, message in cases:
         with pytest.raises(InvalidInput, match=message):
             call()
+
+
+def test_pln_pairs_survive_a_degenerate_infinite_homography(paper, monkeypatch):
+    """Both front ends' pln choice on the cube's two true pairs; when the A∞ of the two is
+    degenerate it gives no pairs and a note (it used to raise out of from_images and vsynth
+    real, before plnvp and vp3 were tried)."""
+    import vsynth.parallel as parallel
+    from vsynth.errors import DegenerateConfiguration
+    from vsynth.frontplanes import choose_pairs
+    from vsynth.fundamental import epipoles_from_fundamental
+    from vsynth.parallel import PairDecision
+    from vsynth.real import _choose_pairs
+
+    obs, F, H = cube_planes(paper)
+    planes = [Plane(k, np.flatnonzero(obs.plane == k), H[k]) for k in range(4)]
+    decisions = [PairDecision(0, 1, True, 0.5), PairDecision(2, 3, True, 0.5), PairDecision(0, 2, False, 0.5)]
+    _, e_ji = epipoles_from_fundamental(F)
+    ref = int(np.flatnonzero(obs.plane == -1)[0])
+    pairs, notes = choose_pairs(planes, decisions, obs.x_i, obs.x_j, obs.plane, F)
+    assert pairs == [(0, 1), (2, 3)] and notes[0].startswith("pln: pairs (0, 1) and (2, 3) meet best")
+    assert _choose_pairs(planes, decisions, e_ji, obs.x_i, obs.x_j, ref)[0] == [(0, 1), (2, 3)]
+
+    def degenerate(*args, **kwargs):
+        raise DegenerateConfiguration("A_inf: a point at the epipole")
+
+    monkeypatch.setattr(parallel, "infinite_homography_from_parallel_planes", degenerate)
+    pairs, notes = choose_pairs(planes, decisions, obs.x_i, obs.x_j, obs.plane, F)
+    assert pairs == [] and notes == [
+        "pln: the best two parallel pairs [(0, 1), (2, 3)] give no A∞: A_inf: a point at the epipole"
+    ]
+    pairs, residual, notes = _choose_pairs(planes, decisions, e_ji, obs.x_i, obs.x_j, ref)
+    assert pairs == [] and residual < 1e-6 and notes == ["pairs 0-1 and 2-3 give no A∞: A_inf: a point at the epipole"]

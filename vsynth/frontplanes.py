@@ -108,14 +108,15 @@ def choose_pairs(planes, decisions, x_i, x_j, labels, F) -> tuple[list, list]:
     off = np.flatnonzero(labels == -1)
     ref = int(off[len(off) // 2]) if len(off) else 0
     apart = lambda p, q: orientation[p[0]] is None or orientation[p[0]] != orientation[q[0]]
-    two, residual, others = pairs_for_pln(accepted, H, e_ji, x_i[ref], x_j[ref], T, apart=apart,
-                                          max_residual=MAX_PENCIL_RESIDUAL)  # fmt: skip
+    two, residual, chosen, others, failure = pairs_for_pln(accepted, H, e_ji, x_i[ref], x_j[ref], T, apart=apart,
+                                                           max_residual=MAX_PENCIL_RESIDUAL)  # fmt: skip
     if two is None:
         return [], ["pln: fewer than two accepted parallel pairs on four planes of two orientations"]
     if residual > MAX_PENCIL_RESIDUAL:
         return [], [f"pln: the best two parallel pairs {two} do not meet in one A∞ (pencil residual "
                     f"{residual:.3f} > {MAX_PENCIL_RESIDUAL})"]  # fmt: skip
-    chosen = two + [p for p, sine in others if sine <= MAX_VANISHING_LINE_SINE]
+    if failure:
+        return [], [f"pln: the best two parallel pairs {two} give no A∞: {failure}"]
     notes = [f"pln: pairs {two[0]} and {two[1]} meet best (pencil residual {residual:.3f})"]
     notes += [f"pln: pair {p} {'added' if p in chosen else 'left out'}: vanishing lines {sine:.3f} apart (sine) "
               f"under their A∞, at most {MAX_VANISHING_LINE_SINE}" for p, sine in others]  # fmt: skip

@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from ._checks import check_generator, check_homogeneous, check_matrix, check_nonsingular, check_points, check_segments
 from ._guards import sine
 from .conventions import homogeneous, normalizing_similarity
-from .errors import DegenerateConfiguration, InvalidInput
+from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .homography import MIN_HOMOLOGY_STRENGTH, homology_ratio
 from .infinite import infinite_homography_from_parallel_planes, pencil_residual
 from .planes import Plane
@@ -230,17 +231,32 @@ def _vanishing_points_on(segs: np.ndarray, seg_i, vanishing, frame, rng) -> list
     return vps
 
 
-def pairs_for_pln(accepted, H, e_ji, x0_i, x0_j, T, *, apart, max_residual: float):
+class PlnPairs(NamedTuple):
+    """What :func:`pairs_for_pln` chose: ``two`` the pairs whose pencils meet best (or None),
+    their ``residual`` (or None), ``pairs`` those two and the other pairs added ([] when the
+    residual is too large or their A∞ cannot be made), ``others`` [(pair, sine), …] of the other
+    accepted pairs (added when ``sine`` <= :data:`MAX_VANISHING_LINE_SINE`), ``failure`` why
+    the A∞ of the two could not be made (or None)."""
+
+    two: list | None
+    residual: float | None
+    pairs: list
+    others: list
+    failure: str | None = None
+
+
+def pairs_for_pln(accepted, H, e_ji, x0_i, x0_j, T, *, apart, max_residual: float) -> PlnPairs:
     """The ``pln`` choice among accepted parallel pairs (a worker: its callers have checked).
 
     First the two pairs on four planes, ``apart(p, q)`` (of two orientations), whose pencils
     of homographies meet best (smallest Sec. 5.2.2 residual); then, if that residual is at
-    most ``max_residual``, each other accepted pair with the sine between its planes'
-    vanishing lines under the A∞ of those two.
+    most ``max_residual``, each other accepted pair whose planes' vanishing lines under the A∞
+    of those two are within :data:`MAX_VANISHING_LINE_SINE` (sine). A degenerate A∞ of the
+    two gives no pairs (``failure`` says why), never an exception: the callers go on to the
+    other sources of A∞.
 
     accepted : pairs (a, b) of plane labels; H : label → 3×3 plane homography i → j;
-    T : the normalising similarity of the residual and of the sines.
-    Returns (best two pairs or None, their residual or None, [(pair, sine), ...])."""
+    T : the normalising similarity of the residual and of the sines."""
     best = None
     for p, q in itertools.combinations(accepted, 2):
         if len({*p, *q}) < 4 or not apart(p, q):
@@ -252,12 +268,15 @@ def pairs_for_pln(accepted, H, e_ji, x0_i, x0_j, T, *, apart, max_residual: floa
         if best is None or r < best[0]:
             best = (r, [p, q])
     if best is None:
-        return None, None, []
+        return PlnPairs(None, None, [], [])
     residual, two = best
     if residual > max_residual:
-        return two, residual, []
-    A_inf = infinite_homography_from_parallel_planes(
-        [(H[a], H[b]) for a, b in two], e_ji, x0_i, x0_j, frame=T, max_residual=np.inf
-    )
-    others = [(p, vanishing_line_sine(A_inf, H[p[0]], H[p[1]], e_ji, T)) for p in accepted if p not in two]
-    return two, residual, others
+        return PlnPairs(two, residual, [], [])
+    try:
+        A_inf = infinite_homography_from_parallel_planes(
+            [(H[a], H[b]) for a, b in two], e_ji, x0_i, x0_j, frame=T, max_residual=np.inf
+        )
+        others = [(p, vanishing_line_sine(A_inf, H[p[0]], H[p[1]], e_ji, T)) for p in accepted if p not in two]
+    except VSynthError as exc:  # a degenerate A∞ of the two (a point at the epipole…): no pln pairs
+        return PlnPairs(two, residual, [], [], str(exc))
+    return PlnPairs(two, residual, two + [p for p, sine in others if sine <= MAX_VANISHING_LINE_SINE], others)

@@ -94,11 +94,12 @@ def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
     by_label = {p.label: p for p in planes}
     T = normalizing_similarity(x_i, x_j)
     apart = lambda p, q: not _one_orientation(by_label[p[0]], by_label[q[0]])
-    two, residual, others = pairs_for_pln(accepted, H, e_ji, x_i[reference], x_j[reference], T, apart=apart,
-                                          max_residual=MAX_PENCIL_RESIDUAL)  # fmt: skip
+    two, residual, chosen, others, failure = pairs_for_pln(accepted, H, e_ji, x_i[reference], x_j[reference], T,
+                                                           apart=apart, max_residual=MAX_PENCIL_RESIDUAL)  # fmt: skip
+    if failure:
+        return [], residual, [f"pairs {two[0][0]}-{two[0][1]} and {two[1][0]}-{two[1][1]} give no A∞: {failure}"]
     if two is None or residual > MAX_PENCIL_RESIDUAL:
         return [], residual, []
-    chosen = two + [p for p, sine in others if sine <= MAX_VANISHING_LINE_SINE]
     notes = [f"pair {p[0]}-{p[1]} {'added' if p in chosen else 'left out'}: its vanishing lines under that A∞ are "
              f"{sine:.3f} apart (sine; at most {MAX_VANISHING_LINE_SINE})" for p, sine in others]  # fmt: skip
     return chosen, residual, notes
@@ -181,7 +182,8 @@ def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3
     vs = floor if method == "ppm" else None
     if method == "pln":
         if len(ev.pairs) < 2:
-            detail = "" if residual is None else f" (best pencil residual {residual:.3f} > {MAX_PENCIL_RESIDUAL})"
+            far = residual is not None and residual > MAX_PENCIL_RESIDUAL
+            detail = f" (best pencil residual {residual:.3f} > {MAX_PENCIL_RESIDUAL})" if far else ""
             ev.note = (f"no two parallel pairs of planes that meet in one A∞{detail}, in {ev.attempts} segmentations: "
                        "the two-pair method does not apply to this pair")  # fmt: skip
         else:
