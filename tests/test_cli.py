@@ -33,6 +33,28 @@ def test_synth_picks_the_strongest_source(tmp_path, paper):
         assert r["x_t"].dtype == np.float32
 
 
+@pytest.mark.parametrize("refine", [False, True])
+def test_synth_points_writes_the_mu_that_made_x_t(tmp_path, paper, refine):
+    """--points: x_t is Eq. 29 of the μ written (float32 storage), not of a μ recomputed in
+    float32 from correspondences corrected again in float32."""
+    from vsynth import ViewSynthesis
+    from vsynth.dense import transfer_points
+    from vsynth.scenefile import load_scene
+
+    obs = paper.observe(0.5, np.random.default_rng(4))
+    scene = write_scene(tmp_path / "scene.npz", obs, drop=("P_i", "P_j"), refine=np.bool_(refine))
+    pts = tmp_path / "pts.npz"
+    np.savez(pts, x_i=obs.x_i[:50] + 0.3, x_j=obs.x_j[:50] - 0.2)
+    out = tmp_path / "out.npz"
+    assert main(["synth", scene, "-t", "0.25", "0.5", "-o", str(out), "--points", str(pts)]) == 0
+    args = load_scene(scene)
+    vs = ViewSynthesis.fit(args.pop("x_i"), args.pop("x_j"), **({"seed": 0} if refine else {}), **args)
+    with np.load(out) as r, np.load(pts) as p:
+        p_i = vs.correct(p["x_i"], p["x_j"], dtype=np.float64)[0] if refine else p["x_i"]
+        assert np.array_equal(r["M"], vs.M) and r["x_t"].dtype == np.float32
+        assert np.array_equal(r["x_t"], transfer_points(r["M"], p_i, r["mu"], r["t"], dtype=np.float32))
+
+
 def bad_scenes(obs):
     nan = obs.x_j.copy()
     nan[7, 0] = np.nan

@@ -137,6 +137,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _synth(args) -> None:
+    from .dense import transfer_points
     from .pipeline import ViewSynthesis
     from .scenefile import load_points, load_scene, require_finite_outputs, save_atomically
 
@@ -153,11 +154,11 @@ def _synth(args) -> None:
     points = load_points(args.points) if args.points else None
     vs = ViewSynthesis.fit(x_i, x_j, method=method, motion=args.motion, **options, **scene)
     if points is None:
-        x_t, mu = vs.transfer(t, device=args.device, dtype=args.dtype), vs.mu
+        p_i, mu = vs.x_i, vs.mu
     else:  # their own μ, from the correspondences corrected onto F in refine mode
         p_i, p_j = vs.correct(*points, args.device, dtype=np.float64) if vs.refine else points
         mu = vs.structure(p_i, p_j, args.device, dtype=np.float64)
-        x_t = vs.transfer(t, *points, device=args.device, dtype=args.dtype)
+    x_t = transfer_points(vs.M, p_i, mu, t, args.device, dtype=args.dtype)  # from the μ written (Eq. 29)
     arrays = dict(t=t, x_t=x_t, mu=mu, A_inf=vs.A_inf, M=vs.M, F=vs.F, e_ij=vs.e_ij, e_ji=vs.e_ji,
                   epipole=vs.epipole)  # fmt: skip
     require_finite_outputs(arrays)
