@@ -69,6 +69,21 @@ def synth_case(name, klass, status=2, pattern="", options=(), drop=(), **changes
     return Case(name, klass, lambda tmp, obs: _synth(_scene(tmp, obs, drop=drop, **changes), *options), status, pattern)
 
 
+def _fit(tmp, *options):
+    """``vsynth fit`` of two images (which a refused option never reads); ``@name`` in the
+    options is the path of ``name`` in the case's folder (``@scene.npz``: an existing file)."""
+    paths = [os.path.join(tmp, name) for name in ("i.png", "j.png", "scene.npz")]
+    for path in paths:
+        open(path, "wb").close()
+    options = [os.path.join(tmp, o[1:]) if o.startswith("@") else o for o in options]
+    out = [] if "-o" in options else ["-o", os.path.join(tmp, "fit.npz")]
+    return ["fit", paths[0], paths[1], *out, *options]
+
+
+def fit_case(name, pattern, *options):
+    return Case(name, "option", lambda tmp, obs: _fit(tmp, *options), pattern=pattern)
+
+
 def members_case(name, pattern, **members):
     return Case(name, "file", lambda tmp, obs: _synth(write_members(os.path.join(tmp, "m.npz"), **members)),
                 pattern=pattern)  # fmt: skip
@@ -309,7 +324,16 @@ OPTION_CASES = [
         lambda tmp, obs: ["experiment", "fig6", "--trials", "0"],
         pattern="argument --trials",
     ),  # fmt: skip
-]
+    *[fit_case(name, pattern, *options) for name, pattern, *options in (
+        ("fit_max_error_zero", "argument --max-error: expected a positive", "--max-error", "0"),
+        ("fit_max_error_nan", "argument --max-error", "--max-error", "nan"),
+        ("fit_methods_unknown", "argument --methods: invalid choice: 'bogus'", "--methods", "bogus"),
+        ("fit_methods_ppm", "argument --methods: invalid choice: 'ppm'", "--methods", "pln", "ppm"),
+        ("fit_report_is_a_file", "argument --report: .*exists and is not a directory", "--report", "@scene.npz"),
+        ("fit_out_is_a_folder", "argument -o/--out: .*is a directory", "-o", "@"),
+        ("fit_seed_negative", "argument --seed: expected a non-negative", "--seed", "-1"),
+    )],
+]  # fmt: skip
 
 
 def _real(tmp, *options, views=("0", "1"), mutate=None):
@@ -672,6 +696,24 @@ def test_the_catalogue_names_every_class_and_no_case_twice():
     }  # fmt: skip
 
 
+def _check_success(argv, printed) -> None:
+    """What a legitimate run wrote: synth's OUT.npz, whole and finite, the method asked for
+    (``real`` writes nothing without --out: its printed table)."""
+    if argv[0] != "synth":
+        assert argv[0] == "real" and printed.strip(), printed
+        return
+    path = argv[argv.index("-o") + 1]
+    assert os.path.isfile(path), path
+    with np.load(path) as r:
+        assert {"t", "x_t", "mu", "A_inf", "M", "F", "method", "motion", "inliers"} <= set(r.files)
+        for key in r.files:
+            if r[key].dtype.kind == "f":
+                assert np.isfinite(r[key]).all(), key
+        assert r["x_t"].shape == (len(r["t"]), len(r["mu"]), 2)
+        if "--method" in argv:
+            assert str(r["method"]) == argv[argv.index("--method") + 1]
+
+
 @pytest.mark.parametrize("case", CLI_CASES, ids=lambda c: f"{c.klass}-{c.name}")
 def test_cli_case(case, tmp_path, paper, capsys):
     if "UNWRITABLE" in case.build.__code__.co_names and UNWRITABLE is None:
@@ -685,6 +727,7 @@ def test_cli_case(case, tmp_path, paper, capsys):
     lines = err.splitlines()
     if case.status == 0:
         assert status == 0 and lines == [], err
+        _check_success(argv, out)
         return
     assert status == case.status, (status, err)
     assert len(lines) == 1 and lines[0].startswith("vsynth: error: "), err
