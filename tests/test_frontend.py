@@ -152,6 +152,11 @@ def test_refusal_is_raised_or_flagged(room):
     assert info.value.cues.choice is not None and not info.value.cues.choice.passed
     fit, cues = vsynth.from_images(r.image_i, r.image_j, max_error=0.01, methods=("vp3",), refuse=False, replicates=4)
     assert fit is cues.choice.fit and "predicted error too large" in cues.choice.reason
+    # no candidate passes in any of the 3 segmentations; the kept one (the first of equal errors)
+    # is from segmentation 1, and the planes, labels and decisions shown are that one's
+    assert cues.attempts == len(cues.segmentations) == 3 and cues.choice.attempt == 1
+    assert cues.segmentation == 1 and cues.labels is cues.choice.arguments["plane"]
+    assert cues.planes is cues.segmentations[0].planes and cues.decisions is cues.segmentations[0].decisions
 
 
 @needs_data
@@ -172,3 +177,26 @@ def test_corridor_000_004_from_its_two_images():
     assert rmse <= 0.5 and cues.choice.passed
     _, predicted = cues.choice.assessment.predict(fit, corr.x_a, corr.x_b)
     assert 0.5 < np.sqrt(np.mean(predicted**2)) / rmse < 2.0
+
+
+def test_progress_bars_are_closed_when_a_stage_fails(monkeypatch):
+    """A DegenerateConfiguration mid-way (no SIFT keypoints) closes the progress bar it
+    interrupts (a bar left open stays on the terminal)."""
+    import tqdm
+
+    opened, closed = [], []
+
+    class Recorded(tqdm.tqdm):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            opened.append(self)
+
+        def close(self):
+            closed.append(self)
+            super().close()
+
+    monkeypatch.setattr(tqdm, "tqdm", Recorded)
+    blank = np.full((240, 320), 90, np.uint8)
+    with pytest.raises(DegenerateConfiguration, match="only 0 SIFT keypoints"):
+        vsynth.from_images(blank, blank, progress=True)
+    assert len(opened) == 1 and opened[0].n == 1 and closed[:1] == opened  # after "load", before SIFT ended

@@ -44,6 +44,7 @@ class Candidate:
     fit: object = None
     assessment: Assessment | None = None
     reason: str = ""  # why it was refused or failed; "" when it passed
+    attempt: int = 0  # the segmentation of the front end it was built on (1, 2, …)
 
     @property
     def passed(self) -> bool:

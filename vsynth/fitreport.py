@@ -139,7 +139,7 @@ def report_text(cues, *, command: str | None = None) -> str:
     lines += [
         f"| {k} | {len(v.segments)} | {_fmt_vp(v.vp_i)} | {_fmt_vp(v.vp_j)} |" for k, v in enumerate(cues.vanishing)
     ]
-    lines += ["", f"## Planes (segmentation {cues.attempts} of the attempts)", "",
+    lines += ["", f"## Planes (segmentation {cues.segmentation} of {cues.attempts}: the kept candidate's)", "",
               "| plane | points | orientation (vanishing points) |", "|---|---|---|"]  # fmt: skip
     lines += [f"| {p.label} | {len(p.members)} | {p.orientation if p.orientation else '—'} |" for p in cues.planes]
     lines += ["", "## Pairs of planes", "", "| pair | verdict | |μ−1| | reason |", "|---|---|---|---|"]

@@ -9,17 +9,19 @@
 3. line segments (LSD) matched under F (:mod:`vsynth.segments`) and their vanishing-point
    pairs (:mod:`vsynth.directions`);
 4. planes (homographies compatible with F whose hypotheses follow the scene's orientations,
-   :func:`vsynth.planes.planes_from_images`) and the parallel-pair test
-   (:func:`vsynth.parallel.parallel_pairs`);
+   :func:`vsynth.planes.planes_from_images`) and the parallel-pair test on the vanishing
+   points the segments give (:func:`vsynth.frontplanes.parallel_decisions`);
 5. every source of A∞ the cues support — ``pln`` (two parallel pairs whose pencils meet, and
-   the pairs consistent with them), ``plnvp`` (the strongest pair and the vanishing points),
-   ``vp3`` (three vanishing points) — each fitted in the refined mode and screened by
-   :func:`vsynth.confidence.assess` (:mod:`vsynth.choice`); vanishing points every candidate
-   fails on are left out and the candidates refitted; passing candidates that disagree are
-   refused; the one with the smallest predicted error among those that pass is kept and
-   assessed in full (the segmentation is sampled afresh, up to 3 times, until one passes);
+   the pairs consistent with them), ``plnvp`` (one candidate for each of the two strongest
+   parallel pairs, with the vanishing points), ``vp3`` (three vanishing points) — each
+   fitted in the refined mode and screened by :func:`vsynth.confidence.assess`
+   (:mod:`vsynth.choice`); vanishing points every candidate fails on are left out and the
+   candidates refitted; passing candidates that disagree are refused; the one with the
+   smallest predicted error among those that pass is kept and assessed in full (the
+   segmentation is sampled afresh, up to 3 times, until one passes);
 
-and records, in :class:`Cues`, what it found and why each candidate was dropped.
+and records, in :class:`Cues`, what it found and why each candidate was dropped (the planes
+shown are those of the segmentation the kept candidate was built on).
 """
 
 from __future__ import annotations
@@ -63,6 +65,17 @@ SCREEN_REPLICATES = 8
 
 
 @dataclass
+class Segmentation:
+    """One sampling of the planes (step 4): ``planes``, ``labels`` (N,) and the parallel-pair
+    ``decisions`` of segmentation ``attempt`` (1, 2, …)."""
+
+    attempt: int
+    planes: list
+    labels: np.ndarray
+    decisions: list
+
+
+@dataclass
 class Cues:
     """Everything :func:`from_images` found, with the reasons for what it rejected.
 
@@ -72,9 +85,12 @@ class Cues:
     ``segment_matches`` (:class:`~vsynth.segments.SegmentMatches`); ``vanishing``
     (:class:`~vsynth.vanishing.VanishingPair`, indices into the matched segments); ``planes``
     (:class:`~vsynth.planes.Plane`, members index the matches) and ``labels`` (N,);
-    ``decisions`` (:class:`~vsynth.parallel.PairDecision` per pair of planes); ``candidates``
-    (:class:`Candidate`) and ``chosen`` (index or None); ``notes`` (the choices made, in
-    order); ``timings`` (stage → seconds)."""
+    ``decisions`` (:class:`~vsynth.parallel.PairDecision` per pair of planes) — those of
+    segmentation number ``segmentation``: the one the kept candidate was built on (else the
+    last), every one of the ``attempts`` in ``segmentations`` (:class:`Segmentation`);
+    ``candidates`` (:class:`Candidate`, each with the ``attempt`` it was built on) and
+    ``chosen`` (index or None); ``notes`` (the choices made, in order); ``timings`` (stage →
+    seconds)."""
 
     image_size: tuple
     matches: PointMatches
@@ -93,6 +109,8 @@ class Cues:
     candidates: list = field(default_factory=list)
     chosen: int | None = None
     attempts: int = 0
+    segmentation: int = 0  # the segmentation planes, labels and decisions are of
+    segmentations: list = field(default_factory=list)
     excluded_vanishing: dict = field(default_factory=dict)  # index → why it is not used
     notes: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
@@ -151,69 +169,87 @@ def _homography_fraction(x_i, x_j, threshold: float) -> float:
 
 def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_features: int = MAX_FEATURES,
               progress: bool = False) -> Cues:  # fmt: skip
-    """Matches, F, segments, vanishing points of two images (no planes yet): steps 1-3."""
+    """Matches, F, segments, vanishing points of two images (no planes yet): steps 1-3 (the
+    options as :func:`from_images`'s)."""
     from tqdm import tqdm
+
+    seed, progress = check_seed(seed), check_flag(progress, "progress")
+    ratio, max_features = check_matching(ratio, max_features)
 
     from .directions import vanishing_point_pairs
     from .segments import detect_segments, match_segments
 
     timings: dict = {}
-    bar = tqdm(total=5, desc="cues", unit="step", disable=not progress, leave=False)
-    clock = _Clock(timings, bar)
-    img_i, img_j = load_pair(image_i, image_j)
-    clock("load")
-    matches = match_points(img_i.grey, img_j.grey, ratio=ratio, max_features=max_features)
-    clock("SIFT matches")
-    if len(matches) < MIN_MATCHES:
-        raise DegenerateConfiguration(
-            f"matches: only {len(matches)} SIFT matches pass the ratio test and mutual check; at least "
-            f"{MIN_MATCHES} are needed (different scenes, or too little texture?)"
-        )
-    rng = np.random.default_rng(seed)
-    if len(matches) > MAX_MATCHES:
-        keep = np.sort(rng.choice(len(matches), MAX_MATCHES, replace=False))
-        matches = dataclasses.replace(matches, x_i=matches.x_i[keep], x_j=matches.x_j[keep], scale_i=matches.scale_i[keep],
-                                      scale_j=matches.scale_j[keep], ratio=matches.ratio[keep])  # fmt: skip
-    F, inliers, sigma, threshold = _epipolar(matches.x_i, matches.x_j, rng)
-    if inliers.sum() < MIN_MATCHES:
-        raise DegenerateConfiguration(
-            f"matches: only {int(inliers.sum())} of {len(matches)} matches fit one epipolar geometry; at least "
-            f"{MIN_MATCHES} are needed"
-        )
-    x_i, x_j = matches.x_i[inliers], matches.x_j[inliers]
-    fraction = _homography_fraction(x_i, x_j, threshold)
-    if fraction >= MAX_HOMOGRAPHY_FRACTION:
-        raise DegenerateConfiguration(
-            f"motion: one homography explains {100 * fraction:.0f} % of the {len(x_i)} matches (a rotation about "
-            "the camera centre, or a single plane): F, and with it the synthesis, is undetermined"
-        )
-    clock("F")
-    seg_i, seg_j = detect_segments(img_i.grey), detect_segments(img_j.grey)
-    sm = match_segments(img_i.grey, img_j.grey, seg_i, seg_j, F, x_i, x_j)
-    clock("segments")
-    vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, rng)
-    if len(vanishing) < 3:  # fewer than three directions: accept weaker ones (checked by every fit later)
-        vanishing = vanishing_point_pairs(
-            sm.seg_i, sm.seg_j, F, np.random.default_rng([seed, 2]), min_segments=WEAK_VANISHING
-        )
-    clock("vanishing points")
-    bar.close()
+    with tqdm(total=5, desc="cues", unit="step", disable=not progress, leave=False) as bar:  # closed on errors too
+        clock = _Clock(timings, bar)
+        img_i, img_j = load_pair(image_i, image_j)
+        clock("load")
+        matches = match_points(img_i.grey, img_j.grey, ratio=ratio, max_features=max_features)
+        clock("SIFT matches")
+        if len(matches) < MIN_MATCHES:
+            raise DegenerateConfiguration(
+                f"matches: only {len(matches)} SIFT matches pass the ratio test and mutual check; at least "
+                f"{MIN_MATCHES} are needed (different scenes, or too little texture?)"
+            )
+        rng = np.random.default_rng(seed)
+        if len(matches) > MAX_MATCHES:
+            keep = np.sort(rng.choice(len(matches), MAX_MATCHES, replace=False))
+            matches = dataclasses.replace(matches, x_i=matches.x_i[keep], x_j=matches.x_j[keep],
+                                          scale_i=matches.scale_i[keep], scale_j=matches.scale_j[keep],
+                                          ratio=matches.ratio[keep])  # fmt: skip
+        F, inliers, sigma, threshold = _epipolar(matches.x_i, matches.x_j, rng)
+        if inliers.sum() < MIN_MATCHES:
+            raise DegenerateConfiguration(
+                f"matches: only {int(inliers.sum())} of {len(matches)} matches fit one epipolar geometry; at least "
+                f"{MIN_MATCHES} are needed"
+            )
+        x_i, x_j = matches.x_i[inliers], matches.x_j[inliers]
+        fraction = _homography_fraction(x_i, x_j, threshold)
+        if fraction >= MAX_HOMOGRAPHY_FRACTION:
+            raise DegenerateConfiguration(
+                f"motion: one homography explains {100 * fraction:.0f} % of the {len(x_i)} matches (a rotation about "
+                "the camera centre, or a single plane): F, and with it the synthesis, is undetermined"
+            )
+        clock("F")
+        seg_i, seg_j = detect_segments(img_i.grey), detect_segments(img_j.grey)
+        sm = match_segments(img_i.grey, img_j.grey, seg_i, seg_j, F, x_i, x_j)
+        clock("segments")
+        vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, rng)
+        if len(vanishing) < 3:  # fewer than three directions: accept weaker ones (checked by every fit later)
+            vanishing = vanishing_point_pairs(
+                sm.seg_i, sm.seg_j, F, np.random.default_rng([seed, 2]), min_segments=WEAK_VANISHING
+            )
+        clock("vanishing points")
     return Cues(img_i.size, matches, inliers, F, float(sigma), float(threshold), fraction, seg_i, seg_j, sm,
                 vanishing, timings=timings)  # fmt: skip
 
 
-def _segment_planes(cues: Cues, rng) -> None:
-    """Step 4: planes and the parallel-pair decisions (on the inliers of F), into ``cues``."""
+def _segment_planes(cues: Cues, rng, attempt: int) -> None:
+    """Step 4: planes and the parallel-pair decisions (on the inliers of F), into ``cues``
+    (appended to ``cues.segmentations`` and shown as the current one)."""
     inl = np.flatnonzero(cues.inliers)
     x_i, x_j = cues.matches.x_i[inl], cues.matches.x_j[inl]
     sm = cues.segment_matches
     threshold = max(PLANE_THRESHOLD * cues.threshold, MIN_PLANE_THRESHOLD)
-    found, cues.decisions = segment_planes(x_i, x_j, cues.F, sm.seg_i, sm.seg_j, cues.vanishing, rng,
-                                           threshold=threshold)  # fmt: skip
+    found, decisions = segment_planes(x_i, x_j, cues.F, sm.seg_i, sm.seg_j, cues.vanishing, rng,
+                                      threshold=threshold)  # fmt: skip
     for p in found:
         p.members = inl[p.members]  # index the matches, not the inliers
-    cues.planes = found
-    cues.labels = labels_of(found, len(cues.matches))
+    cues.segmentations.append(Segmentation(attempt, found, labels_of(found, len(cues.matches)), decisions))
+    _show_segmentation(cues, attempt)
+
+
+def _show_segmentation(cues: Cues, attempt: int) -> None:
+    """Make segmentation ``attempt`` the one ``cues.planes``, ``labels`` and ``decisions`` hold."""
+    s = cues.segmentations[attempt - 1]
+    cues.segmentation, cues.planes, cues.labels, cues.decisions = s.attempt, s.planes, s.labels, s.decisions
+
+
+def _candidates(cues: Cues, methods, attempt: int) -> list[Candidate]:
+    found = candidates(cues, methods)
+    for c in found:
+        c.attempt = attempt
+    return found
 
 
 def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
@@ -284,16 +320,17 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
     for attempt in range(1, SEGMENTATION_ATTEMPTS + 1):
         cues.attempts = attempt
         cues.notes.append(f"segmentation {attempt}:")
-        _segment_planes(cues, rng)
+        _segment_planes(cues, rng, attempt)
         clock("planes")
-        found = candidates(cues, methods)
+        found = _candidates(cues, methods, attempt)
         if len(cues.planes) < 2 and len(cues.vanishing) < 3:
             cues.notes.append(f"{len(cues.planes)} plane(s) and {len(cues.vanishing)} vanishing point(s)")
         for _ in range(2):  # a second round without the vanishing points that every fit disagrees with
-            bar = tqdm(found, desc=f"fits (segmentation {attempt})", unit="fit", disable=not progress, leave=False)
-            for c in bar:
-                evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES)
-                c.description += f" [segmentation {attempt}]"
+            with tqdm(found, desc=f"fits (segmentation {attempt})", unit="fit", disable=not progress,
+                      leave=False) as bar:  # fmt: skip
+                for c in bar:
+                    evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES)
+                    c.description += f" [segmentation {attempt}]"
             spurious = spurious_vanishing(found)
             if not spurious:
                 break
@@ -302,7 +339,7 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
                 cues.excluded_vanishing[k] = f"every source of A∞ fails its test ({name})"
                 cues.notes.append(f"{name} left out: every candidate fails its test (a wrong cue, not a wrong fit)")
             all_candidates += found  # kept for the report, superseded
-            found = candidates(cues, methods)
+            found = _candidates(cues, methods, attempt)
         clock("fits (screening)")
         all_candidates += found
         if any(c.passed for c in found):
@@ -339,10 +376,11 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
         cues.notes.append(f"refused in full: {c.description}: {c.reason}")
     clock("fit and bootstrap (kept)")
     c = cues.choice
+    _show_segmentation(cues, c.attempt)  # the planes the kept candidate was built on (an earlier attempt's, maybe)
     cues.notes.append(f"kept: {c.description}: {c.assessment.summary() if c.assessment else c.reason}")
     if refuse and not c.passed:
         raise UnreliableFit(f"no candidate passes; the best, {c.method}: {c.reason}", c.assessment)
     return c.fit, cues
 
 
-__all__ = ["METHODS", "Candidate", "Cues", "find_cues", "from_images"]
+__all__ = ["METHODS", "Candidate", "Cues", "Segmentation", "find_cues", "from_images"]
