@@ -91,6 +91,18 @@ def test_assess_refuses_a_large_predicted_error_and_checks_its_arguments(paper):
         assess(fit, obs.x_i, obs.x_j, replicates=2, **cues)
     with pytest.raises(InvalidInput, match="max_error"):
         assess(fit, obs.x_i, obs.x_j, max_error=-1.0, **cues)
+    for bad, message in (
+        (dict(replicates=4.5), "replicates: expected an integer, got 4.5"),
+        (dict(max_error=float("nan")), "max_error: expected a positive number of pixels, got nan"),
+        (dict(t="0.5"), "t: expected a finite number"),
+        (dict(resample_seed=-1), "resample_seed: expected an integer seed"),
+        (dict(x_i=obs.x_i[:-1]), "x_i: expected the 411 correspondences the fit was made with, got 410"),
+        (dict(x_j=obs.x_j[:, :1]), r"x_j: expected shape \(N, 2\)"),
+        (dict(fit="fit"), "fit: expected a ViewSynthesis, got str"),
+    ):
+        args = dict(fit=fit, x_i=obs.x_i, x_j=obs.x_j, **cues) | bad
+        with pytest.raises(InvalidInput, match=message):
+            assess(args.pop("fit"), args.pop("x_i"), args.pop("x_j"), **args)
 
 
 def test_structure_inliers_fence_wrong_matches_and_blocks_are_compact(paper, rng):

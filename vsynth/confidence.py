@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import MAX_SEED
+from ._checks import MAX_SEED, check_integer, check_points, check_positive, check_real, check_seed
 from .conditions import P_VALUE, SHIFT_FRACTION, Test, implied_shift, rotation_residual, run_tests, t2_limit  # noqa: F401 (re-exported)
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .robust import sampson_distances
@@ -274,6 +274,9 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         ``vp_segments_i``…, ``refine``, ``threshold``, ``seed``…).
     t : where the error is predicted. max_error : largest predicted model RMSE (pixels).
     replicates : bootstrap size (>= 4). resample_seed : of the resampling.
+
+    Raises InvalidInput naming the argument (checked before any work); the other cues are
+    checked by the replicates' own fits.
     check_vanishing : further ``(seg_i (L, 2, 2), seg_j)`` or ``(label, seg_i, seg_j)``
         vanishing points to test A∞ against (those of ``vp_segments_i/j`` are tested too).
     vanishing_labels : names of the ``vp_segments`` vanishing points in the tests (default
@@ -282,12 +285,16 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     """
     from .pipeline import ViewSynthesis
 
-    if int(replicates) < 4:
-        raise InvalidInput(f"replicates: expected at least 4, got {replicates!r}")
-    if not (np.isfinite(max_error) and max_error > 0):
-        raise InvalidInput(f"max_error: expected a positive number of pixels, got {max_error!r}")
-    x_i, x_j = np.asarray(x_i, np.float64), np.asarray(x_j, np.float64)
-    n = len(x_i)
+    if not isinstance(fit, ViewSynthesis):
+        raise InvalidInput(f"fit: expected a ViewSynthesis, got {type(fit).__name__}")
+    replicates = check_integer(replicates, "replicates", low=4)
+    max_error, t = check_positive(max_error, "max_error", "pixels"), check_real(t, "t")
+    resample_seed = check_seed(resample_seed, "resample_seed")
+    n = len(fit.x_i)
+    x_i, x_j = check_points(x_i, "x_i"), check_points(x_j, "x_j")
+    for name, x in (("x_i", x_i), ("x_j", x_j)):
+        if len(x) != n:
+            raise InvalidInput(f"{name}: expected the {n} correspondences the fit was made with, got {len(x)}")
     cues = {k: v for k, v in cues.items() if v is not None}
     fit_cues = {k: v for k, v in cues.items() if k not in ("method", "motion")}
     sigma = measured_sigma(fit, x_i, x_j)
