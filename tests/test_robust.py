@@ -218,3 +218,25 @@ def test_too_few_inliers_after_the_refit_is_degenerate():
     obs = random_scene(np.random.default_rng(1), grid=3, n_object=6).observe(0.0)
     with pytest.raises(DegenerateConfiguration, match=r"^F: only \d inliers within the threshold, at least 8"):
         ViewSynthesis.fit(obs.x_i, obs.x_j, P_i=obs.P_i, P_j=obs.P_j, refine=True, threshold=1.6e-45)
+
+
+def test_fit_dropping_misfits_drops_the_extra_pair_of_a_misfit_plane(paper):
+    """The NotParallel policy of both front ends, in one place: the misfit plane (0 here) is in
+    the extra pair (0, 2), which is dropped and the fit repeated on the two true pairs; a
+    misfit plane in no extra pair (1, another noise draw) is raised."""
+    from vsynth.errors import NotParallel
+    from vsynth.pipeline import fit_dropping_misfits
+
+    for seed, label in ((0, 0), (1, 1)):
+        obs = paper.observe(0.5, np.random.default_rng(seed))
+        args = {k: v for k, v in obs.fit_arguments().items() if k != "parallel"}
+        wrong = [(0, 1), (2, 3), (0, 2)]
+        if label == 0:
+            vs, pairs, dropped = fit_dropping_misfits(obs.x_i, obs.x_j, wrong, method="pln", refine=True, **args)
+            assert pairs == [(0, 1), (2, 3)] and [(extra, exc.label) for extra, exc in dropped] == [([(0, 2)], 0)]
+            assert np.array_equal(vs.A_inf, ViewSynthesis.fit(obs.x_i, obs.x_j, method="pln", refine=True,
+                                                              parallel=pairs, **args).A_inf)  # fmt: skip
+        else:
+            with pytest.raises(NotParallel) as info:
+                fit_dropping_misfits(obs.x_i, obs.x_j, wrong, method="pln", refine=True, **args)
+            assert info.value.label == 1

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .confidence import Assessment, assess
-from .errors import NotParallel, VSynthError
+from .errors import VSynthError
 from .frontplanes import choose_pairs
 
 if TYPE_CHECKING:
@@ -133,24 +133,19 @@ def cross_check(found: list, x_i, x_j, notes: list) -> None:
 
 
 def evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None) -> None:
-    from .pipeline import ViewSynthesis
+    from .pipeline import ViewSynthesis, fit_dropping_misfits
 
     args = dict(c.arguments, seed=seed)
-    while True:
-        try:
+    try:
+        if args.get("parallel") is None:
             c.fit = ViewSynthesis.fit(x_i, x_j, method=c.method, **args)
-            break
-        except NotParallel as exc:  # refined pln: a plane that does not fit its family
-            pairs = [tuple(p) for p in args["parallel"]]
-            extra = [p for p in pairs[2:] if exc.label in p]
-            if not extra:
-                c.reason = f"fit failed: {exc}"
-                return
-            args["parallel"] = np.array([p for p in pairs if p not in extra])
-            c.description += f"; pairs {extra} dropped ({exc})"
-        except VSynthError as exc:
-            c.reason = f"fit failed: {exc}"
-            return
+        else:  # refined pln: a plane that does not fit its family takes the extra pairs that hold it
+            c.fit, pairs, dropped = fit_dropping_misfits(x_i, x_j, method=c.method, **args)
+            args["parallel"] = np.array(pairs)
+            c.description += "".join(f"; pairs {extra} dropped ({exc})" for extra, exc in dropped)
+    except VSynthError as exc:
+        c.reason = f"fit failed: {exc}"
+        return
     c.arguments = args
     c.assessment = assess(c.fit, x_i, x_j, max_error=max_error, replicates=replicates, resample_seed=seed,
                           check_vanishing=c.check_vanishing, vanishing_labels=c.vanishing_labels, progress=progress,

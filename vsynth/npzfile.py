@@ -18,12 +18,8 @@ import zipfile
 import numpy as np
 import numpy.lib.format as npy
 
+from ._checks import _KIND_NAMES, REAL_KINDS
 from .errors import InvalidInput
-
-#: dtype kinds a number array may have: signed and unsigned integers, floating point.
-REAL_KINDS = "iuf"
-_KIND_NAMES = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes", "O": "Python objects",
-               "M": "datetimes", "m": "time deltas", "V": "raw or structured records"}  # fmt: skip
 
 
 def read_npz(

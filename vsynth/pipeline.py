@@ -42,7 +42,7 @@ from ._checks import (
 )
 from ._guards import require_off_epipole
 from .cues import check_cues
-from .errors import InvalidInput, VSynthError
+from .errors import InvalidInput, NotParallel, VSynthError
 from .estimates import (
     CORRECTION_ITERATIONS,
     HOMOGRAPHIES,
@@ -68,7 +68,7 @@ from .twins import relative_affine_structure
 #: Ways of obtaining D.
 MOTIONS = ("closed", "correspondences")
 
-__all__ = ["CORRECTION_ITERATIONS", "HOMOGRAPHIES", "METHODS", "MOTIONS", "ViewSynthesis"]
+__all__ = ["CORRECTION_ITERATIONS", "HOMOGRAPHIES", "METHODS", "MOTIONS", "ViewSynthesis", "fit_dropping_misfits"]
 
 
 @dataclass(frozen=True, eq=False, repr=False, kw_only=True)
@@ -234,6 +234,27 @@ class ViewSynthesis:
         if x_i is None or x_j is None:
             raise InvalidInput("x_i, x_j: give both correspondence sets, or neither")
         return x_i, x_j
+
+
+def fit_dropping_misfits(x_i, x_j, parallel, **fit_args) -> tuple[ViewSynthesis, list, list]:
+    """``ViewSynthesis.fit`` with the parallel pairs ``parallel`` (the first two fix A∞, as
+    ``pln`` takes them); when the refined fit finds a plane that does not fit its partners
+    (:class:`~vsynth.errors.NotParallel`), the pairs beyond the first two that hold it are
+    dropped and the fit repeated → (fit, pairs kept, [(pairs dropped, the NotParallel)…]).
+
+    Raises the NotParallel when none of the pairs beyond the first two holds the plane, and
+    any other VSynthError of the fit."""
+    pairs = [(int(a), int(b)) for a, b in np.atleast_2d(np.asarray(parallel))]
+    dropped = []
+    while True:
+        try:
+            return ViewSynthesis.fit(x_i, x_j, parallel=np.array(pairs), **fit_args), pairs, dropped
+        except NotParallel as exc:
+            extra = [p for p in pairs[2:] if exc.label in p]
+            if not extra:
+                raise
+            pairs = [p for p in pairs if p not in extra]
+            dropped.append((extra, exc))
 
 
 def _check_configurations(configurations) -> list:

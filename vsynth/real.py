@@ -26,11 +26,11 @@ from ._checks import check_choice, check_flag, check_real, check_seed
 from ._io import check_output_dir, staged_outputs
 from .conventions import homogeneous, normalizing_similarity
 from .datasets import VGGSet
-from .errors import NotParallel, VSynthError
+from .errors import VSynthError
 from .estimates import estimate_epipolar
 from .infinite import MAX_PENCIL_RESIDUAL
 from .parallel import MAX_NORMAL_ANGLE_DEG, MAX_VANISHING_LINE_SINE, normal_angle_deg, pairs_for_pln, parallel_pairs
-from .pipeline import ViewSynthesis
+from .pipeline import ViewSynthesis, fit_dropping_misfits
 from .planes import dominant_directions, labels_of, planes_from_images, planes_from_points3d
 from .synthetic import ground_truth
 from .vanishing import vanishing_point_pairs
@@ -106,22 +106,16 @@ def _choose_pairs(planes, decisions, e_ji, x_i, x_j, reference):
 
 
 def _fit_dropping_misfits(ev: Evaluation, x_i, x_j, reference, fit_args):
-    """``pln`` on ev.pairs; a plane that does not fit its partners (refined mode) takes the
-    pairs beyond the first two that hold it out, and the fit is repeated. None (with a note)
-    when the first two pairs themselves do not fit."""
-    while True:
-        try:
-            return ViewSynthesis.fit(x_i, x_j, method="pln", parallel=ev.pairs, reference=reference, **fit_args)
-        except NotParallel as exc:
-            extra = [p for p in ev.pairs[2:] if exc.label in p]
-            if not extra:
-                ev.note = f"pln: {exc}"
-                return None
-            ev.pairs = [p for p in ev.pairs if p not in extra]
-            ev.pair_notes += [f"pair {p[0]}-{p[1]} dropped: {exc}" for p in extra]
-        except VSynthError as exc:
-            ev.note = f"pln: {exc}"
-            return None
+    """``pln`` on ev.pairs (:func:`vsynth.pipeline.fit_dropping_misfits`: a plane that does not
+    fit its partners takes the pairs beyond the first two that hold it); the pairs dropped go
+    to ``ev.pair_notes``. None (with a note) when the fit fails."""
+    try:
+        vs, ev.pairs, dropped = fit_dropping_misfits(x_i, x_j, ev.pairs, method="pln", reference=reference, **fit_args)
+    except VSynthError as exc:
+        ev.note = f"pln: {exc}"
+        return None
+    ev.pair_notes += [f"pair {p[0]}-{p[1]} dropped: {exc}" for extra, exc in dropped for p in extra]
+    return vs
 
 
 def evaluate_pair(path: str, a: str, b: str, *, t: float = 0.5, planes: str = "3d", method: str = "pln",
