@@ -108,6 +108,37 @@ def test_render_room_refuses_bad_arguments():
             render_room(size=(64, 48), focal=42.0, tile_px=8, **kwargs)
 
 
+@pytest.mark.parametrize(
+    "option, value, message",
+    [
+        ("seed", -1, "seed: expected an integer seed 0 to"),
+        ("seed", 1.5, "seed: expected an integer seed, got 1.5"),
+        ("max_error", float("nan"), "max_error: expected a positive number of pixels, got nan"),
+        ("max_error", 0, "max_error: expected a positive number"),
+        ("replicates", 3, "replicates: expected an integer >= 4, got 3"),
+        ("replicates", 8.0, "replicates: expected an integer, got 8.0"),
+        ("methods", "pln", "methods: expected a non-empty list or tuple"),
+        ("methods", (), "methods: expected a non-empty subset"),
+        ("refuse", "no", "refuse: expected True or False, got 'no'"),
+        ("progress", 1, "progress: expected True or False, got 1"),
+        ("ratio", "0.8", r"ratio: expected a number in \(0, 1\], got '0.8'"),
+        ("ratio", 1.5, r"ratio: expected a number in \(0, 1\], got 1.5"),
+        ("max_features", 4, "max_features: expected an integer >= 8, got 4"),
+        ("max_features", 100.0, "max_features: expected an integer, got 100.0"),
+    ],
+)
+def test_bad_options_are_refused_before_any_work(monkeypatch, option, value, message):
+    import vsynth.frontend as frontend
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the images were read before the options were checked")
+
+    monkeypatch.setattr(frontend, "find_cues", no_work)
+    image = np.zeros((64, 64), np.uint8)
+    with pytest.raises(InvalidInput, match=message):
+        vsynth.from_images(image, image, **{option: value})
+
+
 def test_a_rotation_about_the_centre_has_no_epipolar_geometry():
     r = render_room(poses=(((0.0, 0.0, 0.8), (0.3, 0.0, 8.0)), ((0.0, 0.0, 0.8), (-0.4, 0.1, 8.0))))
     with pytest.raises(DegenerateConfiguration, match="motion: one homography explains 9[0-9] %") as info:
@@ -134,6 +165,11 @@ def test_refusal_is_raised_or_flagged(room):
     assert info.value.cues.choice is not None and not info.value.cues.choice.passed
     fit, cues = vsynth.from_images(r.image_i, r.image_j, max_error=0.01, methods=("vp3",), refuse=False, replicates=4)
     assert fit is cues.choice.fit and "predicted error too large" in cues.choice.reason
+    # no candidate passes in any of the 3 segmentations; the kept one (the first of equal errors)
+    # is from segmentation 1, and the planes, labels and decisions shown are that one's
+    assert cues.attempts == len(cues.segmentations) == 3 and cues.choice.attempt == 1
+    assert cues.segmentation == 1 and cues.labels is cues.choice.arguments["plane"]
+    assert cues.planes is cues.segmentations[0].planes and cues.decisions is cues.segmentations[0].decisions
 
 
 @needs_data
@@ -154,3 +190,26 @@ def test_corridor_000_004_from_its_two_images():
     assert rmse <= 0.5 and cues.choice.passed
     _, predicted = cues.choice.assessment.predict(fit, corr.x_a, corr.x_b)
     assert 0.5 < np.sqrt(np.mean(predicted**2)) / rmse < 2.0
+
+
+def test_progress_bars_are_closed_when_a_stage_fails(monkeypatch):
+    """A DegenerateConfiguration mid-way (no SIFT keypoints) closes the progress bar it
+    interrupts (a bar left open stays on the terminal)."""
+    import tqdm
+
+    opened, closed = [], []
+
+    class Recorded(tqdm.tqdm):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            opened.append(self)
+
+        def close(self):
+            closed.append(self)
+            super().close()
+
+    monkeypatch.setattr(tqdm, "tqdm", Recorded)
+    blank = np.full((240, 320), 90, np.uint8)
+    with pytest.raises(DegenerateConfiguration, match="only 0 SIFT keypoints"):
+        vsynth.from_images(blank, blank, progress=True)
+    assert len(opened) == 1 and opened[0].n == 1 and closed[:1] == opened  # after "load", before SIFT ended
