@@ -285,8 +285,8 @@ def report(set_dir: str, write: bool) -> str:
             f"(the match takes {m['seconds'] / m['copy_s']:.0f}× the copy) | ≤ 2 s {'✓' if m['seconds'] <= 2 else '✗'} |"
         )
     lines += [
-        "| 1080p frames/s graph-captured, H100 | measured on the GPU: see bench/RESULTS.md | | | ≥ 1,000 frames/s |",
-        "| matching a 4K pair, H100 | measured on the GPU: see bench/RESULTS.md | | | ≤ 100 ms |",
+        "| 1080p frames/s graph-captured, H100 | not run: no GPU machine started (bench/RESULTS.md, section GPU) | | | ≥ 1,000 frames/s |",
+        "| matching a 4K pair, H100 | not run: no GPU machine started (bench/RESULTS.md, section GPU) | | | ≤ 100 ms |",
     ]
     text = "\n".join(lines)
     return text.replace("{load1}", f"{os.getloadavg()[0]:.1f}").replace(
