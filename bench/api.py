@@ -232,15 +232,18 @@ def crossovers(rng, budget_s: float) -> list:
     """The twins' host path against a launch at small N, and one thread against all."""
     out = []
     try:
-        for n in (256, 512, 1024, 2048, 4096, 8192, 16384):
-            p = make_problem(n, 9, rng)
-            for op in ("mu", "transfer", "correction"):
+        for n in (256, 512, 1024, 2048, 4096, 8192, 16384, 32768):
+            for op, k in (("mu", 0), ("transfer", 1), ("transfer", 3), ("transfer", 9), ("correction", 0)):
+                p = make_problem(n, max(k, 1), rng)
                 call = implementations(op, p, "cpu")["vsynth-1thread"]
                 paths = {"twins": _with_small_n(1 << 40, call), "kernel": _with_small_n(0, call),
                          "numpy-float32": _numpy(op, p)}  # fmt: skip
                 medians = round_robin(paths, budget_s / 4)
-                out.append(dict(kind="small_n", op=op, N=n, K=9 if op == "transfer" else 0, seconds=medians))
-                print(f"  small N={n:6d} {op:10s} " + "  ".join(f"{k} {v * 1e6:8.1f} µs" for k, v in medians.items()))
+                out.append(dict(kind="small_n", op=op, N=n, K=k, seconds=medians))
+                print(
+                    f"  small N={n:6d} {op:10s} K={k} "
+                    + "  ".join(f"{a} {v * 1e6:8.1f} µs" for a, v in medians.items())
+                )
     finally:
         dense.SMALL_N = dict(saved_small_n)
     for n in (65_536, 131_072, 262_144, 524_288, 1_048_576, 2_097_152):

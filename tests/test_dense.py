@@ -13,7 +13,8 @@ from vsynth.motion import transfer_matrices
 from vsynth.render import TransferPlan, launch_correction, launch_structure
 
 SIZES = (500, 20000)  # the twins' host path and the kernels' path of every function
-assert max(dense.SMALL_N.values()) <= 20000 and min(dense.SMALL_N.values()) > 500
+assert not dense._small_transfer(20000, 1) and dense._small_transfer(500, 4)
+assert 500 < min(dense.SMALL_N.values()) and max(dense.SMALL_N[k] for k in ("structure", "correction")) <= 20000
 
 
 def random_problem(rng, n):

@@ -47,7 +47,16 @@ from .render import (
 #: Per function, the size from which the CPU device launches a kernel — points for μ and the
 #: correction, points × views for the transfer; below it the float64 NumPy twins run, the
 #: launches' fixed cost (~60 µs each) exceeding their work (crossovers in bench/RESULTS.md).
-SMALL_N = {"structure": 8192, "transfer": 16384, "correction": 512}
+#: The transfer of several views keeps the twins up to ``transfer_views`` points × views
+#: while the points are at most ``transfer_points`` (a launch per two views costs more; past
+#: ~8·10³ points the twins' float64 temporaries stop fitting and they fall off a cliff).
+SMALL_N = {"structure": 8192, "transfer": 16384, "transfer_views": 40960, "transfer_points": 4096, "correction": 512}
+
+
+def _small_transfer(n: int, k: int) -> bool:
+    """Whether the transfer of n points to k views takes the twins' host path on the CPU."""
+    return n * k < SMALL_N["transfer"] or (n <= SMALL_N["transfer_points"] and n * k < SMALL_N["transfer_views"])
+
 
 _SCALAR = {np.dtype(np.float32): wp.float32, np.dtype(np.float64): wp.float64}
 
@@ -310,7 +319,7 @@ def transfer_points(M, x_i, mu, t, device=None, *, dtype=np.float32, out=None, t
     device, storage = _device(device), _storage(dtype)
     mats = transfer_matrices(M, t)  # (K, 3, 4), raises NoPrincipalLogarithm
     x_t = _result((t.size, len(xi), 2), storage, out, inputs={"x_i": xi, "mu": m})
-    if device.is_cpu and len(xi) * t.size < SMALL_N["transfer"]:
+    if device.is_cpu and _small_transfer(len(xi), t.size):
         with np.errstate(all="ignore"):  # a non-finite result is reported below
             x_t[:] = twins.transfer_points(mats, xi, m)
         finite = _all_finite(x_t)
