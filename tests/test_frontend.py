@@ -133,7 +133,7 @@ def test_bad_options_are_refused_before_any_work(monkeypatch, option, value, mes
     def no_work(*args, **kwargs):
         raise AssertionError("the images were read before the options were checked")
 
-    monkeypatch.setattr(frontend, "find_cues", no_work)
+    monkeypatch.setattr(frontend, "_find_cues", no_work)
     image = np.zeros((64, 64), np.uint8)
     with pytest.raises(InvalidInput, match=message):
         vsynth.from_images(image, image, **{option: value})

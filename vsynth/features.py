@@ -178,7 +178,11 @@ def match_points(grey_i: np.ndarray, grey_j: np.ndarray, *, ratio: float = RATIO
     a bad ``ratio`` / ``max_features``; DegenerateConfiguration when an image has fewer than
     8 keypoints."""
     ratio, max_features = check_matching(ratio, max_features)
-    grey_i, grey_j = check_grey(grey_i, "grey_i"), check_grey(grey_j, "grey_j")
+    return _match_points(check_grey(grey_i, "grey_i"), check_grey(grey_j, "grey_j"), ratio, max_features)
+
+
+def _match_points(grey_i: np.ndarray, grey_j: np.ndarray, ratio: float, max_features: int) -> PointMatches:
+    """Worker of :func:`match_points` (arguments checked)."""
     p_i, s_i, d_i = sift_features(grey_i, max_features)
     p_j, s_j, d_j = sift_features(grey_j, max_features)
     for name, p in (("image_i", p_i), ("image_j", p_j)):

@@ -36,7 +36,7 @@ from ._checks import check_flag, check_integer, check_positive, check_seed, desc
 from .choice import METHODS, Candidate, candidates, cross_check, evaluate, spurious_vanishing
 from .confidence import MAX_ERROR_PX, REPLICATES, UnreliableFit
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
-from .features import MAX_FEATURES, RATIO, PointMatches, check_matching, load_pair, match_points
+from .features import MAX_FEATURES, RATIO, PointMatches, _match_points, check_matching, load_pair
 from .frontplanes import segment_planes
 from .planes import labels_of
 from .refine import refine_fundamental
@@ -171,20 +171,24 @@ def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_feat
               progress: bool = False) -> Cues:  # fmt: skip
     """Matches, F, segments, vanishing points of two images (no planes yet): steps 1-3 (the
     options as :func:`from_images`'s)."""
-    from tqdm import tqdm
-
     seed, progress = check_seed(seed), check_flag(progress, "progress")
     ratio, max_features = check_matching(ratio, max_features)
+    return _find_cues(image_i, image_j, seed, ratio, max_features, progress)
+
+
+def _find_cues(image_i, image_j, seed: int, ratio: float, max_features: int, progress: bool) -> Cues:
+    """Worker of :func:`find_cues` (options checked; the images are checked as they load)."""
+    from tqdm import tqdm
 
     from .directions import vanishing_point_pairs
-    from .segments import detect_segments, match_segments
+    from .segments import MAX_SEGMENTS, MIN_MARGIN, MIN_SCORE, NEIGHBOURS, _detect_segments, _match_segments
 
     timings: dict = {}
     with tqdm(total=5, desc="cues", unit="step", disable=not progress, leave=False) as bar:  # closed on errors too
         clock = _Clock(timings, bar)
         img_i, img_j = load_pair(image_i, image_j)
         clock("load")
-        matches = match_points(img_i.grey, img_j.grey, ratio=ratio, max_features=max_features)
+        matches = _match_points(img_i.grey, img_j.grey, ratio, max_features)
         clock("SIFT matches")
         if len(matches) < MIN_MATCHES:
             raise DegenerateConfiguration(
@@ -211,8 +215,8 @@ def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_feat
                 "the camera centre, or a single plane): F, and with it the synthesis, is undetermined"
             )
         clock("F")
-        seg_i, seg_j = detect_segments(img_i.grey), detect_segments(img_j.grey)
-        sm = match_segments(img_i.grey, img_j.grey, seg_i, seg_j, F, x_i, x_j)
+        seg_i, seg_j = (_detect_segments(img.grey, None, MAX_SEGMENTS) for img in (img_i, img_j))
+        sm = _match_segments(img_i.grey, img_j.grey, seg_i, seg_j, F, x_i, x_j, MIN_SCORE, MIN_MARGIN, NEIGHBOURS)
         clock("segments")
         vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, rng)
         if len(vanishing) < 3:  # fewer than three directions: accept weaker ones (checked by every fit later)
@@ -289,7 +293,7 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1, user_api="blas"):  # small matrices: BLAS threads only cost (as the CLI)
-        cues = find_cues(image_i, image_j, seed=seed, ratio=ratio, max_features=max_features, progress=progress)
+        cues = _find_cues(image_i, image_j, seed, ratio, max_features, progress)
         try:
             return _fit_cues(cues, seed, max_error, replicates, methods, refuse, progress)
         except VSynthError as exc:

@@ -38,6 +38,8 @@ STRIP_SAMPLES = 24
 MIN_SCORE = 0.7
 #: A match's ZNCC must exceed the next candidate's (either way) by this much.
 MIN_MARGIN = 0.05
+#: Point matches nearest to a segment whose parallax range bounds where its match may lie.
+NEIGHBOURS = 12
 #: Smallest angle (degrees) between a segment and the epipolar lines through it.
 MIN_EPIPOLAR_ANGLE_DEG = 4.0
 #: Shortest shared stretch of a candidate pair, pixels (and at least this fraction of the
@@ -54,13 +56,19 @@ def detect_segments(
     ``min_length`` (pixels): default :data:`MIN_LENGTH_FRACTION` of the image diagonal;
     ``max_segments``: the longest kept. Raises InvalidInput for an image that is not 2-D
     uint8 (:func:`vsynth.features.load_image` makes one) or a bad option."""
-    import cv2
-
     grey = check_grey(grey, "grey")
     max_segments = check_integer(max_segments, "max_segments", low=1)
+    if min_length is not None:
+        min_length = check_positive(min_length, "min_length", "pixels")
+    return _detect_segments(grey, min_length, max_segments)
+
+
+def _detect_segments(grey: np.ndarray, min_length: float | None, max_segments: int) -> np.ndarray:
+    """Worker of :func:`detect_segments` (arguments checked)."""
+    import cv2
+
     if min_length is None:
         min_length = MIN_LENGTH_FRACTION * float(np.hypot(*grey.shape))
-    min_length = check_positive(min_length, "min_length", "pixels")
     lsd = cv2.createLineSegmentDetector(cv2.LSD_REFINE_STD)
     found = lsd.detect(grey)[0]
     if found is None:
@@ -127,7 +135,7 @@ def _epipolar_angle(seg: np.ndarray, epipole: np.ndarray) -> np.ndarray:
 
 
 def match_segments(grey_i, grey_j, seg_i, seg_j, F, x_i=None, x_j=None, *, min_score: float = MIN_SCORE,
-                   min_margin: float = MIN_MARGIN, neighbours: int = 12) -> SegmentMatches:  # fmt: skip
+                   min_margin: float = MIN_MARGIN, neighbours: int = NEIGHBOURS) -> SegmentMatches:  # fmt: skip
     """Match segments (L_i, 2, 2) of image i to segments (L_j, 2, 2) of image j under F.
 
     grey_i, grey_j : (H, W) uint8 images. F : (3, 3), ``x_jᵀ F x_i = 0``.
@@ -142,6 +150,11 @@ def match_segments(grey_i, grey_j, seg_i, seg_j, F, x_i=None, x_j=None, *, min_s
     F = check_matrix(F, "F", (3, 3))
     if x_i is not None and x_j is not None:
         x_i, x_j = check_correspondences(x_i, x_j)
+    return _match_segments(grey_i, grey_j, seg_i, seg_j, F, x_i, x_j, min_score, min_margin, neighbours)
+
+
+def _match_segments(grey_i, grey_j, seg_i, seg_j, F, x_i, x_j, min_score, min_margin, neighbours) -> SegmentMatches:
+    """Worker of :func:`match_segments` (arguments checked)."""
     img_i, img_j = grey_i.astype(np.float32), grey_j.astype(np.float32)
     e_ij = np.linalg.svd(F)[2][-1]
     e_ji = np.linalg.svd(F.T)[2][-1]
