@@ -19,16 +19,23 @@ from vsynth import kernels
 wp.set_module_options({"enable_backward": False})
 
 
-@wp.kernel
-def flag_branch(x_i: wp.array(dtype=Any), mu: wp.array(dtype=Any), m: mat34d, x_t: wp.array(dtype=Any),
-                bad: wp.array(dtype=wp.int32)):  # fmt: skip
-    n = wp.tid()
+@wp.func
+def transfer_stored(x_i: wp.array(dtype=Any), mu: wp.array(dtype=Any), m: mat34d, x_t: wp.array(dtype=Any), n: int):
+    """Point n transferred and stored as ``kernels.transfer_view_rows`` does → the stored values."""
     x = project(m, wp.float64(x_i[2 * n]), wp.float64(x_i[2 * n + 1]), wp.float64(mu[n]))
     a = x_t.dtype(x[0])
     b = x_t.dtype(x[1])
     x_t[2 * n] = a
     x_t[2 * n + 1] = b
-    if not (wp.isfinite(a) and wp.isfinite(b)):
+    return wp.vec2d(wp.float64(a), wp.float64(b))
+
+
+@wp.kernel
+def flag_branch(x_i: wp.array(dtype=Any), mu: wp.array(dtype=Any), m: mat34d, x_t: wp.array(dtype=Any),
+                bad: wp.array(dtype=wp.int32)):  # fmt: skip
+    n = wp.tid()
+    y = transfer_stored(x_i, mu, m, x_t, n)
+    if not (wp.isfinite(y[0]) and wp.isfinite(y[1])):
         bad[0] = 1
 
 
@@ -36,12 +43,8 @@ def flag_branch(x_i: wp.array(dtype=Any), mu: wp.array(dtype=Any), m: mat34d, x_
 def flag_select(x_i: wp.array(dtype=Any), mu: wp.array(dtype=Any), m: mat34d, x_t: wp.array(dtype=Any),
                 bad: wp.array(dtype=wp.int32)):  # fmt: skip
     n = wp.tid()
-    x = project(m, wp.float64(x_i[2 * n]), wp.float64(x_i[2 * n + 1]), wp.float64(mu[n]))
-    a = x_t.dtype(x[0])
-    b = x_t.dtype(x[1])
-    x_t[2 * n] = a
-    x_t[2 * n + 1] = b
-    s = wp.float64(a) * wp.float64(0.0) + wp.float64(b) * wp.float64(0.0)  # NaN iff a or b is not finite
+    y = transfer_stored(x_i, mu, m, x_t, n)
+    s = y[0] * wp.float64(0.0) + y[1] * wp.float64(0.0)  # NaN iff a stored value is not finite
     bad[n % 64] = wp.where(s == s, bad[n % 64], 1)
 
 
