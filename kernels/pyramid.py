@@ -85,6 +85,18 @@ def upsample_prior(
 
 
 @wp.kernel
+def plane_prior(
+    width: int,  # W of this level
+    origin: wp.vec3d,  # c: μ₀ = c · (c, r, 1) at the pixel (r, c) of this level
+    prior: wp.array(dtype=wp.float32),  # (H*W,) out
+):
+    n = wp.tid()
+    r = n / width
+    c = n - r * width
+    prior[n] = wp.float32(origin[0] * wp.float64(c) + origin[1] * wp.float64(r) + origin[2])
+
+
+@wp.kernel
 def to_float64(
     image: wp.array(dtype=wp.float32),
     out: wp.array(dtype=wp.float64),  # out

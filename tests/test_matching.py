@@ -333,6 +333,56 @@ def test_lr_check_rejects_occluded_pixels(scene, matched):
         assert _distance_to_depth_edges(card)[accepted].max() <= R + 3
 
 
+def _off_plane_model(model, shape, slopes):
+    """The model under A∞ + e vᵀ, another homography of the same F (as an estimated A∞ is): every μ
+    loses vᵀx, v rising by ``slopes`` × the sparse μ span across the image."""
+    from types import SimpleNamespace
+
+    H, W = shape
+    span = np.ptp(model.mu[model.inliers])
+    v = span * np.array([slopes[0] / W, slopes[1] / H, 0.0])
+    x = np.column_stack([model.x_i, np.ones(len(model.x_i))])
+    return v, SimpleNamespace(A_inf=model.A_inf + np.outer(model.epipole, v), epipole=model.epipole, x_i=model.x_i,
+                              x_j=model.x_j, inliers=model.inliers, mu=model.mu - x @ v)  # fmt: skip
+
+
+def test_the_sweep_tilts_out_a_plane_added_to_the_infinite_homography(scene, matched):
+    m, res = matched
+    v, off = _off_plane_model(scene.model, scene.image_i.shape, (3.0, -2.0))
+    flat = SweepMatcher(off, scene.image_i.shape, scene.image_j.shape, SweepParameters(tilt=False), DEV)
+    tilted = SweepMatcher(off, scene.image_i.shape, scene.image_j.shape, device=DEV)
+    true, untilted, got = (x.geometry[0].candidates for x in (m, flat, tilted))
+    assert untilted > 3 * true  # the added plane widens the constant range ...
+    assert got < 1.2 * true  # ... and the tilt takes it out
+    assert tilted.plan[0][1][0][2] < flat.plan[0][1][0][2]
+    r = tilted.match(scene.image_i, scene.image_j)
+    err = np.linalg.norm(_transfer(off.A_inf, off.epipole, r.mu_i) - _transfer(m.geometry[0].A, m.geometry[0].e,
+                         np.nan_to_num(scene.mu_i)), axis=-1)  # fmt: skip
+    textured, good = scene.visible_i & ~scene.flat_i, r.conf_i > 0
+    assert np.mean(good[textured] & (err[textured] < 0.5)) > 0.8  # as under the true A∞
+    assert np.median(err[good & textured]) < 0.1
+
+
+def test_a_tilt_that_saves_little_is_not_taken(scene, matched):
+    m, _ = matched
+    _, off = _off_plane_model(scene.model, scene.image_i.shape, (0.2, 0.1))
+    tilted = SweepMatcher(off, scene.image_i.shape, scene.image_j.shape, device=DEV)
+    assert np.all(tilted.geometry[0].tilt == 0) and np.all(tilted.geometry[1].tilt == 0)
+
+
+def test_plane_prior_matches_its_twin_at_every_level():
+    from vsynth.sweepplan import _Geometry, _level_similarity
+
+    rng = np.random.default_rng(7)
+    g = _Geometry(np.eye(3), np.ones(3), 0.3, 0.9, 0.01, rng.normal(0, 0.01, 3))
+    for level, (H, W) in enumerate(((12, 20), (6, 10), (3, 5))):
+        prior = wp.empty(H * W, dtype=wp.float32, device=DEV)
+        (got,) = _run(pk.plane_prior, H * W, [W, wp.vec3d(*g.origin(level))], [prior])
+        r, c = np.divmod(np.arange(H * W), W)
+        full = np.linalg.inv(_level_similarity(level)) @ np.stack([c, r, np.ones(H * W)])  # full-resolution pixels
+        np.testing.assert_allclose(got, g.tilt @ full + g.lo, rtol=1e-6, atol=1e-7)
+
+
 def test_coarse_to_fine_agrees_with_the_full_sweep(scene, matched):
     m, res = matched
     fine = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, SweepParameters(levels=1), DEV)

@@ -43,7 +43,7 @@ from .errors import InvalidInput
 from .images import check_image_pair, grey_on_device
 from .sweepplan import DIRECTIONS as DIRECTIONS
 from .sweepplan import SweepParameters as SweepParameters
-from .sweepplan import _Geometry, _level_similarity, candidate_step, sparse_structure_j, sweep_range
+from .sweepplan import _level_similarity, candidate_step, sparse_structure_j, sweep_plan, sweep_range
 from .sweepplan import round_planes as round_planes
 from .sweepview import _ViewSweep as _ViewSweep
 from .sweepview import load_kernels as load_kernels
@@ -102,19 +102,13 @@ class SweepMatcher:
         e = np.asarray(model.epipole, np.float64)
         A_inv = np.linalg.inv(A)
         p = self.params
-        lo_i, hi_i = p.mu_range_i or sweep_range(model.mu[model.inliers], p)
-        lo_j, hi_j = p.mu_range_j or sweep_range(sparse_structure_j(model), p)
         (h_i, w_i), (h_j, w_j) = self.shape_i, self.shape_j
+        use = model.inliers
         self.geometry = (
-            _Geometry(A, e, lo_i, hi_i, candidate_step(A, e, lo_i, hi_i, w_i, h_i, p.max_step, size_b=(w_j, h_j))),
-            _Geometry(
-                A_inv,
-                -A_inv @ e,
-                lo_j,
-                hi_j,
-                candidate_step(A_inv, -A_inv @ e, lo_j, hi_j, w_j, h_j, p.max_step, size_b=(w_i, h_i)),
-            ),  # fmt: skip
-        )
+            sweep_plan(A, e, model.x_i[use], model.mu[use], (w_i, h_i), (w_j, h_j), p, p.mu_range_i),
+            sweep_plan(A_inv, -A_inv @ e, model.x_j[use], sparse_structure_j(model), (w_j, h_j), (w_i, h_i), p,
+                       p.mu_range_j),
+        )  # fmt: skip
         full = max(int(np.ceil((g.hi - g.lo) / g.step)) + 1 for g in self.geometry)
         levels = 0
         pixels = max(h_i * w_i, h_j * w_j)
@@ -189,7 +183,8 @@ class SweepMatcher:
             step = g.step * 2**level
             sw = self._sweep(view, level, sizes[view])
             if coarse_mu[view] is None:
-                sw.prior.fill_(g.lo)
+                wp.launch(pk.plane_prior, dim=h * w, inputs=[w, wp.vec3d(*g.origin(level))], outputs=[sw.prior],
+                          device=dev)  # fmt: skip
             else:
                 src = coarse_mu[view]
                 wp.launch(pk.upsample_prior, dim=h * w, inputs=[src.mu, src.w, src.h, w, -(planes // 2) * step],
@@ -231,6 +226,8 @@ class SweepMatcher:
             mu_range_j=(self.geometry[1].lo, self.geometry[1].hi),
             step_i=self.geometry[0].step,
             step_j=self.geometry[1].step,
+            tilt_i=self.geometry[0].tilt,
+            tilt_j=self.geometry[1].tilt,
             memory_bytes=self.memory_bytes(),
             times=times,
         )

@@ -9,7 +9,7 @@ level. The matcher itself: :mod:`vsynth.matching`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -51,6 +51,8 @@ class SweepParameters:
     lr_tolerance: float = 1.0  # px
     mu_range_i: tuple | None = None  # (lo, hi) overriding the range of view i
     mu_range_j: tuple | None = None  # (lo, hi) of view j
+    tilt: bool = True  # candidate 0 on the tilted plane μ₀(x) that needs the fewest candidates (False: a
+    # constant μ₀; either way without a given mu_range)
 
     def checked(self) -> SweepParameters:
         if self.directions not in (None, 4, 8):
@@ -81,6 +83,8 @@ class SweepParameters:
             raise InvalidInput(f"margin: expected a finite number >= 0, got {self.margin!r}")
         if not (_pair(self.percentiles) and 0 <= self.percentiles[0] < self.percentiles[1] <= 100):
             raise InvalidInput(f"percentiles: expected (lo, hi) with 0 <= lo < hi <= 100, got {self.percentiles!r}")
+        if not isinstance(self.tilt, (bool, np.bool_)):
+            raise InvalidInput(f"tilt: expected True or False, got {self.tilt!r}")
         for name in ("mu_range_i", "mu_range_j"):
             value = getattr(self, name)
             if value is not None and not (_pair(value) and value[0] < value[1]):
@@ -170,9 +174,80 @@ class _Geometry:
 
     A: np.ndarray  # x_b ≅ A x_a + μ e
     e: np.ndarray
-    lo: float
+    lo: float  # range of μ − tiltᵀ[x; 1]
     hi: float
     step: float  # Δμ at level 0
+    tilt: np.ndarray = field(default_factory=lambda: np.zeros(3))  # μ of candidate 0: tiltᵀ[x; 1] + lo
+
+    @property
+    def candidates(self) -> float:
+        """Candidates per pixel of the full-resolution sweep (before rounding)."""
+        return (self.hi - self.lo) / self.step
+
+    def origin(self, level: int) -> np.ndarray:
+        """c with μ of candidate 0 = cᵀ[x_ℓ; 1] at the pixels x_ℓ of pyramid level ℓ."""
+        c = np.linalg.inv(_level_similarity(level)).T @ self.tilt
+        return c + np.array([0.0, 0.0, self.lo])
+
+
+#: A tilt is taken where it needs at most this share of the untilted candidates (see :func:`sweep_plan`).
+TILT_GAIN = 0.5
+
+
+def sweep_plan(A, e, x_a, mu, size_a, size_b, params: SweepParameters, mu_range=None) -> _Geometry:
+    """One direction of the sweep, view a → view b: its candidates
+    ``μ_k(x) = tᵀ[x; 1] + lo + k Δμ``, k = 0 … ⌈(hi − lo)/Δμ⌉.
+
+    The tilt t is a plane of μ over the pixels, ``μ − tᵀ[x; 1]`` being the structure relative to
+    the plane A + e tᵀ (Eq. 11): a constant μ sweeps one pencil of planes, and where the sparse μ
+    of view a lie on a tilted plane (an A∞ estimated off the true one adds a plane to every μ)
+    a constant range must cover that tilt at every pixel. t minimises the candidate count
+    ``(hi − lo)/Δμ`` (:func:`sweep_range` of ``μ − tᵀx``, :func:`candidate_step` under
+    A + e tᵀ), by Nelder–Mead over its two slopes (its constant moves only lo and hi). Corridor
+    000 → 004 under the two-pair A∞: 401 candidates untilted, 125 tilted; under the cameras'
+    A∞ 138 and 123.
+
+    The tilt is taken only where it at least halves the count (:data:`TILT_GAIN`): the plane
+    fitted to the sparse μ is extrapolated to every pixel, and where the sparse points miss part
+    of the scene it can move the range off it. The exact ray-cast corridor at 7.4°, whose
+    sparse points leave the near left wall out, would tilt from 285 to 169 candidates and put
+    26 % of view i outside the range (6 % untilted), the matcher's frames falling from
+    27.6 to 20.3 dB at t = 0.5; an A∞ off the true one (the two-pair fit above) tilts the μ of
+    every pixel alike, and there the tilt gains both time and PSNR (docs/images.md).
+
+    x_a : (N, 2) pixels of view a's sparse correspondences; mu : (N,) their μ; size_a, size_b :
+    (width, height); mu_range : (lo, hi) given by the user (then untilted)."""
+    from scipy.optimize import minimize
+
+    A, e = np.asarray(A, np.float64), np.asarray(e, np.float64)
+    (w, h), x = size_a, np.column_stack([np.asarray(x_a, np.float64), np.ones(len(x_a))])
+    if mu_range is not None:
+        lo, hi = mu_range
+        return _Geometry(A, e, float(lo), float(hi), candidate_step(A, e, lo, hi, w, h, params.max_step, size_b=size_b))
+
+    def plan(slopes) -> _Geometry:
+        t = np.array([slopes[0] / w, slopes[1] / h, -0.5 * (slopes[0] + slopes[1])])  # slopes across the image
+        A_t = A + np.outer(e, t)
+        lo, hi = sweep_range(mu - x @ t, params)
+        return _Geometry(A, e, lo, hi, candidate_step(A_t, e, lo, hi, w, h, params.max_step, size_b=size_b), t)
+
+    flat = plan((0.0, 0.0))
+    if not params.tilt:
+        return flat
+    span = flat.hi - flat.lo
+
+    def count(slopes) -> float:
+        try:
+            return plan(slopes).candidates
+        except DegenerateConfiguration:  # a tilt that sends candidates behind the camera
+            return np.inf
+
+    found = minimize(count, np.zeros(2), method="Nelder-Mead",
+                     options=dict(initial_simplex=[[0, 0], [0.3 * span, 0], [0, 0.3 * span]], xatol=1e-4 * span,
+                                  fatol=0.5, maxiter=400))  # fmt: skip
+    if not np.isfinite(found.fun) or found.fun > TILT_GAIN * flat.candidates:
+        return flat
+    return plan(found.x)
 
 
 def round_planes(count: int) -> int:
@@ -184,4 +259,5 @@ def round_planes(count: int) -> int:
     raise InvalidInput(f"planes: {count} candidates per pixel is beyond any sweep")
 
 
-__all__ = ["DIRECTIONS", "SweepParameters", "candidate_step", "round_planes", "sparse_structure_j", "sweep_range"]
+__all__ = ["DIRECTIONS", "SweepParameters", "candidate_step", "round_planes", "sparse_structure_j", "sweep_plan",
+           "sweep_range"]  # fmt: skip
