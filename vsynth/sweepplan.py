@@ -129,33 +129,28 @@ def sweep_range(mu: np.ndarray, params: SweepParameters) -> tuple[float, float]:
 
 
 def candidate_step(A, e, lo: float, hi: float, width: int, height: int, max_step: float, *, size_b=None,
-                   margin: float = 16.0) -> float:  # fmt: skip
+                   margin: float = 16.0, grid: int = 17, samples: int = 33) -> float:  # fmt: skip
     """Δμ such that consecutive candidates ``dehom(A x + μ e)`` move at most ``max_step`` px
     for every pixel and μ in [lo, hi]: ``|dx/dμ| = |e₁₂ − x e₃| / w`` (largest at an end of
-    the range while w > 0), evaluated on a 17 × 17 grid of pixels.
+    the range while w > 0), evaluated on a ``grid`` × ``grid`` grid of pixels.
 
     size_b : (width, height) of view b, or None. Given, only candidates within ``margin`` px
-    of view b count (33 values of μ across the range): where w → 0 the candidates run off to
+    of view b count (``samples`` values of μ across the range): where w → 0 the candidates run off to
     infinity, far outside view b, and would set Δμ for every pixel (Corridor 000–004 under
     the two-pair A∞: 11× smaller, 2,800 candidates instead of 256)."""
-    u, v = np.meshgrid(np.linspace(0, width - 1, 17), np.linspace(0, height - 1, 17))
-    x = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
-    y = x @ np.asarray(A).T
-    rate, anywhere = [], []
-    for mu in (lo, hi) if size_b is None else np.linspace(lo, hi, 33):
-        q = y + mu * np.asarray(e)
-        front = q[:, 2] > 0
+    u, v = np.meshgrid(np.linspace(0, width - 1, grid), np.linspace(0, height - 1, grid))
+    mus = np.array([lo, hi], np.float64) if size_b is None else np.linspace(lo, hi, samples)
+    x = np.tile(np.column_stack([u.ravel(), v.ravel()]), (len(mus), 1))  # every grid pixel at every μ
+    mu = np.repeat(mus, u.size)
+    q = np.column_stack([x, np.ones(len(x))]) @ np.asarray(A, np.float64).T + mu[:, None] * np.asarray(e, np.float64)
+    front = q[:, 2] > 0
+    rate = anywhere = transfer_rate(A, e, x[front], mu[front])
+    if size_b is not None:
+        wb, hb = size_b
         xb = q[front, :2] / q[front, 2:]
-        r = transfer_rate(A, e, x[front, :2], np.full(int(front.sum()), mu))
-        anywhere.append(r)
-        if size_b is not None:
-            wb, hb = size_b
-            inside = np.all((xb >= -margin) & (xb <= (wb - 1 + margin, hb - 1 + margin)), axis=1)
-            r = r[inside]
-        rate.append(r)
-    rate = np.concatenate(rate)
+        rate = rate[np.all((xb >= -margin) & (xb <= (wb - 1 + margin, hb - 1 + margin)), axis=1)]
     if rate.size == 0:  # no candidate near view b: the whole line decides
-        rate = np.concatenate(anywhere)
+        rate = anywhere
     if rate.size == 0 or not np.isfinite(rate).all() or rate.max() <= 0:
         raise DegenerateConfiguration("epipole: the candidates do not move with μ (or lie behind the camera)")
     return max_step / float(rate.max())
@@ -203,16 +198,17 @@ def sweep_plan(A, e, x_a, mu, size_a, size_b, params: SweepParameters, mu_range=
     of view a lie on a tilted plane (an A∞ estimated off the true one adds a plane to every μ)
     a constant range must cover that tilt at every pixel. t minimises the candidate count
     ``(hi − lo)/Δμ`` (:func:`sweep_range` of ``μ − tᵀx``, :func:`candidate_step` under
-    A + e tᵀ), by Nelder–Mead over its two slopes (its constant moves only lo and hi). Corridor
-    000 → 004 under the two-pair A∞: 401 candidates untilted, 125 tilted; under the cameras'
+    A + e tᵀ), by Nelder–Mead over its two slopes (its constant moves only lo and hi) on a 9 × 9 grid
+    of pixels and 17 values of μ (0.1 s), the count then taken on the full sampling. Corridor
+    000 → 004 under the two-pair A∞: 401 candidates untilted, 124 tilted; under the cameras'
     A∞ 138 and 123.
 
     The tilt is taken only where it at least halves the count (:data:`TILT_GAIN`): the plane
     fitted to the sparse μ is extrapolated to every pixel, and where the sparse points miss part
     of the scene it can move the range off it. The exact ray-cast corridor at 7.4°, whose
-    sparse points leave the near left wall out, would tilt from 285 to 169 candidates and put
-    26 % of view i outside the range (6 % untilted), the matcher's frames falling from
-    27.6 to 20.3 dB at t = 0.5; an A∞ off the true one (the two-pair fit above) tilts the μ of
+    sparse points leave the near left wall out, would tilt from 285 to 177 candidates and put
+    25 % of view i outside the range (6 % untilted), the matcher's frames falling from
+    27.6 to 20.4 dB at t = 0.5; an A∞ off the true one (the two-pair fit above) tilts the μ of
     every pixel alike, and there the tilt gains both time and PSNR (docs/images.md).
 
     x_a : (N, 2) pixels of view a's sparse correspondences; mu : (N,) their μ; size_a, size_b :
@@ -225,11 +221,13 @@ def sweep_plan(A, e, x_a, mu, size_a, size_b, params: SweepParameters, mu_range=
         lo, hi = mu_range
         return _Geometry(A, e, float(lo), float(hi), candidate_step(A, e, lo, hi, w, h, params.max_step, size_b=size_b))
 
-    def plan(slopes) -> _Geometry:
+    def plan(slopes, coarse: bool = False) -> _Geometry:
         t = np.array([slopes[0] / w, slopes[1] / h, -0.5 * (slopes[0] + slopes[1])])  # slopes across the image
         A_t = A + np.outer(e, t)
         lo, hi = sweep_range(mu - x @ t, params)
-        return _Geometry(A, e, lo, hi, candidate_step(A_t, e, lo, hi, w, h, params.max_step, size_b=size_b), t)
+        sampling = dict(grid=9, samples=17) if coarse else {}  # the search: a seventh of the samples
+        step = candidate_step(A_t, e, lo, hi, w, h, params.max_step, size_b=size_b, **sampling)
+        return _Geometry(A, e, lo, hi, step, t)
 
     flat = plan((0.0, 0.0))
     if not params.tilt:
@@ -238,16 +236,18 @@ def sweep_plan(A, e, x_a, mu, size_a, size_b, params: SweepParameters, mu_range=
 
     def count(slopes) -> float:
         try:
-            return plan(slopes).candidates
+            return plan(slopes, coarse=True).candidates
         except DegenerateConfiguration:  # a tilt that sends candidates behind the camera
             return np.inf
 
     found = minimize(count, np.zeros(2), method="Nelder-Mead",
-                     options=dict(initial_simplex=[[0, 0], [0.3 * span, 0], [0, 0.3 * span]], xatol=1e-4 * span,
-                                  fatol=0.5, maxiter=400))  # fmt: skip
-    if not np.isfinite(found.fun) or found.fun > TILT_GAIN * flat.candidates:
-        return flat
-    return plan(found.x)
+                     options=dict(initial_simplex=[[0, 0], [0.3 * span, 0], [0, 0.3 * span]], xatol=1e-3 * span,
+                                  fatol=1.0, maxiter=200))  # fmt: skip
+    try:
+        tilted = plan(found.x) if np.isfinite(found.fun) else flat
+    except DegenerateConfiguration:  # behind the camera on the full sampling only
+        tilted = flat
+    return tilted if tilted.candidates <= TILT_GAIN * flat.candidates else flat
 
 
 def round_planes(count: int) -> int:
