@@ -1,9 +1,11 @@
 """Dense relative affine structure by a sweep along the epipolar lines (issue 10, item 1).
 
 For each pixel x of view i the candidates in view j are ``x_j(μ) = dehom(A∞ x + μ e)`` for
-μ on a uniform grid ``μ₀ + k Δμ`` (a plane sweep in the projective frame; Eq. 11). Δμ is
+μ on a uniform grid ``μ₀(x) + k Δμ`` (a plane sweep in the projective frame; Eq. 11). Δμ is
 chosen so that consecutive candidates move at most ``max_step`` px anywhere in the image; the
-range comes from the fitted model's sparse μ (percentiles, widened by a margin). Each
+range comes from the fitted model's sparse μ (percentiles, widened by a margin), and μ₀ is
+constant or, where that at least halves the candidates, a plane of the pixel (the tilt of
+:func:`vsynth.sweepplan.sweep_plan`: an A∞ off the true one adds a plane to every μ). Each
 candidate costs ``1 − ZNCC`` over a (2R+1)² window (view j resampled bilinearly through the
 plane's homography), the costs are aggregated along 4 or 8 paths in the manner of
 semi-global matching (P1, and P2 lowered across image edges), the winner is refined by a

@@ -51,8 +51,8 @@ class SweepParameters:
     lr_tolerance: float = 1.0  # px
     mu_range_i: tuple | None = None  # (lo, hi) overriding the range of view i
     mu_range_j: tuple | None = None  # (lo, hi) of view j
-    tilt: bool = True  # candidate 0 on the tilted plane μ₀(x) that needs the fewest candidates (False: a
-    # constant μ₀; either way without a given mu_range)
+    tilt: bool = True  # candidate 0 on the plane μ₀(x) that needs the fewest candidates, where that at least
+    # halves them (False: a constant μ₀; a view whose mu_range is given is never tilted)
 
     def checked(self) -> SweepParameters:
         if self.directions not in (None, 4, 8):
