@@ -435,6 +435,7 @@ def test_parameters_and_images_are_checked(scene):
         (dict(levels=-1), "levels: expected an integer >= 0, got -1"),
         (dict(levels=1.5), "levels: expected an integer >= 0, got 1.5"),
         (dict(max_planes=512.0), "max_planes: expected an integer"),
+        (dict(tilt="yes"), "tilt: expected True or False, got .yes."),
     ]:
         with pytest.raises(InvalidInput, match=message):
             SweepParameters(**change).checked()
