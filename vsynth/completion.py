@@ -72,7 +72,8 @@ class CompletionParameters:
     label_threshold: float = 1.0  # px: a confident pixel this close to a fitted plane is labelled with it
     ransac_iterations: int = 200  # hypotheses per plane
     ransac_samples: int = 6000  # confident pixels (a random subset) the planes are fitted to
-    max_planes: int = 8
+    max_planes: int = 16  # the ray-cast corridor at 7.4° (8 paths) has 10 planes of at least 2 % of its
+    # confident pixels; at 8 its near left wall found none and took a wrong one: 20.4 dB at t = 0.5, 27.3 at 16
     min_plane_fraction: float = 0.02  # of the confident pixels
     min_plane_pixels: int = 100
     neighbourhood: float = 0.08  # radius (fraction of the image diagonal) of a hypothesis' 3 pixels
