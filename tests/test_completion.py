@@ -171,3 +171,22 @@ def test_transfer_rate_is_the_derivative_of_the_transfer():
     q = lambda m: np.column_stack([x, np.ones(20)]) @ A.T + m[:, None] * e  # noqa: E731
     numeric = np.linalg.norm((q(mu + h)[:, :2] / q(mu + h)[:, 2:] - q(mu)[:, :2] / q(mu)[:, 2:]) / h, axis=1)
     np.testing.assert_allclose(transfer_rate(A, e, x, mu), numeric, rtol=1e-5)
+
+
+def test_every_plane_of_the_ray_cast_corridor_is_found_with_eight_paths():
+    """The ray-cast corridor at 7.4° (512 × 384) matched with 8 paths (the GPU default): it has
+    10 planes of at least 2 % of its confident pixels; with at most 8 its near left wall found
+    none and took a wrong one. μ_i completed against the exact μ_i, in px of transfer."""
+    from vsynth.fields import dense_structure
+    from vsynth.groundtruth import corridor_pair
+    from vsynth.matching import SweepParameters
+
+    pair = corridor_pair(7.4, (512, 384))
+    exact = pair.view_synthesis()
+    ds = dense_structure(exact.fit, pair.view_i.uint8(), pair.view_j.uint8(), sweep=SweepParameters(directions=8),
+                         device=DEV)  # fmt: skip
+    A, e = exact.fit.A_inf, exact.fit.epipole
+    seen = np.isfinite(exact.mu_i)
+    err = np.linalg.norm(_transfer(A, e, ds.mu_i) - _transfer(A, e, np.nan_to_num(exact.mu_i)), axis=-1)[seen]
+    # measured: 81 % within 1 px, median 0.23 px (at most 8 planes: 59 %, 0.47 px)
+    assert np.mean(err < 1.0) > 0.75 and np.median(err) < 0.3
