@@ -111,7 +111,7 @@ class SweepMatcher:
             sweep_plan(A_inv, -A_inv @ e, model.x_j[use], sparse_structure_j(model), (w_j, h_j), (w_i, h_i), p,
                        p.mu_range_j),
         )  # fmt: skip
-        full = max(int(np.ceil((g.hi - g.lo) / g.step)) + 1 for g in self.geometry)
+        full = max(int(np.ceil(g.candidates)) + 1 for g in self.geometry)
         levels = 0
         pixels = max(h_i * w_i, h_j * w_j)
         while (int(np.ceil(full / 2**levels)) > p.max_planes or pixels >> (2 * levels) > p.max_pixels) and min(
@@ -128,7 +128,7 @@ class SweepMatcher:
             sizes = []
             for g, (h, w) in zip(self.geometry, (self.shape_i, self.shape_j)):
                 if level == levels:
-                    planes = round_planes(int(np.ceil((g.hi - g.lo) / (g.step * 2**level))) + 1)
+                    planes = round_planes(int(np.ceil(g.candidates / 2**level)) + 1)
                 else:
                     planes = p.band
                 sizes.append((h >> level, w >> level, planes))
