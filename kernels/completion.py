@@ -20,6 +20,11 @@ to any neighbour:
 a window matcher fattens the nearer surface there by about its window radius, so the host
 takes a band around them out of the confident set and lets the fill rule decide them
 anew from the image edges.
+
+:func:`visibility_violations` checks a completed pair of views against each other: a filled
+pixel whose μ sends it onto a matched pixel of the other view, whose own μ sends it back onto a
+matched pixel elsewhere in this view that is *farther* than the filled one, cannot be: the
+other view would see the filled pixel's surface in front of the one it sees there.
 """
 
 import warp as wp
@@ -94,6 +99,64 @@ def isolated_matches(
                 if confident[o] != 0 and wp.abs(wp.float64(mu[o]) - m) * rate <= wp.float64(threshold):
                     agree += 1
     isolated[n] = wp.where(confident[n] != 0 and agree < min_agree, 1, 0)
+
+
+@wp.func
+def nearest_pixel(q: wp.vec3d, width: int, height: int):
+    """The pixel (c, r) nearest the point q ≅ (u, v, 1), or (−1, −1) where q is behind the camera
+    or outside the image (pixel centres at integers; halves round up)."""
+    if q[2] <= wp.float64(0.0):
+        return wp.vec2i(-1, -1)
+    c = int(wp.floor(q[0] / q[2] + wp.float64(0.5)))
+    r = int(wp.floor(q[1] / q[2] + wp.float64(0.5)))
+    if c < 0 or c >= width or r < 0 or r >= height:
+        return wp.vec2i(-1, -1)
+    return wp.vec2i(c, r)
+
+
+@wp.kernel
+def visibility_violations(
+    mu: wp.array(dtype=wp.float32),  # (H*W,) completed μ of this view
+    matched: wp.array(dtype=wp.int32),  # (H*W,) 1 where μ is matched (not filled)
+    width: int,
+    height: int,
+    mu_b: wp.array(dtype=wp.float32),  # (H_b*W_b,) completed μ of the other view
+    matched_b: wp.array(dtype=wp.int32),  # (H_b*W_b,)
+    width_b: int,
+    height_b: int,
+    A: wp.mat33d,  # this view → the other: x_b ≅ A x + μ e
+    e: wp.vec3d,
+    A_b: wp.mat33d,  # the other view → this one: x ≅ A_b x_b + μ_b e_b
+    e_b: wp.vec3d,
+    tolerance: float,  # px of transfer
+    gap: float,  # px: the surface the other view sees must lie farther than this from the pixel in this view
+    violation: wp.array(dtype=wp.int32),  # (H*W,) out: 1 at a filled pixel whose μ puts it in front of the
+    # surface the other view sees where it lands (a matched pixel of the other view, matched here too)
+):
+    n = wp.tid()
+    violation[n] = 0
+    if matched[n] != 0:
+        return
+    r = n / width
+    c = n - r * width
+    m = wp.float64(mu[n])
+    b = nearest_pixel(A * wp.vec3d(wp.float64(c), wp.float64(r), wp.float64(1.0)) + m * e, width_b, height_b)
+    if b[0] < 0:
+        return
+    nb = b[1] * width_b + b[0]
+    if matched_b[nb] == 0:
+        return
+    q = A_b * wp.vec3d(wp.float64(b[0]), wp.float64(b[1]), wp.float64(1.0)) + wp.float64(mu_b[nb]) * e_b
+    a = nearest_pixel(q, width, height)  # where the surface the other view sees lies in this view
+    if a[0] < 0:
+        return
+    na = a[1] * width + a[0]
+    dc = wp.float64(a[0] - c)
+    dr = wp.float64(a[1] - r)
+    if matched[na] == 0 or wp.sqrt(dc * dc + dr * dr) <= wp.float64(gap):
+        return
+    if (m - wp.float64(mu[na])) * transfer_rate(A, e, c, r, m) > wp.float64(tolerance):  # μ ∝ inverse depth
+        violation[n] = 1
 
 
 @wp.func

@@ -9,7 +9,7 @@ from vsynth.kernels import completion as kc
 
 from vsynth import InvalidInput
 from vsynth import fill_twins as tw
-from vsynth.completion import CompletionParameters, complete_structure, fit_planes
+from vsynth.completion import Completion, CompletionParameters, complete_structure, fit_planes, resolve_visibility
 from vsynth.matching import SweepMatcher
 from vsynth.planar_scene import planar_pair
 from vsynth.planefit import transfer_rate
@@ -86,6 +86,58 @@ def test_fill_combine_and_jumps_match_twins():
     wp.launch(kc.isolated_matches, dim=H * W, inputs=[inputs[0], inputs[1], W, H, wp.mat33d(*A.ravel()),
               wp.vec3d(*e), 1.5, 2], outputs=[lone], device=DEV)  # fmt: skip
     np.testing.assert_array_equal(lone.numpy(), tw.isolated_matches(mu, confident, W, H, A, e, 1.5, 2))
+
+
+def test_visibility_violations_match_twin():
+    rng = np.random.default_rng(11)
+    (H, W), (Hb, Wb) = (24, 30), (26, 28)
+    A = np.eye(3) + rng.normal(0, 0.01, (3, 3))
+    e = np.array([3.0, 0.5, 0.01])
+    A_b = np.linalg.inv(A)
+    mu, mu_b = (rng.uniform(0.0, 2.0, n).astype(np.float32) for n in (H * W, Hb * Wb))
+    ok, ok_b = ((rng.random(n) < 0.6).astype(np.int32) for n in (H * W, Hb * Wb))
+    out = wp.empty(H * W, dtype=wp.int32, device=DEV)
+    args = [W, H, _dev(mu_b, np.float32), _dev(ok_b, np.int32), Wb, Hb, wp.mat33d(*A.ravel()), wp.vec3d(*e),
+            wp.mat33d(*A_b.ravel()), wp.vec3d(*(-A_b @ e)), 1.0, 2.0]  # fmt: skip
+    wp.launch(kc.visibility_violations, dim=H * W, inputs=[_dev(mu, np.float32), _dev(ok, np.int32), *args],
+              outputs=[out], device=DEV)  # fmt: skip
+    want = tw.visibility_violations(mu, ok, W, H, mu_b, ok_b, Wb, Hb, A, e, A_b, -A_b @ e, 1.0, 2.0)
+    np.testing.assert_array_equal(out.numpy(), want)
+    assert 0 < want.sum() < (1 - ok).sum()  # the random fields exercise the rule both ways
+
+
+def _square_over_plane():
+    """A near square (μ = 3) over a far plane (μ = 1) under a sideways step, x_b = x + 4μ: view a's
+    8 px strip right of the square (cols 30–37) is hidden in view b, view b's left of it (cols
+    24–31) in view a; both strips unmatched."""
+    H, W = 40, 60
+    mu_a, mu_b = np.ones((H, W), np.float32), np.ones((H, W), np.float32)
+    mu_a[10:30, 20:30] = 3.0
+    mu_b[10:30, 32:42] = 3.0
+    src_a, src_b = np.zeros((H, W), np.uint8), np.zeros((H, W), np.uint8)
+    src_a[10:30, 30:38] = 2
+    src_b[10:30, 24:32] = 2
+    return mu_a, src_a, mu_b, src_b
+
+
+def test_a_fill_in_front_of_what_the_other_view_sees_is_refused():
+    mu_a, src_a, mu_b, src_b = _square_over_plane()
+    wrong = mu_a.copy()
+    wrong[10:30, 30:38] = 3.0  # the square carried across its occlusion strip (a fattened match or a plane)
+    A, e = np.eye(3), np.array([4.0, 0.0, 0.0])
+    make = lambda mu, src: Completion(mu, np.where(src == 0, 1.0, 0.05).astype(np.float32), src,  # noqa: E731
+                                      np.zeros((0, 3)), np.full(mu.shape, -1, np.int32))  # fmt: skip
+    a, b = resolve_visibility(make(wrong, src_a.copy()), make(mu_b.copy(), src_b.copy()), A, e, device=DEV)
+    np.testing.assert_array_equal(a.mu, mu_a)  # the strip is the far plane again, in two passes
+    np.testing.assert_array_equal(b.mu, mu_b)  # view b's strip, filled right (farther), is left alone
+    assert (a.source[10:30, 30:38] == 2).all() and (a.confidence[10:30, 30:38] == 0.05).all()
+    np.testing.assert_array_equal(b.source, src_b)
+    one = CompletionParameters(visibility_rounds=1)
+    a1, _ = resolve_visibility(make(wrong, src_a.copy()), make(mu_b.copy(), src_b.copy()), A, e, one, device=DEV)
+    assert (a1.mu[10:30, 34:38] == 1).all() and (a1.mu[14:26, 30:34] == 3).all()  # a 9 px window reaches 4 px
+    off = CompletionParameters(visibility_px=0.0)
+    a0, _ = resolve_visibility(make(wrong, src_a.copy()), make(mu_b.copy(), src_b.copy()), A, e, off, device=DEV)
+    np.testing.assert_array_equal(a0.mu, wrong)
 
 
 def test_planes_are_recovered_from_noisy_mu():

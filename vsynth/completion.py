@@ -37,6 +37,14 @@ regions) together, whole image at t = 0.5 (``docs/images.md``): 3.7° 30.2 → 3
 the regions cost 0.7 dB with the arbitration (23.4 against 24.1 dB without regions), 1.3 dB
 without it: its white walls and ceiling flood into each other.
 
+4. **Visibility** (:func:`resolve_visibility`, once both views are complete): a filled pixel
+whose μ puts it in front of the surface the other view sees where it lands — a matched pixel
+there, matched back onto a farther matched pixel of this view — takes the background side
+(the farthest μ of a 9 × 9 window), in two passes. Ray-cast corridor, whole image, t = 0.25 /
+0.5 / 0.75: 3.7° 35.07 / 33.53 / 33.42 → 35.52 / 34.29 / 34.75 dB, 7.4° 28.64 / 27.66 / 28.97 →
+29.47 / 28.62 / 29.37 dB (the wall strips beside the pillars, which the pillar's plane or its
+fattened match had taken); VGG Corridor unchanged (23.65 → 23.64 dB).
+
 Filled pixels carry low confidence
 (``plane_confidence``, ``fill_confidence``); a pixel no record reaches gets the far end of
 the matched μ and confidence 0.
@@ -100,6 +108,11 @@ class CompletionParameters:
     # ray-cast corridor 7.4°, t = 0.5, measured while developing the step: 2 px 21 dB, the texture splits the
     # walls; 3, 4, 6, 8 px 27.9-28.2 dB)
     region_min_pixels: int = 200  # smallest connected piece of a plane's confident pixels that seeds a region
+    visibility_px: float = 1.0  # px of transfer a filled pixel may sit in front of what the other view sees
+    # there (:func:`resolve_visibility`; 0: off)
+    visibility_gap: float = 2.0  # px: … when that surface lies farther than this from the pixel in its own view
+    visibility_window: int = 9  # px: a violating pixel takes the smallest μ (farthest) of this window
+    visibility_rounds: int = 2  # passes (a replaced pixel can still violate: 7.4° 778 → 36 → 7 in view i)
 
 
 @dataclass
@@ -238,10 +251,61 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
     return Completion(out_mu, out_conf, source.astype(np.uint8), found, label)
 
 
+def resolve_visibility(a: Completion, b: Completion, A, e, params=None, device=None) -> tuple[Completion, Completion]:
+    """Refill the pixels of two completed views that the other view's matches contradict.
+
+    A filled pixel of view a whose μ sends it (x_b ≅ A x + μ e) onto a matched pixel of view b,
+    whose own μ sends it back onto a matched pixel of view a more than ``visibility_gap`` px away
+    and farther (smaller μ) by more than ``visibility_px`` px of transfer, would hide that
+    pixel's surface from view b: the fill put it in front of what b sees. Typical: a plane or
+    a fattened match carried across an occlusion strip beside a pillar (the strip is the wall
+    behind it). Such a pixel takes the farthest μ of a ``visibility_window``² window (the
+    background side), source 2 and ``fill_confidence``; ``visibility_rounds`` passes, both
+    views against the state at the start of each. Returns the two completions, updated.
+
+    A, e : view a → view b (A∞, epipole); view b → a is A⁻¹, −A⁻¹e.
+    """
+    params = params or CompletionParameters()
+    if params.visibility_px <= 0:
+        return a, b
+    dev = wp.get_device(device)
+    A = np.asarray(A, np.float64)
+    e = np.asarray(e, np.float64)
+    A_inv = np.linalg.inv(A)
+    maps = [(wp.mat33d(*A.ravel()), wp.vec3d(*e)), (wp.mat33d(*A_inv.ravel()), wp.vec3d(*(-A_inv @ e)))]
+    flat = lambda x, dt: wp.array(np.ascontiguousarray(x, dtype=dt).ravel(), device=dev)  # noqa: E731
+    views = [a, b]
+    window = np.ones((params.visibility_window, params.visibility_window), np.uint8)
+    for _ in range(params.visibility_rounds):
+        fields = [(flat(v.mu, np.float32), flat(v.source == 0, np.int32), v.mu.shape) for v in views]
+        changed = False
+        updated = []
+        for k in (0, 1):
+            (d_mu, d_ok, (H, W)), (d_mu_b, d_ok_b, (Hb, Wb)) = fields[k], fields[1 - k]
+            out = wp.empty(H * W, dtype=wp.int32, device=dev)
+            inputs = [d_mu, d_ok, W, H, d_mu_b, d_ok_b, Wb, Hb, *maps[k], *maps[1 - k], float(params.visibility_px),
+                      float(params.visibility_gap)]  # fmt: skip
+            wp.launch(kc.visibility_violations, dim=H * W, inputs=inputs, outputs=[out], device=dev)
+            bad = out.numpy().reshape(H, W) != 0
+            v = views[k]
+            if bad.any():
+                changed = True
+                farthest = cv2.erode(v.mu.astype(np.float32), window)  # μ ∝ inverse depth: the minimum is farthest
+                v = Completion(np.where(bad, farthest, v.mu).astype(np.float32),
+                               np.where(bad, np.float32(params.fill_confidence), v.confidence).astype(np.float32),
+                               np.where(bad, np.uint8(2), v.source).astype(np.uint8), v.planes, v.label)  # fmt: skip
+            updated.append(v)
+        views = updated
+        if not changed:
+            break
+    return views[0], views[1]
+
+
 __all__ = [
     "Completion",
     "CompletionParameters",
     "complete_structure",
+    "resolve_visibility",
     "edge_map",
     "fit_planes",
     "sparse_planes",

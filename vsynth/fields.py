@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .completion import CompletionParameters, complete_structure, sparse_planes
+from .completion import CompletionParameters, complete_structure, resolve_visibility, sparse_planes
 from .errors import InvalidInput
 from .flowstructure import dis_flow, flow_structures, load_flow
 from .images import check_image_pair
@@ -123,6 +123,7 @@ def dense_structure(
                                 device=device, other=image_j)  # fmt: skip
         cj = complete_structure(mu_j, conf_j, image_j, A_inv, -A_inv @ e, planes=sparse_planes(model, 1),
                                 params=params, device=device, other=image_i)  # fmt: skip
+        ci, cj = resolve_visibility(ci, cj, A, e, params, device)
         out.mu_i, out.conf_i, out.source_i = ci.mu, ci.confidence, ci.source
         out.mu_j, out.conf_j, out.source_j = cj.mu, cj.confidence, cj.source
         out.matched_i, out.matched_j = ci.source == 0, cj.source == 0

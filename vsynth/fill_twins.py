@@ -42,6 +42,36 @@ def isolated_matches(mu, confident, width: int, height: int, A, e, threshold: fl
     return (ok & (agree < min_agree)).astype(np.int64).ravel()
 
 
+def _nearest_pixel(q, width: int, height: int):
+    """(c, r) nearest q ≅ (u, v, 1) and whether it is in the image and in front (halves round up)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.floor(q[..., 0] / q[..., 2] + 0.5)
+        r = np.floor(q[..., 1] / q[..., 2] + 0.5)
+    ok = (q[..., 2] > 0) & (c >= 0) & (c < width) & (r >= 0) & (r < height)
+    return np.where(ok, c, 0).astype(np.int64), np.where(ok, r, 0).astype(np.int64), ok
+
+
+def visibility_violations(mu, matched, width: int, height: int, mu_b, matched_b, width_b: int, height_b: int, A, e,
+                          A_b, e_b, tolerance: float, gap: float):  # fmt: skip
+    """1 at a filled pixel whose μ puts it in front of the surface the other view sees where it
+    lands → (H*W,) int."""
+    mu = np.asarray(mu, np.float64)
+    ok_a, ok_b = np.asarray(matched) != 0, np.asarray(matched_b) != 0
+    A, e, A_b, e_b = (np.asarray(a, np.float64) for a in (A, e, A_b, e_b))
+    r, c = np.divmod(np.arange(width * height), width)
+    x = np.stack([c, r, np.ones_like(c)], -1).astype(np.float64)
+    cb, rb, inside_b = _nearest_pixel(x @ A.T + mu[:, None] * e, width_b, height_b)
+    nb = rb * width_b + cb
+    xb = np.stack([cb, rb, np.ones_like(cb)], -1).astype(np.float64)
+    ca, ra, inside_a = _nearest_pixel(xb @ A_b.T + np.asarray(mu_b, np.float64)[nb][:, None] * e_b, width, height)
+    na = ra * width + ca
+    q = x @ A.T + mu[:, None] * e
+    rate = np.linalg.norm(e[:2] - q[:, :2] / q[:, 2:] * e[2], axis=-1) / np.abs(q[:, 2])
+    far = np.hypot(ca - c, ra - r) > gap
+    v = ~ok_a & inside_b & ok_b[nb] & inside_a & ok_a[na] & far & ((mu - mu[na]) * rate > tolerance)
+    return v.astype(np.int64)
+
+
 def fill_scan(mu, confident, label, edge, width: int, height: int, dr: int, dc: int, max_steps: int):
     """Records of one direction at every pixel → (hit_mu, hit_label, hit_dist, hit_edge), (H*W,) each."""
     mu, confident, label, edge = (np.asarray(a).reshape(height, width) for a in (mu, confident, label, edge))
