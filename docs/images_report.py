@@ -45,6 +45,7 @@ import warp as wp  # noqa: E402
 
 from bench.splat_quality import linear_morph, psnr  # noqa: E402
 from vsynth.completion import CompletionParameters  # noqa: E402
+from vsynth.exposure import estimate_exposure  # noqa: E402
 from vsynth.fields import dense_structure  # noqa: E402
 from vsynth.groundtruth import corridor_pair  # noqa: E402
 from vsynth.splat import RenderPlan  # noqa: E402
@@ -141,7 +142,10 @@ def real(set_dir: str, write: bool) -> dict:
         ds = dense_structure(model, image_i, image_j)
         conf_i = np.where(blank_border(image_i), 0.0, ds.conf_i).astype(np.float32)  # as vsynth render does
         conf_j = np.where(blank_border(image_j), 0.0, ds.conf_j).astype(np.float32)
-        frame = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape).render(1.0).numpy().copy()
+        exposure = estimate_exposure(model, image_i, image_j, ds.mu_i, ds.matched_i & ~blank_border(image_i))
+        plain = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape).render(1.0).numpy().copy()
+        frame = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape,
+                           exposure=exposure.pair()).render(1.0).numpy().copy()  # fmt: skip
         cov = covisible(model, ds) & content
         H, W = image_j.shape
         u, v = np.meshgrid(np.arange(W), np.arange(H))
@@ -150,7 +154,9 @@ def real(set_dir: str, write: bool) -> dict:
                   float(np.mean(cov[(radius >= lo) & (radius < hi)])))
                  for lo, hi in ((0, 100), (100, 200), (200, 300), (300, 400))]  # fmt: skip
         out["models"][method] = dict(
-            note=note, whole=psnr8(frame, image_j), content=psnr8(frame, image_j, content),
+            note=note, exposure=exposure.note, plain=(psnr8(plain, image_j), psnr8(plain, image_j, content),
+                                                      psnr8(plain, image_j, cov)),
+            whole=psnr8(frame, image_j), content=psnr8(frame, image_j, content),
             covisible=psnr8(frame, image_j, cov), fraction=float(cov.mean()),
             matched=psnr8(frame, image_j, ds.matched_j), matched_fraction=float(np.mean(ds.matched_j)), bands=bands,
             offsets=epipolar_offsets(model, image_i, image_j),
@@ -159,7 +165,8 @@ def real(set_dir: str, write: bool) -> dict:
             import cv2
             import imageio.v3 as iio
 
-            plan = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, image_j=image_j, mu_j=ds.mu_j, conf_j=conf_j)
+            plan = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, image_j=image_j, mu_j=ds.mu_j, conf_j=conf_j,
+                              exposure=exposure.pair())  # fmt: skip
             tiles = [cv2.resize(plan.render(t).numpy(), (256, 256), interpolation=cv2.INTER_AREA)
                      for t in np.linspace(0, 1, 5)]  # fmt: skip
             gap = np.full((256, 4), 255, np.uint8)
@@ -255,8 +262,12 @@ def report(set_dir: str, write: bool) -> str:
         met = m["whole"] >= 26 and m["covisible"] >= 31
         lines.append(f"| {method} | {m['whole']:.2f} | {m['content']:.2f} | {m['covisible']:.2f} ({m['fraction']:.0%}) | "
                      f"{m['matched']:.2f} ({m['matched_fraction']:.0%}) | ≥ 26 / ≥ 31 {'✓' if met else '✗'} |")  # fmt: skip
+        lines.append(f"| {method}, exposures left equal | {m['plain'][0]:.2f} | {m['plain'][1]:.2f} | "
+                     f"{m['plain'][2]:.2f} | | |")  # fmt: skip
+    first = next(iter(rl["models"].values()))
     lines += ["", f"Identity (image 000 as 004): {rl['identity']:.2f} dB. 004's blank rows: {rl['blank']} pixels "
-              f"(its last two rows are 0). `vsynth render`'s {next(iter(rl['models'].values()))['note']}.", ""]  # fmt: skip
+              f"(its last two rows are 0). `vsynth render`'s {first['note']}; its {first['exposure']} "
+              "(`vsynth.exposure`; the rows without it: `--no-exposure`).", ""]  # fmt: skip
     lines += ["Lens distortion, by radius from the image centre (px):", "",
               "| model | | 0–100 | 100–200 | 200–300 | 300–400 |", "|---|---|---|---|---|---|"]  # fmt: skip
     for method, m in rl["models"].items():

@@ -9,7 +9,8 @@ row-major, pixel n = r·W + c, channels interleaved (n·C + k). One frame is
    (Eq. 29; larger = nearer; negative marks a pixel that takes no part), and its weight.
 2. :func:`splat_depth` per view: the nearest inverse depth of each target pixel, over the
    sources that land in it (a z-buffer of the nearest target pixel of each source).
-3. ``splat_colour`` per view (from :func:`colour_kernels`): colour × bilinear weight ×
+3. ``splat_colour`` per view (from :func:`colour_kernels`): the colour, mapped by the view's
+   exposure gain and offset at t, × bilinear weight ×
    view weight × confidence into each of the 4 target pixels around the source, for the
    contributions within the relative tolerance ``tolerance`` of that pixel's nearest
    inverse depth (the soft z-buffer).
@@ -169,6 +170,9 @@ def colour_kernels(channels: int):
         z: wp.array(dtype=wp.float32),
         q: wp.array(dtype=wp.float32),
         image: wp.array(dtype=Any),  # (N·C,) uint8 | float32, interleaved channels
+        exposure: wp.array(dtype=vec),  # (2·views,) per view its gain and offset (first C components):
+        # the colour splatted is gain·colour + offset
+        view: int,
         out_w: int,
         out_h: int,
         tolerance: float,  # relative: a contribution counts if z·(1 + tolerance) >= nearest
@@ -188,8 +192,10 @@ def colour_kernels(channels: int):
         ay = y - float(y0 + int(_MARGIN))
         col = vec()
         qn = q[n]
+        gain = exposure[2 * view]
+        offset = exposure[2 * view + 1]
         for k in range(C):
-            col[k] = qn * wp.float32(image[C * n + k])
+            col[k] = qn * (gain[k] * wp.float32(image[C * n + k]) + offset[k])
         col[C] = qn
         near = z[n] * (1.0 + tolerance)
         bx = 1.0 - ax

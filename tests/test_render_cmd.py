@@ -201,11 +201,12 @@ def test_bad_inputs_fail_cleanly(scene, tmp_path, capsys):
 
 
 @pytest.mark.skipif(not os.path.isdir(DATA), reason="the VGG Corridor set is not at ../shared/data/oxford_corridor")
-def test_a_vgg_set_with_its_model_on_one_line(tmp_path, capsys):
+def test_a_vgg_set_with_its_model_and_exposure_on_one_line_each(tmp_path, capsys):
     out = tmp_path / "frames"
     assert main(["render", DATA, "--views", "000", "004", "-t", "1", "0", "--dense", "dis", "-o", str(out)]) == 0
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("vsynth:")]
-    assert len(err) == 1 and re.match(r"vsynth: model: A∞ from .*\((pln|plnvp|ppm), refined\)", err[0]), err
+    assert len(err) == 2 and re.match(r"vsynth: model: A∞ from .*\((pln|plnvp|ppm), refined\)", err[0]), err
+    assert re.match(r"vsynth: exposure: view j ≈ 0\.9[0-9]+ × view i -[0-9.]+ grey levels", err[1]), err  # 004: darker
     frames = [iio.imread(out / n) for n in sorted(os.listdir(out))]
     assert len(frames) == 2 and all(f.shape == (512, 512) and f.dtype == np.uint8 for f in frames)
     image_000 = iio.imread(os.path.join(DATA, "images", "bt.000.pgm"))

@@ -11,7 +11,7 @@ from vsynth import InvalidInput, kernels
 from vsynth import splat_twins as twins
 from vsynth.groundtruth import corridor_pair
 from vsynth.motion import transfer_matrices
-from vsynth.splat import RenderPlan, check_frame_times, render_view
+from vsynth.splat import RenderPlan, check_frame_times, exposure_at, render_view
 
 # ------------------------------------------------------------------ scenes
 
@@ -125,8 +125,12 @@ def test_colour_and_normalise_match_twins(rng, channels, dtype):
     k = kernels.colour_kernels(channels)
     acc = wp.zeros(out[0] * out[1], dtype=k.vec)
     inputs = [wp.array(a) for a in (u, v, z, q)] + [wp.array(image.ravel())]
-    _launch(k.splat_colour, n, [*inputs, out[1], out[0], 0.05, wp.array(zbuf), acc])
-    want = twins.splat_colour(u, v, z, q, image, out, 0.05, zbuf)
+    gain, offset = rng.uniform(0.5, 1.5, channels), rng.uniform(-0.1, 0.1, channels) * (255 if dtype == np.uint8 else 1)
+    exposure = np.zeros((4, channels + 1), np.float32)
+    exposure[0, :channels], exposure[2, :channels], exposure[3, :channels] = 1.0, gain, offset  # view 1 scaled
+    gains = wp.array(exposure, dtype=k.vec)
+    _launch(k.splat_colour, n, [*inputs, gains, 1, out[1], out[0], 0.05, wp.array(zbuf), acc])
+    want = twins.splat_colour(u, v, z, q, image, out, 0.05, zbuf, exposure[2, :channels], exposure[3, :channels])
     np.testing.assert_allclose(acc.numpy(), want, rtol=1e-5, atol=1e-4)  # float32 sums of <= ~40 terms
     # normalise, over both lanes (the second lane: the same accumulator again)
     shapes = twins.pyramid_shapes(out)
@@ -176,6 +180,31 @@ def test_plan_matches_the_twin_pipeline(rng, threads):
         sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3)] for v in plan._views]
         want = twins.render(sources, (h, w), plan.z_tolerance, True, np.uint8)
         np.testing.assert_array_equal(got, want)  # worst seen: 0 grey levels apart
+
+
+def test_exposure_moves_from_view_i_to_view_j(rng):
+    """With exposure (gain, offset), view j ≈ gain · view i + offset: the twin pipeline with
+    each view's gain and offset at t, and t = 1 from view i alone shows view i at view j's
+    exposure (t = 0: view i unchanged), per channel."""
+    h, w = 29, 35
+    image = (rng.integers(0, 200, (h, w, 3)) / 255).astype(np.float32)
+    mu = rng.uniform(0.5, 1.5, (h, w)).astype(np.float32)
+    M = translation(3.0, 1.0)
+    gain, offset = np.array([0.8, 1.0, 1.2]), np.array([10.0, -5.0, 3.0]) / 255
+    plan = RenderPlan(M, image, mu, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(), device="cpu",
+                      exposure=(gain, offset))  # fmt: skip
+    for t in (0.0, 0.3, 1.0):
+        got = plan.render(t).numpy()
+        sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3), *g]
+                   for v, g in zip(plan._views, exposure_at(gain, offset, t))]  # fmt: skip
+        want = twins.render(sources, (h, w), plan.z_tolerance, True, np.float32)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-4)  # float32 sums (uint8: exact halves round apart)
+    one = RenderPlan(np.eye(4), image, mu, device="cpu", exposure=(gain, offset))
+    np.testing.assert_array_equal(one.render(0.0).numpy(), image)
+    np.testing.assert_allclose(one.render(1.0).numpy(), image * gain + offset, rtol=0, atol=1e-6)
+    (g_i, o_i), (g_j, o_j) = exposure_at(gain, offset, 0.25)
+    c_i = np.array([100.0, 50.0, 20.0])
+    np.testing.assert_allclose(g_j * (gain * c_i + offset) + o_j, g_i * c_i + o_i)  # one colour, both views
 
 
 # ------------------------------------------------------------------ exact renders
@@ -370,6 +399,9 @@ def test_bad_input(rng):
         (dict(device="cuda:7"), "device"),
         (dict(threads=3), "threads"),
         (dict(z_tolerance=-0.1), "z_tolerance"),
+        (dict(exposure=(0.0, 1.0)), "exposure: expected a finite gain > 0"),
+        (dict(exposure=([1.0, 2.0], 0.0)), "exposure: expected \\(gain, offset\\), each a number or 3 numbers"),
+        (dict(exposure=1.0), "exposure: expected \\(gain, offset\\)"),
     ]
     for change, message in cases:
         args = dict(model=M, image_i=image, mu_i=mu) | change

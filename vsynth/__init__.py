@@ -12,6 +12,7 @@ from .errors import InvalidInput as InvalidInput
 from .errors import NoPrincipalLogarithm as NoPrincipalLogarithm
 from .errors import NotParallel as NotParallel
 from .errors import VSynthError as VSynthError
+from .exposure import estimate_exposure as estimate_exposure
 from .fields import DenseStructure as DenseStructure
 from .fields import dense_structure as dense_structure
 from .frontend import from_images as from_images

@@ -12,7 +12,9 @@
    ``--flow FILE.npy`` of x_j − x_i for ``flow``), completed.
 3. One :class:`vsynth.RenderPlan` over both views; one frame per t, in the order given:
    ``OUT_DIR/frame_0000.png`` …, image i's size and channels, 8-bit (blank border rows and
-   columns, entirely 0, take no part: :func:`blank_border`); ``--video`` adds an
+   columns, entirely 0, take no part: :func:`blank_border`); the exposure moves from view
+   i's to view j's with t (:func:`vsynth.exposure.estimate_exposure` on the matched pixels,
+   said on stderr; ``--no-exposure``: equal); ``--video`` adds an
    .mp4 (ffmpeg, H.264; odd sizes padded to even by the encoder's block size) or a .gif.
 
 Nothing half-written: the output folder and the video are checked before any work
@@ -178,8 +180,9 @@ def _video_writer(path: str, fps: float):
 
 
 def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=None, fps: float = 10.0,
-                  device=None, progress: bool = True) -> list[str]:  # fmt: skip
-    """Render and write one frame per t (see the module docstring) → the frame paths."""
+                  device=None, progress: bool = True, exposure=None) -> list[str]:  # fmt: skip
+    """Render and write one frame per t (see the module docstring) → the frame paths.
+    ``exposure``: (gain, offset) of view j against view i (:class:`vsynth.RenderPlan`), or None."""
     import imageio.v3 as iio
     from tqdm import tqdm
 
@@ -188,7 +191,7 @@ def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=
     conf_i = np.where(blank_border(image_i), 0.0, dense.conf_i).astype(np.float32)
     conf_j = np.where(blank_border(image_j), 0.0, dense.conf_j).astype(np.float32)
     plan = RenderPlan(model, image_i, dense.mu_i, conf_i=conf_i, image_j=image_j, mu_j=dense.mu_j, conf_j=conf_j,
-                      device=device)  # fmt: skip
+                      device=device, exposure=exposure)  # fmt: skip
     names = check_outputs(out_dir, video, len(times))  # (again: run_render checked before the fit)
     with contextlib.ExitStack() as stack:  # contexts close last in, first out:
         video_path = stack.enter_context(atomic_path(video)) if video is not None else None  # renamed last,
@@ -263,8 +266,15 @@ def run_render(args) -> str:
         )  # fmt: skip  (vsynth synth's default: off)
     check_frame_times(model, times, "-t")  # M^t of every t, before the matching
     dense = dense_structure(model, image_i, image_j, method=args.dense, flow=flow, device=args.device)
+    exposure = None
+    if args.exposure:
+        from .exposure import estimate_exposure
+
+        fitted = estimate_exposure(model, image_i, image_j, dense.mu_i, dense.matched_i & ~blank_border(image_i))
+        print(f"vsynth: {fitted.note}", file=sys.stderr)
+        exposure = fitted.pair()
     paths = render_frames(model, image_i, image_j, dense, times, args.out, video=args.video, fps=args.fps,
-                          device=args.device)  # fmt: skip
+                          device=args.device, exposure=exposure)  # fmt: skip
     h, w = image_i.shape[:2]
     video = f" and {args.video}" if args.video else ""
     return (f"{args.out}: {len(paths)} frame(s) {w}×{h}, {c_i} channel(s){video}; A∞ {model.method}, dense "

@@ -86,6 +86,18 @@ def check_frame_times(model, times, name: str = "t") -> np.ndarray:
     return t
 
 
+def exposure_at(gain, offset, t: float):
+    """Gain and offset of view i and of view j at t → ((g_i, o_i), (g_j, o_j)), each (C,).
+
+    The exposure of the virtual view moves linearly from view i's (t = 0) to view j's (t = 1),
+    where view j ≈ gain · view i + offset: a colour c_i of view i is shown as
+    (1 + t(gain − 1)) c_i + t·offset, a colour c_j of view j as that of c_i = (c_j − offset)/gain.
+    """
+    a, b = np.asarray(gain, np.float64), np.asarray(offset, np.float64)
+    g_i, o_i = 1 + t * (a - 1), t * b
+    return (g_i, o_i), (g_i / a, o_i - g_i * b / a)
+
+
 class RenderPlan:
     """Everything a frame of the virtual view needs, allocated once.
 
@@ -103,6 +115,10 @@ class RenderPlan:
     threads : CPU threads (1 or 2; default: 2 where the CPU has them): view i and view j (or
         the two halves of view i) scatter into separate buffers, merged by gathers.
     z_tolerance : the soft z-buffer's relative tolerance (see the module docstring).
+    exposure : (gain, offset), each a number or C numbers, with view j ≈ gain · view i + offset
+        in the images' units (e.g. :func:`vsynth.exposure.estimate_exposure`), or None (equal
+        exposures): the virtual view's exposure moves from view i's to view j's with t
+        (:func:`exposure_at`), for one view as for two.
 
     The output, ``output``: (out_h, out_w) or (out_h, out_w, C) of image_i's dtype.
     """
@@ -110,6 +126,7 @@ class RenderPlan:
     def __init__(
         self, model, image_i, mu_i, *, conf_i=None, image_j=None, mu_j=None, conf_j=None, shape=None,
         fill: bool = True, device=None, threads: int | None = None, z_tolerance: float = Z_TOLERANCE,
+        exposure=None,
     ):  # fmt: skip
         M = _motion_matrix(model)
         self.device = device_of(device, image_i, mu_i, image_j, mu_j)
@@ -130,6 +147,7 @@ class RenderPlan:
         self._channel_axis = self._views[0]["ndim"] == 3  # (H, W, 1) in, (H, W, 1) out
         self.shape = self._shape(shape, shape_i)
         self.fill, self.z_tolerance = bool(fill), float(z_tolerance)
+        self.exposure = self._exposure(exposure)
         self._allocate(threads)
         self.set_time(0.0)
         self._warm = True  # one thread of each launch on this thread: Warp builds overloads
@@ -151,6 +169,20 @@ class RenderPlan:
             conf = field_input(conf, f"conf_{which}", hw, self.device, "conf")
         uvzq = [wp.empty(n, dtype=wp.float32, device=self.device) for _ in range(4)]
         return dict(image=img, mu=mu, conf=conf, n=n, width=hw[1], uvzq=uvzq, ndim=ndim)
+
+    def _exposure(self, exposure):
+        """(gain, offset) as two (C,) float64 arrays (gain > 0, finite), or None."""
+        if exposure is None:
+            return None
+        try:
+            gain, offset = (np.broadcast_to(np.asarray(x, np.float64), (self.channels,)) for x in exposure)
+        except (TypeError, ValueError):
+            raise InvalidInput(
+                f"exposure: expected (gain, offset), each a number or {self.channels} numbers, got {exposure!r}"
+            ) from None
+        if not (np.all(np.isfinite(gain)) and np.all(np.isfinite(offset)) and np.all(gain > 0)):
+            raise InvalidInput(f"exposure: expected a finite gain > 0 and a finite offset, got {exposure!r}")
+        return gain.copy(), offset.copy()
 
     @staticmethod
     def _shape(shape, default):
@@ -174,20 +206,17 @@ class RenderPlan:
         self.pixels = h * w
         self._k = kern = kernels.colour_kernels(self.channels)
         mat34d = kernels.transfer.mat34d
+        kinds = (mat34d, wp.float32, kern.vec)  # per frame: M^t and M^(t−1), view weights, gains and offsets
         if dev.is_cpu:  # the kernels read the host buffers themselves
-            self._host = [(wp.zeros(2, dtype=mat34d, device="cpu"), wp.zeros(2, dtype=wp.float32, device="cpu"))]
-            self._mats, self._weights = self._host[0]
+            self._host = [tuple(wp.zeros(n, dtype=k, device="cpu") for n, k in zip((2, 2, 4), kinds))]
+            self._mats, self._weights, self._gains = self._host[0]
         else:
-            self._host = [
-                (
-                    wp.zeros(2, dtype=mat34d, device="cpu", pinned=True),
-                    wp.zeros(2, dtype=wp.float32, device="cpu", pinned=True),
-                )
-                for _ in range(2)
-            ]
-            self._mats = wp.zeros(2, dtype=mat34d, device=dev)
-            self._weights = wp.zeros(2, dtype=wp.float32, device=dev)
-        self._host_views = [(m.numpy(), wt.numpy()) for m, wt in self._host]
+            self._host = [tuple(wp.zeros(n, dtype=k, device="cpu", pinned=True) for n, k in zip((2, 2, 4), kinds))
+                          for _ in range(2)]  # fmt: skip
+            self._mats, self._weights, self._gains = (
+                wp.zeros(n, dtype=k, device=dev) for n, k in zip((2, 2, 4), kinds)
+            )
+        self._host_views = [tuple(a.numpy() for a in slot) for slot in self._host]
         self._copied = [None] * len(self._host)
         self._slot = 0
         self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
@@ -225,7 +254,20 @@ class RenderPlan:
             count=b - a,
             transform=[*transform, float(w), float(h), u, v_, z, q],
             depth=[u, v_, z, w, h, self._zbuf[lane]],
-            colour=[u, v_, z, q, v["image"][0][C * a : C * b], w, h, self.z_tolerance, self._zbuf[0], self._acc[lane]],
+            colour=[
+                u,
+                v_,
+                z,
+                q,
+                v["image"][0][C * a : C * b],
+                self._gains,
+                view,
+                w,
+                h,
+                self.z_tolerance,
+                self._zbuf[0],
+                self._acc[lane],
+            ],  # fmt: skip
         )
 
     # ------------------------------------------------------------------ per frame
@@ -243,15 +285,19 @@ class RenderPlan:
         if self._copied[self._slot] is not None:  # its previous copy must have read it
             wp.synchronize_event(self._copied[self._slot])
             self._copied[self._slot] = None
-        m_host, w_host = self._host_views[self._slot]
+        m_host, w_host, g_host = self._host_views[self._slot]
         m_host[:] = mats
         w_host[:] = weights
+        g_host[:] = 0.0
+        g_host[0::2, :-1] = 1.0  # gains 1, offsets 0
+        if self.exposure is not None:
+            for k, (gain, offset) in enumerate(exposure_at(*self.exposure, t)):
+                g_host[2 * k, :-1], g_host[2 * k + 1, :-1] = gain, offset
         self.t = float(t)
         if self.device.is_cpu:
             return
-        m, wt = self._host[self._slot]
-        wp.copy(self._mats, m, stream=stream)
-        wp.copy(self._weights, wt, stream=stream)
+        for dst, src in zip((self._mats, self._weights, self._gains), self._host[self._slot]):
+            wp.copy(dst, src, stream=stream)
         if not self.device.is_capturing:
             self._copied[self._slot] = (stream or wp.get_stream(self.device)).record_event()
 
@@ -330,7 +376,7 @@ class RenderPlan:
 
 def render_view(
     model, image_i, mu_i, t, *, image_j=None, mu_j=None, conf_i=None, conf_j=None, shape=None, fill: bool = True,
-    device=None,
+    device=None, exposure=None,
 ) -> np.ndarray:  # fmt: skip
     """The virtual view at t (or at each of K values of t) as NumPy image(s).
 
@@ -341,7 +387,7 @@ def render_view(
     times = check_times(t)
     plan = RenderPlan(
         model, image_i, mu_i, conf_i=conf_i, image_j=image_j, mu_j=mu_j, conf_j=conf_j, shape=shape, fill=fill,
-        device=device,
+        device=device, exposure=exposure,
     )  # fmt: skip
     frames = np.stack([plan.render(tk).numpy().copy() for tk in times])  # .numpy() aliases the CPU output
     if np.ndim(t) == 0:
@@ -349,4 +395,4 @@ def render_view(
     return frames
 
 
-__all__ = ["RenderPlan", "Z_TOLERANCE", "check_frame_times", "render_view"]
+__all__ = ["RenderPlan", "Z_TOLERANCE", "check_frame_times", "exposure_at", "render_view"]

@@ -72,14 +72,15 @@ def merge_depth(zbuf, other) -> np.ndarray:
     return np.maximum(zbuf, other)
 
 
-def splat_colour(u, v, z, q, image, out_shape, tolerance: float, zbuf) -> np.ndarray:
+def splat_colour(u, v, z, q, image, out_shape, tolerance: float, zbuf, gain=1.0, offset=0.0) -> np.ndarray:
     """Bilinear, weighted colour of the contributions within the soft z-buffer's tolerance
     → (P, C + 1): Σ w·q·colour and Σ w·q, w the bilinear weight, q the source's weight.
 
-    image : (N, C) source colours; zbuf : (P,) the merged z-buffer.
+    image : (N, C) source colours; zbuf : (P,) the merged z-buffer; gain, offset : scalars or
+    (C,), the colour splatted is gain·colour + offset (the view's exposure at t).
     """
     z = np.asarray(z, np.float64)
-    image = np.asarray(image, np.float64).reshape(len(z), -1)
+    image = np.asarray(image, np.float64).reshape(len(z), -1) * np.asarray(gain, np.float64) + offset
     col = np.column_stack([image, np.ones(len(z))]) * np.asarray(q, np.float64)[:, None]
     acc = np.zeros((out_shape[0] * out_shape[1], col.shape[1]))
     for i, inside, ex, ey in _corners(u, v, z, out_shape):
@@ -200,12 +201,13 @@ def push_pull(level1, shapes) -> np.ndarray:
 
 def render(sources, out_shape, tolerance: float, fill: bool, dtype) -> np.ndarray:
     """The whole frame from splat positions: ``sources`` a list of (u, v, z, q, image (N, C))
-    per view, as :func:`transform_pixels` gives them → the image (out_h, out_w, C) of
-    ``dtype`` (what ``RenderPlan`` computes, in float64)."""
+    per view, as :func:`transform_pixels` gives them, optionally followed by the view's gain
+    and offset (``vsynth.splat.exposure_at``) → the image (out_h, out_w, C) of ``dtype`` (what
+    ``RenderPlan`` computes, in float64)."""
     zbuf = np.zeros(out_shape[0] * out_shape[1])
     for u, v, z, *_ in sources:
         zbuf = merge_depth(zbuf, splat_depth(u, v, z, out_shape))
-    acc = sum(splat_colour(u, v, z, q, img, out_shape, tolerance, zbuf) for u, v, z, q, img in sources)
+    acc = sum(splat_colour(u, v, z, q, img, out_shape, tolerance, zbuf, *rest) for u, v, z, q, img, *rest in sources)
     image, level1, reached = normalise(acc, out_shape, dtype)
     if not fill:
         return image
