@@ -249,31 +249,19 @@ class RenderPlan:
         (h, w), v, C = self.shape, self._views[view], self.channels
         u, v_, z, q = (x[a:b] for x in v["uvzq"])
         width = float(v["width"])
+        colour_args = [w, h, self.z_tolerance, self._zbuf[0]]
         transform = [v["mu"][a:b], v["conf"][a:b], self._mats, self._weights, view, float(a), width, 1.0 / width]
         return dict(
             count=b - a,
             transform=[*transform, float(w), float(h), u, v_, z, q],
             depth=[u, v_, z, w, h, self._zbuf[lane]],
-            colour=[
-                u,
-                v_,
-                z,
-                q,
-                v["image"][0][C * a : C * b],
-                self._gains,
-                view,
-                w,
-                h,
-                self.z_tolerance,
-                self._zbuf[0],
-                self._acc[lane],
-            ],  # fmt: skip
+            colour=[u, v_, z, q, v["image"][0][C * a : C * b], self._gains, view, *colour_args, self._acc[lane]],
         )
 
     # ------------------------------------------------------------------ per frame
 
     def set_time(self, t, stream=None) -> None:
-        """Write the matrices and view weights of one t (host work; on a GPU an
+        """Write the matrices, view weights and exposures of one t (host work; on a GPU an
         asynchronous copy from one of two pinned slots, waiting only if the device is two
         frames behind). Views are weighted (1 − t, t), clipped to [0, 1]; one view: 1."""
         if np.ndim(t) != 0:
