@@ -54,12 +54,13 @@ def test_round_trip_frames_of_a_scene_file(scene, tmp_path):
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
 
 
-def test_frames_evenly_spaced_into_an_existing_folder(scene, tmp_path):
+def test_frames_evenly_spaced_into_an_existing_folder(scene, tmp_path, capsys):
     out = tmp_path / "frames"
     out.mkdir()
     (out / "notes.txt").write_text("kept")
     _, p = scene
-    assert _render(scene, out, "--dense", "flow", "--flow", p["flow"], times=("--frames", "4")) == 0
+    assert _render(scene, out, "--dense", "flow", "--flow", p["flow"], "--no-exposure", times=("--frames", "4")) == 0
+    assert "exposure" not in capsys.readouterr().err  # left equal, unsaid
     assert sorted(os.listdir(out)) == ["frame_0000.png", "frame_0001.png", "frame_0002.png", "frame_0003.png",
                                        "notes.txt"]  # fmt: skip
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".vsynth-")]
