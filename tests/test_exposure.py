@@ -37,6 +37,14 @@ def test_a_re_exposed_view_is_recovered_per_channel(pair):
     assert err[0] < 0.5 * err[1]
 
 
+def test_alpha_is_left_alone(pair):
+    model, image_i, image_j, mu_i, _ = pair
+    opaque = lambda im: np.concatenate([im, np.ones((*im.shape[:2], 1), np.float32)], axis=2)  # noqa: E731
+    ex = estimate_exposure(model, opaque(image_i), opaque(np.clip(image_j * 0.9, 0, 1)), mu_i, np.isfinite(mu_i))
+    np.testing.assert_allclose(ex.gain[:3], 0.9, atol=0.02)
+    assert ex.gain[3] == 1 and ex.offset[3] == 0 and ex.samples > 1000
+
+
 def test_too_few_pixels_or_a_wild_gain_leave_it_equal(pair):
     model, image_i, image_j, mu_i, _ = pair
     none = np.zeros(mu_i.shape, bool)

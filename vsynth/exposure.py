@@ -54,7 +54,8 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
     """The exposure of view j against view i from the matched pixels of view i.
 
     model : a fitted :class:`vsynth.ViewSynthesis` (its ``A_inf``, ``epipole``).
-    image_i, image_j : (H, W) or (H, W, C) uint8 or float in [0, 1], the same channels.
+    image_i, image_j : (H, W) or (H, W, C) uint8 or float in [0, 1], the same channels (a
+        fourth is alpha: gain 1, offset 0).
     mu_i : (H, W) μ of view i; matched_i : (H, W) bool, the pixels whose μ was matched (e.g.
         ``DenseStructure.matched_i``).
     max_samples : a random subset of the matched pixels this large (``seed``).
@@ -83,8 +84,9 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
     rr, cc, xj = rr[inside], cc[inside], xj[inside]
     if len(rr) < MIN_SAMPLES:
         return _equal(C, len(rr), f"exposure left equal: {len(rr)} matched pixels land in view j (< {MIN_SAMPLES})")
-    c_i = a[rr, cc]  # (N, C)
-    c_j = cv2.remap(b, xj[:, :1], xj[:, 1:], cv2.INTER_LINEAR).reshape(len(rr), C)
+    colour = min(C, 3)  # a fourth channel is alpha: left as it is
+    c_i = a[rr, cc][:, :colour]  # (N, colour)
+    c_j = cv2.remap(b, xj[:, :1], xj[:, 1:], cv2.INTER_LINEAR).reshape(len(rr), C)[:, :colour]
     lo, hi = 0.02 * top, 0.98 * top
     use = np.all((c_i > lo) & (c_i < hi) & (c_j > lo) & (c_j < hi), axis=1)
     if use.sum() < MIN_SAMPLES:
@@ -93,7 +95,7 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
         )
     x, y = c_i[use].astype(np.float64), c_j[use].astype(np.float64)
     gain, offset, residual = np.ones(C), np.zeros(C), np.zeros(C)
-    for k in range(C):
+    for k in range(colour):
         fit = least_squares(lambda p, k=k: p[0] * x[:, k] + p[1] - y[:, k], [1.0, 0.0], loss="soft_l1",
                             f_scale=0.02 * top)  # fmt: skip
         gain[k], offset[k] = fit.x
@@ -103,8 +105,8 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
             C, int(use.sum()), f"exposure left equal: fitted gain {np.round(gain, 3).tolist()} outside {GAIN_RANGE}"
         )
     unit = "grey levels" if top == 255 else "(of 1)"
-    note = (f"exposure: view j ≈ {' / '.join(f'{g:.3f}' for g in gain)} × view i "
-            f"{' / '.join(f'{o:+.2f}' for o in offset)} {unit} ({int(use.sum())} matched pixels)")  # fmt: skip
+    note = (f"exposure: view j ≈ {' / '.join(f'{g:.3f}' for g in gain[:colour])} × view i "
+            f"{' / '.join(f'{o:+.2f}' for o in offset[:colour])} {unit} ({int(use.sum())} matched pixels)")  # fmt: skip
     return Exposure(gain, offset, int(use.sum()), float(np.max(residual)), note)
 
 
