@@ -59,5 +59,7 @@ def test_bad_input(pair):
     model, image_i, image_j, mu_i, _ = pair
     with pytest.raises(InvalidInput, match="image_i: expected"):
         estimate_exposure(model, image_i[:10], image_j, mu_i, np.isfinite(mu_i))
+    with pytest.raises(InvalidInput, match="mu_i, matched_i: expected two"):
+        estimate_exposure(model, image_i, image_j, mu_i, np.isfinite(mu_i)[:5])
     with pytest.raises(InvalidInput, match="image_j: 1 channel"):
         estimate_exposure(model, image_i, image_j[..., 0], mu_i, np.isfinite(mu_i))

@@ -1,8 +1,8 @@
 """The exposure of two photographs: view j ≈ gain · view i + offset, per channel.
 
 Two photographs of one scene rarely share their exposure (auto exposure, white balance,
-light through a window): VGG Corridor's image 004 is 4.6 grey levels darker than 000 where
-they see the same points. :class:`vsynth.RenderPlan` takes ``exposure=(gain, offset)`` and
+light through a window): VGG Corridor's image 004 is about 4 grey levels darker than 000
+where they see the same points (fitted: 0.981 × 000 − 0.97). :class:`vsynth.RenderPlan` takes ``exposure=(gain, offset)`` and
 moves the virtual view's exposure from view i's (t = 0) to view j's (t = 1); this module
 estimates it from a dense match: the colours of matched pixels of view i against view j's
 (bilinear) at their transfer ``x_j ≅ A∞ x + μ e``, a robust line per channel (SciPy's
@@ -10,7 +10,7 @@ estimates it from a dense match: the colours of matched pixels of view i against
 are clipped (within 2 % of either end of the range) in either view.
 
 On VGG Corridor 000–004 (pln), t = 1 from image 000 alone against the real 004
-(``python docs/images_report.py``): 23.64 → 24.16 dB over the whole image, 27.31 → 28.20 dB
+(``python docs/images_report.py``): 23.64 → 24.13 dB over the whole image, 27.31 → 28.16 dB
 over the co-visible pixels (see ``docs/images.md``).
 """
 
@@ -38,7 +38,7 @@ class Exposure:
     gain: np.ndarray  # (C,)
     offset: np.ndarray  # (C,)
     samples: int  # the matched pixels it was fitted to
-    residual: float  # robust RMS of the fit (images' units)
+    residual: float  # root of the median squared residual, worst channel (images' units)
     note: str  # what was done, one line
 
     def pair(self) -> tuple[np.ndarray, np.ndarray]:
@@ -64,6 +64,10 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
     (gain 1, offset 0), said in ``note``.
     """
     mu_i = np.asarray(mu_i, np.float64)
+    matched_i = np.asarray(matched_i)
+    if mu_i.ndim != 2 or matched_i.shape != mu_i.shape:
+        raise InvalidInput(f"mu_i, matched_i: expected two (H, W) arrays of one shape, got {mu_i.shape} and "
+                           f"{matched_i.shape}")  # fmt: skip
     image_i = check_image(image_i, "image_i", mu_i.shape)
     image_j = check_image(image_j, "image_j")
     a, b = (np.asarray(x, np.float32).reshape(*x.shape[:2], -1) for x in (image_i, image_j))
@@ -71,7 +75,7 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
     if b.shape[2] != C:
         raise InvalidInput(f"image_j: {b.shape[2]} channel(s), expected {C} like image_i")
     top = 255.0 if np.asarray(image_i).dtype == np.uint8 else 1.0
-    rr, cc = np.nonzero(np.asarray(matched_i, bool) & np.isfinite(mu_i))
+    rr, cc = np.nonzero(matched_i.astype(bool) & np.isfinite(mu_i))
     if len(rr) > max_samples:
         pick = np.random.default_rng(seed).choice(len(rr), max_samples, replace=False)
         rr, cc = rr[pick], cc[pick]
