@@ -107,11 +107,12 @@ def nearest_pixel(q: wp.vec3d, width: int, height: int):
     or outside the image (pixel centres at integers; halves round up)."""
     if q[2] <= wp.float64(0.0):
         return wp.vec2i(-1, -1)
-    c = int(wp.floor(q[0] / q[2] + wp.float64(0.5)))
-    r = int(wp.floor(q[1] / q[2] + wp.float64(0.5)))
-    if c < 0 or c >= width or r < 0 or r >= height:
+    x = wp.floor(q[0] / q[2] + wp.float64(0.5))
+    y = wp.floor(q[1] / q[2] + wp.float64(0.5))
+    # tested as floats: a point far off the image must not reach int (it would overflow)
+    if not (x >= wp.float64(0.0) and x < wp.float64(width) and y >= wp.float64(0.0) and y < wp.float64(height)):
         return wp.vec2i(-1, -1)
-    return wp.vec2i(c, r)
+    return wp.vec2i(int(x), int(y))
 
 
 @wp.kernel

@@ -92,18 +92,20 @@ def test_visibility_violations_match_twin():
     rng = np.random.default_rng(11)
     (H, W), (Hb, Wb) = (24, 30), (26, 28)
     A = np.eye(3) + rng.normal(0, 0.01, (3, 3))
-    e = np.array([3.0, 0.5, 0.01])
     A_b = np.linalg.inv(A)
     mu, mu_b = (rng.uniform(0.0, 2.0, n).astype(np.float32) for n in (H * W, Hb * Wb))
     ok, ok_b = ((rng.random(n) < 0.6).astype(np.int32) for n in (H * W, Hb * Wb))
-    out = wp.empty(H * W, dtype=wp.int32, device=DEV)
-    args = [W, H, _dev(mu_b, np.float32), _dev(ok_b, np.int32), Wb, Hb, wp.mat33d(*A.ravel()), wp.vec3d(*e),
-            wp.mat33d(*A_b.ravel()), wp.vec3d(*(-A_b @ e)), 1.0, 2.0]  # fmt: skip
-    wp.launch(kc.visibility_violations, dim=H * W, inputs=[_dev(mu, np.float32), _dev(ok, np.int32), *args],
-              outputs=[out], device=DEV)  # fmt: skip
-    want = tw.visibility_violations(mu, ok, W, H, mu_b, ok_b, Wb, Hb, A, e, A_b, -A_b @ e, 1.0, 2.0)
-    np.testing.assert_array_equal(out.numpy(), want)
-    assert 0 < want.sum() < (1 - ok).sum()  # the random fields exercise the rule both ways
+    # the second epipole sends some points behind view b or to near-infinite coordinates
+    for e, some in ((np.array([3.0, 0.5, 0.01]), True), (np.array([3.0, 0.5, -0.5]), False)):
+        out = wp.empty(H * W, dtype=wp.int32, device=DEV)
+        args = [W, H, _dev(mu_b, np.float32), _dev(ok_b, np.int32), Wb, Hb, wp.mat33d(*A.ravel()), wp.vec3d(*e),
+                wp.mat33d(*A_b.ravel()), wp.vec3d(*(-A_b @ e)), 1.0, 2.0]  # fmt: skip
+        wp.launch(kc.visibility_violations, dim=H * W, inputs=[_dev(mu, np.float32), _dev(ok, np.int32), *args],
+                  outputs=[out], device=DEV)  # fmt: skip
+        want = tw.visibility_violations(mu, ok, W, H, mu_b, ok_b, Wb, Hb, A, e, A_b, -A_b @ e, 1.0, 2.0)
+        np.testing.assert_array_equal(out.numpy(), want)
+        if some:
+            assert 0 < want.sum() < (1 - ok).sum()  # the random fields exercise the rule both ways
 
 
 def _square_over_plane():
