@@ -52,7 +52,7 @@ the matched μ and confidence 0.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -126,6 +126,11 @@ class Completion:
     label: np.ndarray  # (H, W) int32 plane of each confident pixel, −1 none
 
 
+def _flat(a, dtype, device) -> wp.array:
+    """A C-contiguous (H*W,) copy of an (H, W) field on ``device``, as the kernels take it."""
+    return wp.array(np.ascontiguousarray(a, dtype=dtype).ravel(), device=device)
+
+
 def sparse_planes(model, view: int = 0) -> np.ndarray:
     """v of each plane of the model's sparse correspondences (``plane_inliers``), for view i
     (μ) or view j (μ_j) → (P, 3); empty where the model has none."""
@@ -184,7 +189,7 @@ def complete_structure(mu, confidence, image, A, e, *, planes=None, params=None,
     good = (conf >= params.min_confidence) & np.isfinite(mu)
     dev = wp.get_device(device)
     n = H * W
-    flat = lambda a, dt: wp.array(np.ascontiguousarray(a, dtype=dt).ravel(), device=dev)  # noqa: E731
+    flat = lambda a, dt: _flat(a, dt, dev)  # noqa: E731
     geometry = [wp.mat33d(*np.asarray(A, np.float64).ravel()), wp.vec3d(*np.asarray(e, np.float64))]
     d_mu = flat(np.nan_to_num(mu), np.float32)
     if params.speckle_px > 0:  # matches that fewer than 2 confident neighbours agree with
@@ -273,11 +278,10 @@ def resolve_visibility(a: Completion, b: Completion, A, e, params=None, device=N
     e = np.asarray(e, np.float64)
     A_inv = np.linalg.inv(A)
     maps = [(wp.mat33d(*A.ravel()), wp.vec3d(*e)), (wp.mat33d(*A_inv.ravel()), wp.vec3d(*(-A_inv @ e)))]
-    flat = lambda x, dt: wp.array(np.ascontiguousarray(x, dtype=dt).ravel(), device=dev)  # noqa: E731
     views = [a, b]
     window = np.ones((params.visibility_window, params.visibility_window), np.uint8)
     for _ in range(params.visibility_rounds):
-        fields = [(flat(v.mu, np.float32), flat(v.source == 0, np.int32), v.mu.shape) for v in views]
+        fields = [(_flat(v.mu, np.float32, dev), _flat(v.source == 0, np.int32, dev), v.mu.shape) for v in views]
         changed = False
         updated = []
         for k in (0, 1):
@@ -291,9 +295,9 @@ def resolve_visibility(a: Completion, b: Completion, A, e, params=None, device=N
             if bad.any():
                 changed = True
                 farthest = cv2.erode(v.mu.astype(np.float32), window)  # μ ∝ inverse depth: the minimum is farthest
-                v = Completion(np.where(bad, farthest, v.mu).astype(np.float32),
-                               np.where(bad, np.float32(params.fill_confidence), v.confidence).astype(np.float32),
-                               np.where(bad, np.uint8(2), v.source).astype(np.uint8), v.planes, v.label)  # fmt: skip
+                v = replace(v, mu=np.where(bad, farthest, v.mu).astype(np.float32),
+                            confidence=np.where(bad, np.float32(params.fill_confidence), v.confidence).astype(np.float32),
+                            source=np.where(bad, np.uint8(2), v.source).astype(np.uint8))  # fmt: skip
             updated.append(v)
         views = updated
         if not changed:

@@ -7,15 +7,21 @@ from __future__ import annotations
 import numpy as np
 
 from vsynth.kernels.completion import SCAN_DIRECTIONS
+from vsynth.planefit import transfer_rate
+
+
+def _field_rate(mu, A, e) -> np.ndarray:
+    """|dx_b/dμ| at every pixel of an (H, W) field of μ (:func:`vsynth.planefit.transfer_rate`)."""
+    height, width = mu.shape
+    r, c = np.divmod(np.arange(height * width), width)
+    return transfer_rate(A, e, np.column_stack([c, r]).astype(np.float64), mu.ravel()).reshape(height, width)
 
 
 def structure_jumps(mu, confident, width: int, height: int, A, e, threshold: float):
     """1 at a confident pixel whose 4-neighbour's μ differs by more than ``threshold`` px of
     transfer (|Δμ|·|dx_b/dμ| at the pixel) → (H*W,) int."""
     mu = np.asarray(mu, np.float64).reshape(height, width)
-    v, u = np.mgrid[0:height, 0:width].astype(np.float64)
-    q = np.stack([u, v, np.ones_like(u)], -1) @ np.asarray(A).T + mu[..., None] * np.asarray(e)
-    rate = np.linalg.norm(np.asarray(e)[:2] - q[..., :2] / q[..., 2:] * e[2], axis=-1) / np.abs(q[..., 2])
+    rate = _field_rate(mu, A, e)
     big = np.zeros((height, width))
     pad = np.pad(mu, 1, mode="edge")
     for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0)):
@@ -28,9 +34,7 @@ def isolated_matches(mu, confident, width: int, height: int, A, e, threshold: fl
     ``threshold`` px of transfer → (H*W,) int."""
     mu = np.asarray(mu, np.float64).reshape(height, width)
     ok = np.asarray(confident).reshape(height, width) != 0
-    v, u = np.mgrid[0:height, 0:width].astype(np.float64)
-    q = np.stack([u, v, np.ones_like(u)], -1) @ np.asarray(A).T + mu[..., None] * np.asarray(e)
-    rate = np.linalg.norm(np.asarray(e)[:2] - q[..., :2] / q[..., 2:] * e[2], axis=-1) / np.abs(q[..., 2])
+    rate = _field_rate(mu, A, e)
     pm, pk = np.pad(mu, 1), np.pad(ok, 1)
     agree = np.zeros((height, width), np.int64)
     for dr in (-1, 0, 1):
@@ -65,8 +69,8 @@ def visibility_violations(mu, matched, width: int, height: int, mu_b, matched_b,
     xb = np.stack([cb, rb, np.ones_like(cb)], -1).astype(np.float64)
     ca, ra, inside_a = _nearest_pixel(xb @ A_b.T + np.asarray(mu_b, np.float64)[nb][:, None] * e_b, width, height)
     na = ra * width + ca
-    q = x @ A.T + mu[:, None] * e
-    rate = np.linalg.norm(e[:2] - q[:, :2] / q[:, 2:] * e[2], axis=-1) / np.abs(q[:, 2])
+    with np.errstate(divide="ignore", invalid="ignore"):  # behind view b: masked by inside_b
+        rate = transfer_rate(A, e, x[:, :2], mu)
     far = np.hypot(ca - c, ra - r) > gap
     v = ~ok_a & inside_b & ok_b[nb] & inside_a & ok_a[na] & far & ((mu - mu[na]) * rate > tolerance)
     return v.astype(np.int64)
