@@ -45,7 +45,6 @@ import warp as wp  # noqa: E402
 
 from bench.splat_quality import linear_morph, psnr  # noqa: E402
 from vsynth.completion import CompletionParameters  # noqa: E402
-from vsynth.exposure import estimate_exposure  # noqa: E402
 from vsynth.fields import dense_structure  # noqa: E402
 from vsynth.groundtruth import corridor_pair  # noqa: E402
 from vsynth.splat import RenderPlan  # noqa: E402
@@ -131,7 +130,7 @@ def epipolar_offsets(model, image_i, image_j) -> list[tuple[int, int, float, int
 
 def real(set_dir: str, write: bool) -> dict:
     from vsynth.datasets import VGGSet
-    from vsynth.render_cmd import blank_border, fit_set, set_image
+    from vsynth.render_cmd import blank_border, fit_exposure, fit_set, set_image
 
     data = VGGSet(set_dir)
     image_i, image_j = set_image(data, "000"), set_image(data, "004")
@@ -142,7 +141,7 @@ def real(set_dir: str, write: bool) -> dict:
         ds = dense_structure(model, image_i, image_j)
         conf_i = np.where(blank_border(image_i), 0.0, ds.conf_i).astype(np.float32)  # as vsynth render does
         conf_j = np.where(blank_border(image_j), 0.0, ds.conf_j).astype(np.float32)
-        exposure = estimate_exposure(model, image_i, image_j, ds.mu_i, ds.matched_i & ~blank_border(image_i))
+        exposure = fit_exposure(model, image_i, image_j, ds)  # as vsynth render does
         plain = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape).render(1.0).numpy().copy()
         frame = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape,
                            exposure=exposure.pair()).render(1.0).numpy().copy()  # fmt: skip

@@ -179,6 +179,14 @@ def _video_writer(path: str, fps: float):
     return iio2.get_writer(path, fps=fps, codec="libx264", macro_block_size=2, ffmpeg_log_level="error")
 
 
+def fit_exposure(model, image_i, image_j, dense):
+    """The exposure ``vsynth render`` applies: :func:`vsynth.exposure.estimate_exposure` on the
+    matched pixels of view i off its blank border (:func:`blank_border`)."""
+    from .exposure import estimate_exposure
+
+    return estimate_exposure(model, image_i, image_j, dense.mu_i, dense.matched_i & ~blank_border(image_i))
+
+
 def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=None, fps: float = 10.0,
                   device=None, progress: bool = True, exposure=None) -> list[str]:  # fmt: skip
     """Render and write one frame per t (see the module docstring) → the frame paths.
@@ -268,9 +276,7 @@ def run_render(args) -> str:
     dense = dense_structure(model, image_i, image_j, method=args.dense, flow=flow, device=args.device)
     exposure = None
     if args.exposure:
-        from .exposure import estimate_exposure
-
-        fitted = estimate_exposure(model, image_i, image_j, dense.mu_i, dense.matched_i & ~blank_border(image_i))
+        fitted = fit_exposure(model, image_i, image_j, dense)
         print(f"vsynth: {fitted.note}", file=sys.stderr)
         exposure = fitted.pair()
     paths = render_frames(model, image_i, image_j, dense, times, args.out, video=args.video, fps=args.fps,
@@ -284,6 +290,7 @@ def run_render(args) -> str:
 __all__ = [
     "blank_border",
     "check_outputs",
+    "fit_exposure",
     "fit_scene",
     "fit_set",
     "frame_names",
