@@ -128,6 +128,15 @@ def epipolar_offsets(model, image_i, image_j) -> list[tuple[int, int, float, int
     return out
 
 
+def exposure_only(model, image_i, image_j, ds):
+    """The exposure ``fit_exposure`` fits, without the vignetting."""
+    from vsynth.exposure import estimate_exposure
+    from vsynth.render_cmd import blank_border
+
+    return estimate_exposure(model, image_i, image_j, ds.mu_i, ds.matched_i & ~blank_border(image_i),
+                             fit_vignetting=False)  # fmt: skip
+
+
 def real(set_dir: str, write: bool) -> dict:
     from vsynth.datasets import VGGSet
     from vsynth.render_cmd import blank_border, fit_exposure, fit_set, set_image
@@ -142,9 +151,9 @@ def real(set_dir: str, write: bool) -> dict:
         conf_i = np.where(blank_border(image_i), 0.0, ds.conf_i).astype(np.float32)  # as vsynth render does
         conf_j = np.where(blank_border(image_j), 0.0, ds.conf_j).astype(np.float32)
         exposure = fit_exposure(model, image_i, image_j, ds)  # as vsynth render does
-        plain = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape).render(1.0).numpy().copy()
-        frame = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape,
-                           exposure=exposure.pair()).render(1.0).numpy().copy()  # fmt: skip
+        options = {}, exposure.options(), dict(exposure=exposure_only(model, image_i, image_j, ds).pair())
+        plain, frame, flat = (RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape, **o)
+                              .render(1.0).numpy().copy() for o in options)  # t = 1 from view i alone  # fmt: skip
         cov = covisible(model, ds) & content
         H, W = image_j.shape
         u, v = np.meshgrid(np.arange(W), np.arange(H))
@@ -153,8 +162,9 @@ def real(set_dir: str, write: bool) -> dict:
                   float(np.mean(cov[(radius >= lo) & (radius < hi)])))
                  for lo, hi in ((0, 100), (100, 200), (200, 300), (300, 400))]  # fmt: skip
         out["models"][method] = dict(
-            note=note, exposure=exposure.note, plain=(psnr8(plain, image_j), psnr8(plain, image_j, content),
-                                                      psnr8(plain, image_j, cov)),
+            note=note, exposure=exposure.note, **{name: (psnr8(f, image_j), psnr8(f, image_j, content),
+                                                         psnr8(f, image_j, cov)) for name, f in (("plain", plain),
+                                                                                                 ("flat", flat))},
             whole=psnr8(frame, image_j), content=psnr8(frame, image_j, content),
             bound=psnr8(np.where(content, image_j, frame), image_j),  # perfect but for 004's blank rows
             covisible=psnr8(frame, image_j, cov), fraction=float(cov.mean()),
@@ -166,7 +176,7 @@ def real(set_dir: str, write: bool) -> dict:
             import imageio.v3 as iio
 
             plan = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, image_j=image_j, mu_j=ds.mu_j, conf_j=conf_j,
-                              exposure=exposure.pair())  # fmt: skip
+                              **exposure.options())  # fmt: skip
             tiles = [cv2.resize(plan.render(t).numpy(), (256, 256), interpolation=cv2.INTER_AREA)
                      for t in np.linspace(0, 1, 5)]  # fmt: skip
             gap = np.full((256, 4), 255, np.uint8)
@@ -262,14 +272,14 @@ def report(set_dir: str, write: bool) -> str:
         met = m["content"] >= 26 and m["covisible"] >= 31
         lines.append(f"| {method} | {m['whole']:.2f} | {m['content']:.2f} | {m['covisible']:.2f} ({m['fraction']:.0%}) | "
                      f"{m['matched']:.2f} ({m['matched_fraction']:.0%}) | ≥ 26 / ≥ 31 {'✓' if met else '✗'} |")  # fmt: skip
-        lines.append(f"| {method}, exposures left equal | {m['plain'][0]:.2f} | {m['plain'][1]:.2f} | "
-                     f"{m['plain'][2]:.2f} | | |")  # fmt: skip
+        for key, label in (("flat", "exposure without vignetting"), ("plain", "exposures left equal, no vignetting")):
+            lines.append(f"| {method}, {label} | {m[key][0]:.2f} | {m[key][1]:.2f} | {m[key][2]:.2f} | | |")
     first = next(iter(rl["models"].values()))
     lines += ["", f"Identity (image 000 as 004): {rl['identity']:.2f} dB. 004's blank rows: {rl['blank']} pixels "
               f"(its last two rows are 0): a frame exact on every other pixel of 004 would score "
               f"{first['bound']:.2f} dB over the whole image, so the whole-image target is read without them. "
               f"`vsynth render`'s {first['note']}; its {first['exposure']} "
-              "(`vsynth.exposure`; the rows without it: `--no-exposure`).", ""]  # fmt: skip
+              "(`vsynth.exposure`; the rows without either: `--no-exposure`).", ""]  # fmt: skip
     lines += ["Lens distortion, by radius from the image centre (px):", "",
               "| model | | 0–100 | 100–200 | 200–300 | 300–400 |", "|---|---|---|---|---|---|"]  # fmt: skip
     for method, m in rl["models"].items():

@@ -12,6 +12,7 @@ The image splatting kernels (``splatting.py``: per-pixel, the host side in
 """
 
 from .correction import sampson_correction_kernels as sampson_correction_kernels
+from .splatting import Vignetting as Vignetting
 from .splatting import colour_kernels as colour_kernels
 from .splatting import merge_depth as merge_depth
 from .splatting import splat_depth as splat_depth

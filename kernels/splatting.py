@@ -9,18 +9,28 @@ row-major, pixel n = r·W + c, channels interleaved (n·C + k). One frame is
    (Eq. 29; larger = nearer; negative marks a pixel that takes no part), and its weight.
 2. :func:`splat_depth` per view: the nearest inverse depth of each target pixel, over the
    sources that land in it (a z-buffer of the nearest target pixel of each source).
-3. ``splat_colour`` per view (from :func:`colour_kernels`): the colour, mapped by the view's
-   exposure gain and offset at t, × bilinear weight ×
-   view weight × confidence into each of the 4 target pixels around the source, for the
-   contributions within the relative tolerance ``tolerance`` of that pixel's nearest
-   inverse depth (the soft z-buffer).
+3. ``splat_colour`` per view (from :func:`colour_kernels`): the colour, divided by the
+   lens's vignetting V at the source pixel (a table of 1/V per source pixel) and mapped by
+   the view's exposure gain and offset at t, × bilinear weight × view weight × confidence
+   into each of the 4 target pixels around the source, for the contributions within the
+   relative tolerance ``tolerance`` of that pixel's nearest inverse depth (the soft
+   z-buffer).
 4. ``normalise``: per 2×2 block of output pixels, the normalised colour of each reached
-   pixel written in the output's dtype (0 elsewhere), the block's mean into level 1 of a
-   pyramid and a bit per pixel saying which were reached; ``pull`` and ``push``: push–pull
-   over the pyramid (Gortler et al. 1996: weights min(1, Σ), filled coarse levels
-   bilinearly interpolated into the pixels of weight < 1); ``fill_holes``: the filled
-   level 1, bilinearly, into every output pixel no contribution reached. Reached pixels
-   keep their normalised colour exactly.
+   pixel × V at that pixel (:class:`Vignetting`), written in the output's dtype (0
+   elsewhere), the block's mean (without V) into level 1 of a pyramid and a bit per pixel
+   saying which were reached; ``pull`` and ``push``: push–pull over the pyramid (Gortler et
+   al. 1996: weights min(1, Σ), filled coarse levels bilinearly interpolated into the
+   pixels of weight < 1); ``fill_holes``: the filled level 1, bilinearly, × V, into every
+   output pixel no contribution reached. Reached pixels keep their normalised colour
+   exactly.
+
+Vignetting: one lens, ``V = 1 + k₁ρ² + k₂ρ⁴`` with ρ the distance from the image centre in
+units of the half diagonal (``vsynth.exposure.vignetting``), each image its own centre and
+size; the colours are splatted as the lens would see them without it, and the virtual view
+has it again. Without vignetting (the default) neither V nor the table is touched; with
+it, ``splat_colour`` reads 4 B more per source: a table rather than V computed per source
+pixel, which made a 1080p two-view frame on 2 CPU threads 1.25× slower than without
+vignetting, the table 1.045× (medians of 12 frames, alternating in one process).
 
 Steps 2-3 scatter: on a GPU they use atomics; on Warp's CPU backend atomics are plain
 read-modify-writes, so CPU threads must scatter into disjoint buffers ("lanes"), merged by
@@ -38,8 +48,8 @@ clear z-buffer                                                        4 per targ
 transform_pixels        μ, confidence 8 per source                    u, v, z, q 16 per source
 splat_depth             u, v, z 12 per source; z-buffer 4 per target  z-buffer 4 per target
 merge_depth (2 lanes)   2 × 4 per output pixel                        4 per output pixel
-splat_colour            u, v, z, q 16 + image B per source;           accumulator S per target
-                        z-buffer 4 + accumulator S per target
+splat_colour            u, v, z, q 16 + image B (+ 1/V 4) per         accumulator S per target
+                        source; z-buffer 4 + accumulator S per target
 normalise               accumulator S per target                      accumulator S per target
                                                                       (clearing); output B and
                                                                       level 1 (S + 1)/4 per
@@ -66,6 +76,28 @@ wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile
 
 # Positions are clamped to this margin outside the output: still off it, and within int32.
 _MARGIN = 4.0
+
+
+@wp.struct
+class Vignetting:
+    """The lens's fall-off ``V = 1 + k1·ρ² + k2·ρ⁴`` on the output image: ρ² = |x − centre|² ·
+    inv_s2 (s the half diagonal). ``on`` = 0: V = 1, not computed."""
+
+    on: int
+    k1: float
+    k2: float
+    cx: float
+    cy: float
+    inv_s2: float
+
+
+@wp.func
+def vignetting_at(lens: Vignetting, x: float, y: float):
+    """V at pixel (x, y) of the image of ``lens``."""
+    dx = x - lens.cx
+    dy = y - lens.cy
+    rho2 = (dx * dx + dy * dy) * lens.inv_s2
+    return 1.0 + rho2 * (lens.k1 + lens.k2 * rho2)
 
 
 @wp.kernel
@@ -139,6 +171,7 @@ def colour_kernels(channels: int):
     (normalised colours on the pyramid) and the weight.
     """
     C = channels
+    COLOUR = min(C, 3)  # the channels vignetting acts on (a fourth is alpha)
     vec = wp.types.vector(length=C + 1, dtype=wp.float32)
 
     @wp.func
@@ -159,6 +192,16 @@ def colour_kernels(channels: int):
         return (1.0 - ay) * top + ay * bottom
 
     @wp.func
+    def write(out: wp.array(dtype=Any), first: int, a: vec, lens: Vignetting, x: int, y: int, offset: float,
+              lo: float, hi: float):  # fmt: skip
+        """Pixel (x, y)'s C channels from ``first``: a × V (colour channels), clamped to [lo, hi]."""
+        g = wp.float32(1.0)  # (a dynamic variable: assigned in a branch)
+        if lens.on != 0:
+            g = vignetting_at(lens, float(x), float(y))
+        for k in range(C):
+            out[first + k] = out.dtype(wp.clamp(a[k] * wp.where(k < COLOUR, g, 1.0) + offset, lo, hi))
+
+    @wp.func
     def add(acc: wp.array(dtype=vec), zbuf: wp.array(dtype=wp.float32), i: int, near: float, w: float, col: vec):
         if near >= zbuf[i]:  # within the tolerance of the nearest (the soft z-buffer)
             wp.atomic_add(acc, i, w * col)
@@ -171,8 +214,10 @@ def colour_kernels(channels: int):
         q: wp.array(dtype=wp.float32),
         image: wp.array(dtype=Any),  # (N·C,) uint8 | float32, interleaved channels
         exposure: wp.array(dtype=vec),  # (2·views,) per view its gain and offset (first C components):
-        # the colour splatted is gain·colour + offset
+        # the colour splatted is gain·colour/V + offset
         view: int,
+        inv_v: wp.array(dtype=wp.float32),  # (N,) 1 / V of the lens at each source pixel, if scaled
+        scaled: int,  # 0: no vignetting (inv_v is not read)
         out_w: int,
         out_h: int,
         tolerance: float,  # relative: a contribution counts if z·(1 + tolerance) >= nearest
@@ -194,8 +239,11 @@ def colour_kernels(channels: int):
         qn = q[n]
         gain = exposure[2 * view]
         offset = exposure[2 * view + 1]
+        s = wp.float32(1.0)
+        if scaled != 0:  # 1 / V at the source pixel, on the colour channels (a fourth is alpha)
+            s = inv_v[n]
         for k in range(C):
-            col[k] = qn * (gain[k] * wp.float32(image[C * n + k]) + offset[k])
+            col[k] = qn * (gain[k] * wp.where(k < COLOUR, s, 1.0) * wp.float32(image[C * n + k]) + offset[k])
         col[C] = qn
         near = z[n] * (1.0 + tolerance)
         bx = 1.0 - ax
@@ -232,7 +280,8 @@ def colour_kernels(channels: int):
         offset: float,  # 0.5 for integer outputs (rounding), 0 for float
         lo: float,  # output range
         hi: float,
-        out: wp.array(dtype=Any),  # (h0·w0·C,) out: the normalised colour, 0 where not reached
+        lens: Vignetting,  # of the output
+        out: wp.array(dtype=Any),  # (h0·w0·C,) out: the normalised colour × V, 0 where not reached
         level1: wp.array(dtype=vec),  # (h1·w1,) out: mean colour of the reached children, min(1, count)
         reached: wp.array(dtype=wp.uint8),  # (h1·w1,) out: bit 2·dy + dx: child reached or absent
     ):
@@ -260,8 +309,7 @@ def colour_kernels(channels: int):
                         mask = mask + bit
                     else:
                         a = vec()
-                    for k in range(C):
-                        out[C * i + k] = out.dtype(wp.clamp(a[k] + offset, lo, hi))
+                    write(out, C * i, a, lens, x, y, offset, lo, hi)
                 else:
                     mask = mask + bit
                 bit = bit * 2
@@ -331,7 +379,8 @@ def colour_kernels(channels: int):
         offset: float,
         lo: float,
         hi: float,
-        out: wp.array(dtype=Any),  # (h0·w0·C,) in/out: its holes get the pyramid's value
+        lens: Vignetting,  # of the output
+        out: wp.array(dtype=Any),  # (h0·w0·C,) in/out: its holes get the pyramid's value × V
     ):
         n = first + wp.tid()
         mask = int(reached[n])
@@ -345,8 +394,7 @@ def colour_kernels(channels: int):
                     x = 2 * c + dx
                     y = 2 * r + dy
                     a = sample(level1, w1, h1, 0.5 * float(x) - 0.25, 0.5 * float(y) - 0.25)
-                    for k in range(C):
-                        out[C * (y * w0 + x) + k] = out.dtype(wp.clamp(a[k] + offset, lo, hi))
+                    write(out, C * (y * w0 + x), a, lens, x, y, offset, lo, hi)
 
     return type(
         f"ColourKernels{C}",

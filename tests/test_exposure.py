@@ -1,11 +1,14 @@
-"""The exposure of two views: exact on a ray-cast pair whose view j is re-exposed, left equal
-where it cannot be fitted, and bad input."""
+"""The exposure of two views: exact on a ray-cast pair whose view j is re-exposed, the
+vignetting of a lens put on both views recovered, left equal (or out) where it cannot be
+fitted, and bad input."""
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from vsynth import InvalidInput
-from vsynth.exposure import estimate_exposure
+from vsynth.exposure import check_vignetting, estimate_exposure, vignetting
 from vsynth.groundtruth import corridor_pair
 from vsynth.splat import RenderPlan
 
@@ -63,3 +66,50 @@ def test_bad_input(pair):
         estimate_exposure(model, image_i, image_j, mu_i, np.isfinite(mu_i)[:5])
     with pytest.raises(InvalidInput, match="image_j: 1 channel"):
         estimate_exposure(model, image_i, image_j[..., 0], mu_i, np.isfinite(mu_i))
+
+
+def _vignetted(image, k):
+    rows, cols = np.mgrid[0 : image.shape[0], 0 : image.shape[1]]
+    return (image * vignetting(k, image.shape, cols, rows)[..., None]).astype(np.float32)
+
+
+def test_the_vignetting_of_both_views_is_recovered(pair):
+    """Both views through one lens (V = 0.67 at ρ = 1): k recovered, the exposure still equal,
+    and t = 1 from view i alone nearer view j with it than without; no lens: V ≈ 1."""
+    model, image_i, image_j, mu_i, _ = pair
+    seen = np.isfinite(mu_i)
+    k = (-0.25, -0.08)
+    ex = estimate_exposure(model, _vignetted(image_i, k), _vignetted(image_j, k), mu_i, seen)
+    assert abs(1 + sum(ex.vignetting) - (1 + sum(k))) < 0.03, ex.note
+    np.testing.assert_allclose(ex.gain, 1, atol=0.02)
+    np.testing.assert_allclose(ex.offset, 0, atol=0.01)
+    assert "vignetting V = 0.6" in ex.note
+    plain = estimate_exposure(model, image_i, image_j, mu_i, seen)
+    assert abs(sum(plain.vignetting)) < 0.03, plain.note  # bilinear samples of a 128 × 96 view: 0.98
+    target = _vignetted(image_j, k)
+    plans = [RenderPlan(model, _vignetted(image_i, k), mu_i.astype(np.float32), exposure=ex.pair(), vignetting=v)
+             for v in (ex.vignetting, None)]  # fmt: skip
+    err = [float(np.mean((p.render(1.0).numpy() - target) ** 2)) for p in plans]
+    assert err[0] < 0.8 * err[1], err
+
+
+def test_vignetting_left_out_without_radial_motion_or_when_wild(pair):
+    model, image_i, image_j, mu_i, _ = pair
+    still = SimpleNamespace(A_inf=np.eye(3), epipole=np.array([1.0, 0.0, 0.0]))  # μ = 0: x_j = x_i
+    zero = np.zeros(mu_i.shape)
+    ex = estimate_exposure(still, image_i, image_i * 0.9, zero, np.ones(mu_i.shape, bool))
+    assert ex.vignetting == (0.0, 0.0) and "vignetting left out: ρ² changes by 0.000" in ex.note
+    np.testing.assert_allclose(ex.gain, 0.9, atol=1e-3)
+    wild = estimate_exposure(model, _vignetted(image_i, (-1.2, 0.5)), image_j, mu_i, np.isfinite(mu_i))
+    assert wild.vignetting == (0.0, 0.0) and "vignetting left out: fitted V" in wild.note
+    assert estimate_exposure(model, image_i, image_j, mu_i, np.isfinite(mu_i), fit_vignetting=False).vignetting == (
+        0.0,
+        0.0,
+    )
+
+
+def test_check_vignetting():
+    assert check_vignetting([-0.2, 0.05]) == (-0.2, 0.05)
+    for bad in ((np.nan, 0.0), (-2.0, 0.0), (0.0, -1.5), "ab", (1.0,)):
+        with pytest.raises(InvalidInput, match="vignetting: expected"):
+            check_vignetting(bad)

@@ -9,9 +9,10 @@ from conftest import DEVICES
 import vsynth
 from vsynth import InvalidInput, kernels
 from vsynth import splat_twins as twins
+from vsynth.exposure import vignetting
 from vsynth.groundtruth import corridor_pair
 from vsynth.motion import transfer_matrices
-from vsynth.splat import RenderPlan, check_frame_times, exposure_at, render_view
+from vsynth.splat import RenderPlan, check_frame_times, exposure_at, lens_of, render_view
 
 # ------------------------------------------------------------------ scenes
 
@@ -116,10 +117,17 @@ def test_depth_matches_twin(rng):
 
 @pytest.mark.parametrize("channels", [1, 3, 4])
 @pytest.mark.parametrize("dtype", [np.uint8, np.float32])
-def test_colour_and_normalise_match_twins(rng, channels, dtype):
+@pytest.mark.parametrize("lens_k", [None, (-0.3, 0.1)])
+def test_colour_and_normalise_match_twins(rng, channels, dtype, lens_k):
+    """The colour kernels against their twins, with and without vignetting (k₁, k₂)."""
     out = (21, 26)
     n = 2500
     u, v, z, q = _random_splats(rng, n, out)
+    source = (50, 50)  # the n sources as an image (its vignetting)
+    rows, cols = np.divmod(np.arange(n), 50)
+    v_src = None if lens_k is None else vignetting(lens_k, source, cols, rows)
+    rows, cols = np.divmod(np.arange(out[0] * out[1]), out[1])
+    v_out = None if lens_k is None else vignetting(lens_k, out, cols, rows)
     image = (rng.integers(0, 256, (n, channels)) if dtype == np.uint8 else rng.random((n, channels))).astype(dtype)
     zbuf = twins.splat_depth(u, v, z, out).astype(np.float32)
     k = kernels.colour_kernels(channels)
@@ -129,8 +137,12 @@ def test_colour_and_normalise_match_twins(rng, channels, dtype):
     exposure = np.zeros((4, channels + 1), np.float32)
     exposure[0, :channels], exposure[2, :channels], exposure[3, :channels] = 1.0, gain, offset  # view 1 scaled
     gains = wp.array(exposure, dtype=k.vec)
-    _launch(k.splat_colour, n, [*inputs, gains, 1, out[1], out[0], 0.05, wp.array(zbuf), acc])
-    want = twins.splat_colour(u, v, z, q, image, out, 0.05, zbuf, exposure[2, :channels], exposure[3, :channels])
+    lens_out = lens_of(lens_k, out)
+    inv_v = wp.array(np.ones(1, np.float32) if lens_k is None else (1 / v_src).astype(np.float32))
+    _launch(k.splat_colour, n, [*inputs, gains, 1, inv_v, int(lens_k is not None), out[1], out[0], 0.05, wp.array(zbuf),
+                                acc])  # fmt: skip
+    want = twins.splat_colour(u, v, z, q, image, out, 0.05, zbuf, exposure[2, :channels], exposure[3, :channels],
+                              v_src)  # fmt: skip
     np.testing.assert_allclose(acc.numpy(), want, rtol=1e-5, atol=1e-4)  # float32 sums of <= ~40 terms
     # normalise, over both lanes (the second lane: the same accumulator again)
     shapes = twins.pyramid_shapes(out)
@@ -140,9 +152,9 @@ def test_colour_and_normalise_match_twins(rng, channels, dtype):
     level1, reached = wp.zeros(P1, dtype=k.vec), wp.zeros(P1, dtype=wp.uint8)
     offset, lo, hi = (0.5, 0.0, 255.0) if dtype == np.uint8 else (0.0, -3e38, 3e38)
     for first, count in ((0, P1 // 2), (P1 // 2, P1 - P1 // 2)):  # two launches over halves
-        inputs = [acc, acc_b, 2, out[1], out[0], w1, first, offset, lo, hi, img_out, level1, reached]
+        inputs = [acc, acc_b, 2, out[1], out[0], w1, first, offset, lo, hi, lens_out, img_out, level1, reached]
         _launch(k.normalise, count, inputs)
-    image0, want1, want_bits = twins.normalise(2.0 * want, out, dtype)
+    image0, want1, want_bits = twins.normalise(2.0 * want, out, dtype, v_out)
     tol = 1 if dtype == np.uint8 else 1e-5  # float32 normalisation: rounding may go either way
     np.testing.assert_allclose(img_out.numpy().reshape(image0.shape).astype(float), image0, atol=tol)
     np.testing.assert_allclose(level1.numpy(), want1, rtol=1e-5, atol=1e-4)
@@ -160,8 +172,8 @@ def test_colour_and_normalise_match_twins(rng, channels, dtype):
         _launch(k.push, hf * wf - half, [levels[i], wc, hc, wf, half, levels[i - 1]])
     filled = twins.push_pull(want1, shapes[1:])
     np.testing.assert_allclose(level1.numpy(), filled, rtol=1e-5, atol=1e-4)
-    _launch(k.fill_holes, P1, [reached, level1, w1, h1, out[1], 0, offset, lo, hi, img_out])
-    want_img = twins.fill_holes(want_bits, filled, (h1, w1), image0)
+    _launch(k.fill_holes, P1, [reached, level1, w1, h1, out[1], 0, offset, lo, hi, lens_out, img_out])
+    want_img = twins.fill_holes(want_bits, filled, (h1, w1), image0, v_out)
     np.testing.assert_allclose(img_out.numpy().reshape(image0.shape).astype(float), want_img, atol=tol)
 
 
@@ -180,6 +192,36 @@ def test_plan_matches_the_twin_pipeline(rng, threads):
         sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3)] for v in plan._views]
         want = twins.render(sources, (h, w), plan.z_tolerance, True, np.uint8)
         np.testing.assert_array_equal(got, want)  # worst seen: 0 grey levels apart
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_vignetting_matches_the_twin_pipeline(rng, threads):
+    """With vignetting (k₁, k₂): the twin pipeline with V at the source pixels (one view on two
+    lanes: halves, the kernels' index0) and at the output's, views of different sizes; with
+    M = I the one view comes back as it is (V / V)."""
+    h, w, k = 29, 35, (-0.3, 0.08)
+    image = (rng.integers(0, 256, (h, w, 4)) / 255).astype(np.float32)
+    mu = rng.uniform(0.5, 1.5, (h, w)).astype(np.float32)
+    M = translation(3.0, 1.0)
+    M[2, 3] = 0.01
+    out = (27, 33)
+
+    def at(shape):
+        rows, cols = np.divmod(np.arange(shape[0] * shape[1]), shape[1])
+        return vignetting(k, shape, cols, rows)
+
+    second = dict(image_j=image[2:, 1:][::-1].copy(), mu_j=mu[2:, 1:][::-1].copy())
+    for views in ({}, second):
+        plan = RenderPlan(M, image, mu, threads=threads, device="cpu", shape=out, vignetting=k, **views)
+        for t in (0.0, 0.6):
+            got = plan.render(t).numpy()
+            sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(v["n"], 4), 1.0, 0.0,
+                                                         at(v["shape"])] for v in plan._views]  # fmt: skip
+            want = twins.render(sources, out, plan.z_tolerance, True, np.float32, at(out))
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-5)
+            assert not np.allclose(got, RenderPlan(M, image, mu, shape=out, **views).render(t).numpy(), atol=1e-3)
+    still = RenderPlan(np.eye(4), image, mu, threads=threads, device="cpu", vignetting=k)
+    np.testing.assert_allclose(still.render(0.7).numpy(), image, rtol=0, atol=1e-6)
 
 
 def test_exposure_moves_from_view_i_to_view_j(rng):
@@ -402,6 +444,8 @@ def test_bad_input(rng):
         (dict(exposure=(0.0, 1.0)), "exposure: expected a finite gain > 0"),
         (dict(exposure=([1.0, 2.0], 0.0)), "exposure: expected \\(gain, offset\\), each a number or 3 numbers"),
         (dict(exposure=1.0), "exposure: expected \\(gain, offset\\)"),
+        (dict(vignetting=(-2.0, 0.0)), "vignetting: expected finite \\(k1, k2\\)"),
+        (dict(vignetting=0.1), "vignetting: expected \\(k1, k2\\), two numbers"),
     ]
     for change, message in cases:
         args = dict(model=M, image_i=image, mu_i=mu) | change

@@ -128,8 +128,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="dense μ: the epipolar sweep matcher, OpenCV DIS, or --flow (default: %(default)s)")  # fmt: skip
     render.add_argument("--flow", default=None, metavar="FILE.npy", help="--dense flow: (H, W, 2) x_j − x_i")
     render.add_argument("--exposure", action=argparse.BooleanOptionalAction, default=True,
-                        help="move the exposure from view i's to view j's with t, fitted to the matched pixels "
-                        "(default: on)")  # fmt: skip
+                        help="move the exposure from view i's to view j's with t and give the virtual view "
+                        "the lens's vignetting, both fitted to the matched pixels (default: on)")  # fmt: skip
     render.add_argument("--video", type=output_file, default=None, metavar="FILE.mp4|FILE.gif",
                         help="also write a video")  # fmt: skip
     render.add_argument("--fps", type=positive_float(1000.0), default=10.0,

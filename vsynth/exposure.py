@@ -1,4 +1,5 @@
-"""The exposure of two photographs: view j ≈ gain · view i + offset, per channel.
+"""The exposure of two photographs: view j ≈ gain · view i + offset, per channel, and the
+vignetting of the lens they share.
 
 Two photographs of one scene rarely share their exposure (auto exposure, white balance,
 light through a window): VGG Corridor's image 004 is about 4 grey levels darker than 000
@@ -8,6 +9,16 @@ estimates it from a dense match: the colours of matched pixels of view i against
 (bilinear) at their transfer ``x_j ≅ A∞ x + μ e``, a robust line per channel (SciPy's
 ``least_squares``, soft-L1 loss with a scale of 2 % of the range), leaving out pixels that
 are clipped (within 2 % of either end of the range) in either view.
+
+Vignetting: one camera darkens the corners of both photographs alike, ``V = 1 + k₁ρ² + k₂ρ⁴``
+(:func:`vignetting`; ρ the distance from the image centre in half diagonals), so a point that
+moves outwards between the views darkens, one that moves inwards brightens: on VGG Corridor
+000 → 004 (forward motion) the frame at t = 1 from 000 was 2 grey levels too bright at 250 px
+from the centre, 7 at 300, 14 at 350. The model is then ``c_j / V(ρ_j) = gain · c_i / V(ρ_i) +
+offset``, fitted jointly (k₁, k₂ shared by the channels) after the lines; left out (k = 0)
+where the matched pixels barely change their radius or V leaves :data:`VIGNETTING_RANGE` on
+the image. Fitted on the Corridor pairs 000-002, 002-004, 000-004, 004-006, 006-008, 004-008:
+V = 0.84-0.90 at the corners, the co-visible PSNR at t = 1 from one view +0.1 to +0.6 dB.
 
 On VGG Corridor 000–004 (pln), t = 1 from image 000 alone against the real 004
 (``python docs/images_report.py``): 23.64 → 24.13 dB over the whole image, 27.31 → 28.16 dB
@@ -29,6 +40,39 @@ from .images import check_image
 MIN_SAMPLES = 200
 #: A gain outside this range is no exposure change but a failed match: left equal.
 GAIN_RANGE = (0.25, 4.0)
+#: A fitted vignetting V outside this range anywhere on the image (ρ ≤ 1) is no lens: left out.
+VIGNETTING_RANGE = (0.4, 1.1)
+#: Vignetting is fitted only if the matched pixels' ρ² changes by at least this much (mean).
+MIN_RADIAL_CHANGE = 0.01
+
+
+def vignetting(k, shape, x, y) -> np.ndarray:
+    """``V = 1 + k₁ρ² + k₂ρ⁴`` at pixels (x, y) (arrays) of an image of ``shape`` (H, W, …):
+    ρ = |(x, y) − c| / s, centre c = ((W − 1)/2, (H − 1)/2), s half the diagonal, √(W² + H²)/2
+    (``kernels.splatting.vignetting_at``)."""
+    h, w = shape[:2]
+    rho2 = ((np.asarray(x, np.float64) - (w - 1) / 2) ** 2 + (np.asarray(y, np.float64) - (h - 1) / 2) ** 2) * (
+        4.0 / (w * w + h * h)
+    )
+    return 1.0 + rho2 * (k[0] + k[1] * rho2)
+
+
+def _extremes(k) -> tuple[float, float]:
+    """The least and largest V over ρ ∈ [0, 1] (the image lies within ρ < 1)."""
+    rho2 = np.linspace(0.0, 1.0, 257)
+    v = 1.0 + rho2 * (k[0] + k[1] * rho2)
+    return float(v.min()), float(v.max())
+
+
+def check_vignetting(k, name: str = "vignetting") -> tuple[float, float]:
+    """(k₁, k₂) as two floats, finite, with V > 0 on the image; else :class:`InvalidInput`."""
+    try:
+        k1, k2 = (float(x) for x in np.asarray(k, np.float64).reshape(2))
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name}: expected (k1, k2), two numbers, got {k!r}") from None
+    if not (np.isfinite(k1) and np.isfinite(k2)) or _extremes((k1, k2))[0] <= 0:
+        raise InvalidInput(f"{name}: expected finite (k1, k2) with 1 + k1·ρ² + k2·ρ⁴ > 0 for ρ ≤ 1, got {k!r}")
+    return k1, k2
 
 
 @dataclass(frozen=True)
@@ -40,18 +84,27 @@ class Exposure:
     samples: int  # the matched pixels it was fitted to
     residual: float  # root of the median squared residual, worst channel (images' units)
     note: str  # what was done, one line
+    vignetting: tuple[float, float] = (0.0, 0.0)  # (k₁, k₂) of :func:`vignetting`; the gain and
+    # offset then relate the images without it
 
     def pair(self) -> tuple[np.ndarray, np.ndarray]:
         """(gain, offset), as :class:`vsynth.RenderPlan` takes it."""
         return self.gain, self.offset
+
+    def options(self) -> dict:
+        """The keyword arguments of :class:`vsynth.RenderPlan` (and ``render_view``) that apply
+        it: ``exposure`` and ``vignetting``."""
+        return dict(exposure=self.pair(), vignetting=self.vignetting)
 
 
 def _equal(channels: int, samples: int, note: str) -> Exposure:
     return Exposure(np.ones(channels), np.zeros(channels), samples, float("nan"), note)
 
 
-def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: int = 20000, seed: int = 0) -> Exposure:
-    """The exposure of view j against view i from the matched pixels of view i.
+def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: int = 20000, seed: int = 0,
+                      fit_vignetting: bool = True) -> Exposure:  # fmt: skip
+    """The exposure of view j against view i from the matched pixels of view i, and (with
+    ``fit_vignetting``) the vignetting of their lens.
 
     model : a fitted :class:`vsynth.ViewSynthesis` (its ``A_inf``, ``epipole``).
     image_i, image_j : (H, W) or (H, W, C) uint8 or float in [0, 1], the same channels (a
@@ -61,7 +114,7 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
     max_samples : a random subset of the matched pixels this large (``seed``).
 
     Too few usable pixels, or a gain outside :data:`GAIN_RANGE`, leave the exposure equal
-    (gain 1, offset 0), said in ``note``.
+    (gain 1, offset 0), said in ``note``; so does a vignetting left out.
     """
     mu_i = np.asarray(mu_i, np.float64)
     matched_i = np.asarray(matched_i)
@@ -108,10 +161,55 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
         return _equal(
             C, int(use.sum()), f"exposure left equal: fitted gain {np.round(gain, 3).tolist()} outside {GAIN_RANGE}"
         )
+    k, lens_note = (0.0, 0.0), ""
+    if fit_vignetting:
+        radii = (image_i.shape, cc[use], rr[use]), (image_j.shape, xj[use, 0], xj[use, 1])
+        k, gain, offset, residual, lens_note = _fit_vignetting(x, y, radii, gain, offset, residual, top)
     unit = "grey levels" if top == 255 else "(of 1)"
     note = (f"exposure: view j ≈ {' / '.join(f'{g:.3f}' for g in gain[:colour])} × view i "
-            f"{' / '.join(f'{o:+.2f}' for o in offset[:colour])} {unit} ({int(use.sum())} matched pixels)")  # fmt: skip
-    return Exposure(gain, offset, int(use.sum()), float(np.max(residual)), note)
+            f"{' / '.join(f'{o:+.2f}' for o in offset[:colour])} {unit} ({int(use.sum())} matched pixels)"
+            f"{lens_note}")  # fmt: skip
+    return Exposure(gain, offset, int(use.sum()), float(np.max(residual)), note, k)
 
 
-__all__ = ["GAIN_RANGE", "MIN_SAMPLES", "Exposure", "estimate_exposure"]
+def _fit_vignetting(x, y, radii, gain, offset, residual, top):
+    """The joint fit of ``y / V_j = gain · x / V_i + offset`` (x, y: (N, colour) colours of view i
+    and j; radii: (shape, columns, rows) of the samples in each view) from the lines' gain
+    and offset → (k, gain, offset, residual, note); k = (0, 0) and the lines kept if left out."""
+    (shape_i, u_i, v_i), (shape_j, u_j, v_j) = radii
+    r2_i = vignetting((1.0, 0.0), shape_i, u_i, v_i) - 1.0  # ρ²
+    r2_j = vignetting((1.0, 0.0), shape_j, u_j, v_j) - 1.0
+    change = float(np.mean(np.abs(r2_j - r2_i)))
+    if change < MIN_RADIAL_CHANGE:
+        note = f"; vignetting left out: ρ² changes by {change:.3f} (< {MIN_RADIAL_CHANGE})"
+        return (0.0, 0.0), gain, offset, residual, note
+    colour = x.shape[1]
+
+    def residuals(p):
+        V_i, V_j = (1.0 + r2 * (p[0] + p[1] * r2) for r2 in (r2_i, r2_j))
+        g, o = p[2 : 2 + colour], p[2 + colour :]
+        return (V_j[:, None] * (g * x / V_i[:, None] + o) - y).ravel()
+
+    start = np.concatenate([[0.0, 0.0], gain[:colour], offset[:colour]])
+    fit = least_squares(residuals, start, loss="soft_l1", f_scale=0.02 * top)
+    k = (float(fit.x[0]), float(fit.x[1]))
+    lo, hi = _extremes(k)
+    if not (VIGNETTING_RANGE[0] <= lo and hi <= VIGNETTING_RANGE[1]):
+        note = f"; vignetting left out: fitted V from {lo:.3f} to {hi:.3f} on the image, outside {VIGNETTING_RANGE}"
+        return (0.0, 0.0), gain, offset, residual, note
+    gain, offset, residual = gain.copy(), offset.copy(), residual.copy()
+    gain[:colour], offset[:colour] = fit.x[2 : 2 + colour], fit.x[2 + colour :]
+    residual[:colour] = np.sqrt(np.median(fit.fun.reshape(-1, colour) ** 2, axis=0))
+    return k, gain, offset, residual, f"; vignetting V = {1 + k[0] + k[1]:.3f} at ρ = 1 (the corners)"
+
+
+__all__ = [
+    "GAIN_RANGE",
+    "MIN_RADIAL_CHANGE",
+    "MIN_SAMPLES",
+    "VIGNETTING_RANGE",
+    "Exposure",
+    "check_vignetting",
+    "estimate_exposure",
+    "vignetting",
+]

@@ -13,8 +13,9 @@
 3. One :class:`vsynth.RenderPlan` over both views; one frame per t, in the order given:
    ``OUT_DIR/frame_0000.png`` …, image i's size and channels, 8-bit (blank border rows and
    columns, entirely 0, take no part: :func:`blank_border`); the exposure moves from view
-   i's to view j's with t (:func:`vsynth.exposure.estimate_exposure` on the matched pixels,
-   said on stderr; ``--no-exposure``: equal); ``--video`` adds an
+   i's to view j's with t and the lens's vignetting is taken off the views and given to the
+   virtual one (:func:`vsynth.exposure.estimate_exposure` on the matched pixels, said on
+   stderr; ``--no-exposure``: neither); ``--video`` adds an
    .mp4 (ffmpeg, H.264; odd sizes padded to even by the encoder's block size) or a .gif.
 
 Nothing half-written: the output folder and the video are checked before any work
@@ -180,8 +181,8 @@ def _video_writer(path: str, fps: float):
 
 
 def fit_exposure(model, image_i, image_j, dense):
-    """The exposure ``vsynth render`` applies: :func:`vsynth.exposure.estimate_exposure` on the
-    matched pixels of view i off its blank border (:func:`blank_border`)."""
+    """The exposure and vignetting ``vsynth render`` applies: :func:`vsynth.exposure.estimate_exposure`
+    on the matched pixels of view i off its blank border (:func:`blank_border`)."""
     from .exposure import estimate_exposure
 
     return estimate_exposure(model, image_i, image_j, dense.mu_i, dense.matched_i & ~blank_border(image_i))
@@ -190,7 +191,8 @@ def fit_exposure(model, image_i, image_j, dense):
 def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=None, fps: float = 10.0,
                   device=None, progress: bool = True, exposure=None) -> list[str]:  # fmt: skip
     """Render and write one frame per t (see the module docstring) → the frame paths.
-    ``exposure``: (gain, offset) of view j against view i (:class:`vsynth.RenderPlan`), or None."""
+    ``exposure``: a :class:`vsynth.exposure.Exposure` of view j against view i (its exposure
+    and vignetting), or None."""
     import imageio.v3 as iio
     from tqdm import tqdm
 
@@ -198,8 +200,9 @@ def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=
 
     conf_i = np.where(blank_border(image_i), 0.0, dense.conf_i).astype(np.float32)
     conf_j = np.where(blank_border(image_j), 0.0, dense.conf_j).astype(np.float32)
+    options = {} if exposure is None else exposure.options()
     plan = RenderPlan(model, image_i, dense.mu_i, conf_i=conf_i, image_j=image_j, mu_j=dense.mu_j, conf_j=conf_j,
-                      device=device, exposure=exposure)  # fmt: skip
+                      device=device, **options)  # fmt: skip
     names = check_outputs(out_dir, video, len(times))  # (again: run_render checked before the fit)
     with contextlib.ExitStack() as stack:  # contexts close last in, first out:
         video_path = stack.enter_context(atomic_path(video)) if video is not None else None  # renamed last,
@@ -276,9 +279,8 @@ def run_render(args) -> str:
     dense = dense_structure(model, image_i, image_j, method=args.dense, flow=flow, device=args.device)
     exposure = None
     if args.exposure:
-        fitted = fit_exposure(model, image_i, image_j, dense)
-        print(f"vsynth: {fitted.note}", file=sys.stderr)
-        exposure = fitted.pair()
+        exposure = fit_exposure(model, image_i, image_j, dense)
+        print(f"vsynth: {exposure.note}", file=sys.stderr)
     paths = render_frames(model, image_i, image_j, dense, times, args.out, video=args.video, fps=args.fps,
                           device=args.device, exposure=exposure)  # fmt: skip
     h, w = image_i.shape[:2]

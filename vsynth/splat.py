@@ -49,6 +49,8 @@ from vsynth import kernels
 
 from ._checks import check_matrix, check_times
 from .errors import InvalidInput
+from .exposure import check_vignetting
+from .exposure import vignetting as falloff
 from .images import IMAGE_DTYPES, device_of, field_input, image_input, output_array
 from .motion import balanced_logarithm, powers_of_logarithm
 from .splat_twins import pyramid_shapes
@@ -98,6 +100,17 @@ def exposure_at(gain, offset, t: float):
     return (g_i, o_i), (g_i / a, o_i - g_i * b / a)
 
 
+def lens_of(k, shape):
+    """The kernels' :class:`~vsynth.kernels.Vignetting` of (k₁, k₂) (or None) on an image of
+    ``shape`` (H, W): :func:`vsynth.exposure.vignetting` (``on`` = 0 for none or zero)."""
+    lens = kernels.Vignetting()
+    h, w = shape
+    lens.on = int(k is not None and any(k))
+    lens.k1, lens.k2 = k if k is not None else (0.0, 0.0)
+    lens.cx, lens.cy, lens.inv_s2 = (w - 1) / 2, (h - 1) / 2, 4.0 / (w * w + h * h)
+    return lens
+
+
 class RenderPlan:
     """Everything a frame of the virtual view needs, allocated once.
 
@@ -119,6 +132,11 @@ class RenderPlan:
         in the images' units (e.g. :func:`vsynth.exposure.estimate_exposure`), or None (equal
         exposures): the virtual view's exposure moves from view i's to view j's with t
         (:func:`exposure_at`), for one view as for two.
+    vignetting : (k1, k2) of the lens both photographs share, ``V = 1 + k1·ρ² + k2·ρ⁴``
+        (:func:`vsynth.exposure.vignetting`; e.g. ``Exposure.vignetting``), or None (none):
+        the colours are splatted without it (divided by V at their source pixel) and the
+        virtual view has it again (× V at its pixel); exposure then relates the images
+        without vignetting.
 
     The output, ``output``: (out_h, out_w) or (out_h, out_w, C) of image_i's dtype.
     """
@@ -126,7 +144,7 @@ class RenderPlan:
     def __init__(
         self, model, image_i, mu_i, *, conf_i=None, image_j=None, mu_j=None, conf_j=None, shape=None,
         fill: bool = True, device=None, threads: int | None = None, z_tolerance: float = Z_TOLERANCE,
-        exposure=None,
+        exposure=None, vignetting=None,
     ):  # fmt: skip
         M = _motion_matrix(model)
         self.device = device_of(device, image_i, mu_i, image_j, mu_j)
@@ -137,6 +155,8 @@ class RenderPlan:
             raise InvalidInput("conf_j: given without image_j")
         if not (np.isfinite(z_tolerance) and 0 <= z_tolerance < 1):
             raise InvalidInput(f"z_tolerance: expected a fraction in [0, 1), got {z_tolerance!r}")
+        k = None if vignetting is None else check_vignetting(vignetting)
+        self.vignetting = k if k is not None and any(k) else None  # (0, 0): none
         self._views = [self._view(image_i, mu_i, conf_i, "i")]
         if image_j is not None:
             self._views.append(self._view(image_j, mu_j, conf_j, "j"))
@@ -168,7 +188,12 @@ class RenderPlan:
         else:
             conf = field_input(conf, f"conf_{which}", hw, self.device, "conf")
         uvzq = [wp.empty(n, dtype=wp.float32, device=self.device) for _ in range(4)]
-        return dict(image=img, mu=mu, conf=conf, n=n, width=hw[1], uvzq=uvzq, ndim=ndim)
+        if self.vignetting is None:
+            inv_v = wp.zeros(1, dtype=wp.float32, device=self.device)  # not read
+        else:
+            inv_v = 1.0 / falloff(self.vignetting, hw, np.arange(hw[1])[None, :], np.arange(hw[0])[:, None])
+            inv_v = wp.array(inv_v.astype(np.float32).ravel(), dtype=wp.float32, device=self.device)
+        return dict(image=img, mu=mu, conf=conf, n=n, width=hw[1], shape=hw, uvzq=uvzq, ndim=ndim, inv_v=inv_v)
 
     def _exposure(self, exposure):
         """(gain, offset) as two (C,) float64 arrays (gain > 0, finite), or None."""
@@ -238,6 +263,7 @@ class RenderPlan:
         out_shape = (*self.shape, self.channels) if self._channel_axis else self.shape
         self.output = wp.zeros(out_shape, dtype=IMAGE_DTYPES[self.dtype], device=dev)
         self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
+        self._lens_out = lens_of(self.vignetting, self.shape)
         self._range = (0.5, 0.0, 255.0) if self.dtype == np.uint8 else (0.0, -3.0e38, 3.0e38)
 
     def _split(self, n):
@@ -249,7 +275,8 @@ class RenderPlan:
         (h, w), v, C = self.shape, self._views[view], self.channels
         u, v_, z, q = (x[a:b] for x in v["uvzq"])
         width = float(v["width"])
-        colour_args = [w, h, self.z_tolerance, self._zbuf[0]]
+        scaled = self.vignetting is not None
+        colour_args = [v["inv_v"][a:b] if scaled else v["inv_v"], int(scaled), w, h, self.z_tolerance, self._zbuf[0]]
         transform = [v["mu"][a:b], v["conf"][a:b], self._mats, self._weights, view, float(a), width, 1.0 / width]
         return dict(
             count=b - a,
@@ -343,7 +370,7 @@ class RenderPlan:
         (h, w), (h1, w1), level1 = self.shape, self._levels[0], self._pyramid[0]
         offset, lo, hi = self._range
         acc = [self._acc[0], self._acc[-1], self.lanes, w, h, w1]
-        self._gather(k.normalise, len(level1), acc, [offset, lo, hi, out, level1, self._reached])
+        self._gather(k.normalise, len(level1), acc, [offset, lo, hi, self._lens_out, out, level1, self._reached])
         if not self.fill:
             return
         # push–pull: pull the reached pixels up the pyramid, push the filled levels down
@@ -354,7 +381,8 @@ class RenderPlan:
         for i in range(len(levels) - 1, 0, -1):
             (hf, wf), (hc, wc) = shapes[i - 1], shapes[i]
             self._gather(k.push, hf * wf, [levels[i], wc, hc, wf], [levels[i - 1]])
-        self._gather(k.fill_holes, len(level1), [self._reached, level1, w1, h1, w], [offset, lo, hi, out])
+        holes = [self._reached, level1, w1, h1, w]
+        self._gather(k.fill_holes, len(level1), holes, [offset, lo, hi, self._lens_out, out])
 
     def _gather(self, kernel, n, before, after) -> None:
         """A gather over n pixels, split over the lanes' threads: inputs [*before, first, *after]."""
@@ -364,7 +392,7 @@ class RenderPlan:
 
 def render_view(
     model, image_i, mu_i, t, *, image_j=None, mu_j=None, conf_i=None, conf_j=None, shape=None, fill: bool = True,
-    device=None, exposure=None,
+    device=None, exposure=None, vignetting=None,
 ) -> np.ndarray:  # fmt: skip
     """The virtual view at t (or at each of K values of t) as NumPy image(s).
 
@@ -375,7 +403,7 @@ def render_view(
     times = check_times(t)
     plan = RenderPlan(
         model, image_i, mu_i, conf_i=conf_i, image_j=image_j, mu_j=mu_j, conf_j=conf_j, shape=shape, fill=fill,
-        device=device, exposure=exposure,
+        device=device, exposure=exposure, vignetting=vignetting,
     )  # fmt: skip
     frames = np.stack([plan.render(tk).numpy().copy() for tk in times])  # .numpy() aliases the CPU output
     if np.ndim(t) == 0:

@@ -72,15 +72,25 @@ def merge_depth(zbuf, other) -> np.ndarray:
     return np.maximum(zbuf, other)
 
 
-def splat_colour(u, v, z, q, image, out_shape, tolerance: float, zbuf, gain=1.0, offset=0.0) -> np.ndarray:
+def _colour_channels(channels: int) -> np.ndarray:
+    """(C,) bool: the channels vignetting acts on (a fourth is alpha)."""
+    return np.arange(channels) < min(channels, 3)
+
+
+def splat_colour(u, v, z, q, image, out_shape, tolerance: float, zbuf, gain=1.0, offset=0.0,
+                 vignetting=None) -> np.ndarray:  # fmt: skip
     """Bilinear, weighted colour of the contributions within the soft z-buffer's tolerance
     → (P, C + 1): Σ w·q·colour and Σ w·q, w the bilinear weight, q the source's weight.
 
     image : (N, C) source colours; zbuf : (P,) the merged z-buffer; gain, offset : scalars or
-    (C,), the colour splatted is gain·colour + offset (the view's exposure at t).
+    (C,), the colour splatted is gain·colour/V + offset (the view's exposure at t);
+    vignetting : (N,) V at each source pixel (its colour channels), or None (1).
     """
     z = np.asarray(z, np.float64)
-    image = np.asarray(image, np.float64).reshape(len(z), -1) * np.asarray(gain, np.float64) + offset
+    image = np.asarray(image, np.float64).reshape(len(z), -1)
+    if vignetting is not None:
+        image = np.where(_colour_channels(image.shape[1]), image / np.asarray(vignetting, np.float64)[:, None], image)
+    image = image * np.asarray(gain, np.float64) + offset
     col = np.column_stack([image, np.ones(len(z))]) * np.asarray(q, np.float64)[:, None]
     acc = np.zeros((out_shape[0] * out_shape[1], col.shape[1]))
     for i, inside, ex, ey in _corners(u, v, z, out_shape):
@@ -115,17 +125,25 @@ def _to_pixels(colour, dtype):
     return colour.astype(dtype)
 
 
-def normalise(acc, shape, dtype):
+def _vignetted(colour, vignetting):
+    """colour (P, C) × V (P,) on its colour channels, or as it is for None."""
+    if vignetting is None:
+        return colour
+    return np.where(_colour_channels(colour.shape[1]), colour * np.asarray(vignetting, np.float64)[:, None], colour)
+
+
+def normalise(acc, shape, dtype, vignetting=None):
     """The output's reached pixels and level 1 of the pyramid from the (summed)
     accumulators of the output ``shape`` (h0, w0) → (image (h0, w0, C) of ``dtype``, 0 where
-    not reached; level 1 (h1·w1, C + 1): mean colour of the reached children, min(1, their
-    count); reached (h1·w1,) uint8: bit 2·dy + dx set if child (dx, dy) was reached or is
-    outside the output)."""
+    not reached, × ``vignetting`` ((h0·w0,) V of each output pixel, or None); level 1
+    (h1·w1, C + 1): mean colour (without V) of the reached children, min(1, their count);
+    reached (h1·w1,) uint8: bit 2·dy + dx set if child (dx, dy) was reached or is outside the
+    output)."""
     acc = np.asarray(acc, np.float64)
     reached = acc[:, -1] > 0
     with np.errstate(invalid="ignore", divide="ignore"):
         colour = np.where(reached[:, None], acc[:, :-1] / acc[:, -1:], 0.0)
-    image = _to_pixels(colour, dtype).reshape(*shape, -1)
+    image = _to_pixels(_vignetted(colour, vignetting), dtype).reshape(*shape, -1)
     blocks, present = _children(np.column_stack([colour, reached]), shape)
     got = blocks[..., -1] > 0
     level1 = _mean(blocks[..., :-1], got.astype(np.float64))
@@ -167,16 +185,16 @@ def push(coarse, coarse_shape, fine, shape) -> np.ndarray:
     return out
 
 
-def fill_holes(reached, level1, level1_shape, image):
+def fill_holes(reached, level1, level1_shape, image, vignetting=None):
     """``image`` (h0, w0, C) with every pixel whose bit in ``reached`` is clear set to the
-    filled ``level1`` sampled at its centre."""
+    filled ``level1`` sampled at its centre (× ``vignetting``, (h0·w0,) V, or None)."""
     h0, w0 = image.shape[:2]
     bits = np.asarray(reached).reshape(level1_shape)
     r, c = np.divmod(np.arange(h0 * w0), w0)
     hole = (bits[r // 2, c // 2] >> (2 * (r % 2) + c % 2)) & 1 == 0
     out = image.reshape(h0 * w0, -1).copy()
     value = sample(np.asarray(level1, np.float64), level1_shape, 0.5 * c[hole] - 0.25, 0.5 * r[hole] - 0.25)
-    out[hole] = _to_pixels(value[:, :-1], image.dtype)
+    out[hole] = _to_pixels(_vignetted(value[:, :-1], None if vignetting is None else vignetting[hole]), image.dtype)
     return out.reshape(image.shape)
 
 
@@ -199,17 +217,18 @@ def push_pull(level1, shapes) -> np.ndarray:
     return levels[0]
 
 
-def render(sources, out_shape, tolerance: float, fill: bool, dtype) -> np.ndarray:
+def render(sources, out_shape, tolerance: float, fill: bool, dtype, vignetting=None) -> np.ndarray:
     """The whole frame from splat positions: ``sources`` a list of (u, v, z, q, image (N, C))
     per view, as :func:`transform_pixels` gives them, optionally followed by the view's gain
-    and offset (``vsynth.splat.exposure_at``) → the image (out_h, out_w, C) of ``dtype`` (what
-    ``RenderPlan`` computes, in float64)."""
+    and offset (``vsynth.splat.exposure_at``) and V at its pixels → the image (out_h, out_w,
+    C) of ``dtype`` (what ``RenderPlan`` computes, in float64); vignetting: (out_h·out_w,) V
+    of the output pixels, or None."""
     zbuf = np.zeros(out_shape[0] * out_shape[1])
     for u, v, z, *_ in sources:
         zbuf = merge_depth(zbuf, splat_depth(u, v, z, out_shape))
     acc = sum(splat_colour(u, v, z, q, img, out_shape, tolerance, zbuf, *rest) for u, v, z, q, img, *rest in sources)
-    image, level1, reached = normalise(acc, out_shape, dtype)
+    image, level1, reached = normalise(acc, out_shape, dtype, vignetting)
     if not fill:
         return image
     shapes = pyramid_shapes(out_shape)[1:] or [(1, 1)]
-    return fill_holes(reached, push_pull(level1, shapes), shapes[0], image)
+    return fill_holes(reached, push_pull(level1, shapes), shapes[0], image, vignetting)
