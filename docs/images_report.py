@@ -23,6 +23,7 @@ puts it there (between the ``images_report`` markers) and writes the strip of fr
   no part in the frames, as in ``vsynth render``). Lens distortion: the distance of OpenCV
   DIS matches (forward–backward consistent within 1 px) from the epipolar lines of the
   model's F, and the PSNR of the co-visible pixels, by radius from the image centre.
+* Vignetting over six pairs of the set: the fitted fall-off and what it gives at t = 1.
 * Speed: ``bench.render_images`` (1920 × 1080 colour, two views, from precomputed μ, two
   threads) and the sweep matcher on Corridor 000–004 (512 × 512), each beside a copy of the
   same bytes timed in the same process; the load average.
@@ -184,6 +185,34 @@ def real(set_dir: str, write: bool) -> dict:
     return out
 
 
+PAIRS = (("000", "002"), ("002", "004"), ("000", "004"), ("004", "006"), ("006", "008"), ("004", "008"))
+
+
+def vignetting_pairs(set_dir: str) -> list[dict]:
+    """Per pair of VGG Corridor (:data:`PAIRS`), ``vsynth render``'s model and dense μ: the
+    fitted V at ρ = 1 and the PSNR at t = 1 from view i alone with the exposure without and
+    with the vignetting (co-visible pixels; without blank rows)."""
+    from vsynth.datasets import VGGSet
+    from vsynth.render_cmd import blank_border, fit_exposure, fit_set, set_image
+
+    data = VGGSet(set_dir)
+    rows = []
+    for a, b in PAIRS:
+        image_i, image_j = set_image(data, a), set_image(data, b)
+        model, method, _ = fit_set(set_dir, a, b)
+        ds = dense_structure(model, image_i, image_j)
+        conf_i = np.where(blank_border(image_i), 0.0, ds.conf_i).astype(np.float32)
+        fitted = fit_exposure(model, image_i, image_j, ds)
+        options = dict(exposure=exposure_only(model, image_i, image_j, ds).pair()), fitted.options()
+        frames = [RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape, **o).render(1.0).numpy().copy()
+                  for o in options]  # fmt: skip
+        cov, content = covisible(model, ds) & ~blank_border(image_j), ~blank_border(image_j)
+        rows.append(dict(pair=f"{a}-{b}", method=method, corner=1 + sum(fitted.vignetting),
+                         covisible=[psnr8(f, image_j, cov) for f in frames],
+                         content=[psnr8(f, image_j, content) for f in frames]))  # fmt: skip
+    return rows
+
+
 def speed(set_dir: str) -> dict:
     from bench.matching import _median_time
     from bench.peers import copy_same_bytes
@@ -287,6 +316,13 @@ def report(set_dir: str, write: bool) -> str:
                      + " | ".join(f"{d:.2f} ({n})" for _, _, d, n in m["offsets"]) + " | |")  # fmt: skip
         lines.append(f"| {method} | PSNR of the co-visible pixels at t = 1 (their fraction) | "
                      + " | ".join(f"{p:.2f} ({f:.0%})" for _, _, p, f in m["bands"]) + " |")  # fmt: skip
+    lines += ["", "Vignetting over pairs of VGG Corridor (t = 1 from view i alone against view j, "
+              "`vsynth render`'s model and dense μ; the exposure without → with the vignetting):", "",
+              "| pair | model | fitted V at ρ = 1 | co-visible (dB) | without blank rows (dB) |",
+              "|---|---|---|---|---|"]  # fmt: skip
+    for r in vignetting_pairs(set_dir):
+        lines.append(f"| {r['pair']} | {r['method']} | {r['corner']:.3f} | {r['covisible'][0]:.2f} → "
+                     f"{r['covisible'][1]:.2f} | {r['content'][0]:.2f} → {r['content'][1]:.2f} |")  # fmt: skip
     sp = speed(set_dir)
     fps, x_copy = 1.0 / sp["frame_s"], sp["frame_s"] / sp["copy_s"]
     lines += [

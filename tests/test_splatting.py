@@ -368,6 +368,18 @@ def test_every_device_renders_and_replays_a_graph(rng, device):
         wp.capture_launch(capture.graph)
         shift = int(round(10 * t))
         np.testing.assert_array_equal(plan.output.numpy()[:, shift:], image[:, :-shift])
+    # with exposure and vignetting: the replays are the direct frames, and the CPU's within 1 level
+    options = dict(image_j=image_j, mu_j=mu, exposure=(0.9, 5.0), vignetting=(-0.3, 0.05))
+    lens = RenderPlan(translation(10.0), image, mu, device=device, **options)
+    cpu = RenderPlan(translation(10.0), image, mu, device="cpu", **options)
+    direct = {t: lens.render(t).numpy().copy() for t in (0.3, 0.7)}
+    with wp.ScopedCapture(device=device) as capture:
+        lens.launch()
+    for t in (0.3, 0.7):
+        lens.set_time(t)
+        wp.capture_launch(capture.graph)
+        np.testing.assert_array_equal(lens.output.numpy(), direct[t])
+        assert np.abs(direct[t].astype(int) - cpu.render(t).numpy()).max() <= 1
 
 
 def test_render_view_frames_are_distinct(rng):
