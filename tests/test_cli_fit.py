@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from vsynth.cli import main
+from vsynth.render_cmd import fit_scene
 from vsynth.texscene import render_room
 
 
@@ -44,6 +45,13 @@ def test_fit_then_synth_reproduces_the_fit(photos, tmp_path, capsys):
     with np.load(out) as o:
         assert np.array_equal(o["A_inf"], A_fit) and np.array_equal(o["M"], M_fit)  # the same fit, bit for bit
         assert o["x_t"].shape == (1, n, 2) and o["F"].shape == (3, 3) and o["mu"].shape == (n,)
+    # vsynth render on the scene file reproduces it too (its method, refine and seed keys)
+    shape = r.image_i.shape[:2]
+    assert np.array_equal(fit_scene(str(scene), shape, shape).A_inf, A_fit)
+    frames = tmp_path / "frames"
+    argv = ["render", str(scene), "--images", img_i, img_j, "--frames", "2", "-o", str(frames), "--dense", "dis"]
+    assert main(argv) == 0
+    assert sorted(os.listdir(frames)) == ["frame_0000.png", "frame_0001.png"]
     # --points: the scene's exact correspondences, their own μ, against Eq. 22
     sc = r.scene
     pts = tmp_path / "pts.npz"

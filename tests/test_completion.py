@@ -12,7 +12,7 @@ from vsynth import fill_twins as tw
 from vsynth.completion import Completion, CompletionParameters, complete_structure, fit_planes, resolve_visibility
 from vsynth.matching import SweepMatcher
 from vsynth.planar_scene import planar_pair
-from vsynth.planefit import transfer_rate
+from vsynth.planefit import _photometric_fit, transfer_rate
 
 DEV = "cpu"
 
@@ -244,3 +244,15 @@ def test_every_plane_of_the_ray_cast_corridor_is_found_with_eight_paths():
     err = np.linalg.norm(_transfer(A, e, ds.mu_i) - _transfer(A, e, np.nan_to_num(exact.mu_i)), axis=-1)[seen]
     # measured: 81 % within 1 px, median 0.23 px (at most 8 planes: 59 %, 0.47 px)
     assert np.mean(err < 1.0) > 0.75 and np.median(err) < 0.3
+
+
+def test_a_plane_refinement_with_no_usable_pixel_keeps_the_plane(rng):
+    """Where the warped pixels have no usable gradient in view b (every sample off it, NaN),
+    the refinement stops and keeps v (it once reduced an empty array: a zero --flow)."""
+    image = rng.random((40, 50)).astype(np.float32)
+    x = np.column_stack([rng.uniform(5, 45, 300), rng.uniform(5, 35, 300)])
+    v = np.array([0.0, 0.0, 0.01])
+    nan = np.full_like(image, np.nan)
+    out, before, after = _photometric_fit(v, x, image, image, nan, nan, np.eye(3), np.array([1.0, 0.0, 0.0]), 5)
+    np.testing.assert_array_equal(out, v)
+    assert np.isfinite(before) and after == before

@@ -123,7 +123,7 @@ def _parser() -> argparse.ArgumentParser:
                         "set's cameras)")  # fmt: skip
     render.add_argument("--planes", choices=("3d", "auto"), default=None, help="a set: planes as vsynth real")
     render.add_argument("--refine", action=argparse.BooleanOptionalAction, default=None,
-                        help="refined estimation (default: on for a set, off for a scene file)")  # fmt: skip
+                        help="refined estimation (default: on for a set; a scene file's own, else off)")  # fmt: skip
     render.add_argument("--dense", choices=("sweep", "dis", "flow"), default="sweep",
                         help="dense μ: the epipolar sweep matcher, OpenCV DIS, or --flow (default: %(default)s)")  # fmt: skip
     render.add_argument("--flow", default=None, metavar="FILE.npy", help="--dense flow: (H, W, 2) x_j − x_i")
@@ -134,7 +134,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="also write a video")  # fmt: skip
     render.add_argument("--fps", type=positive_float(1000.0), default=10.0,
                         help="video frames per second (default: %(default)s)")  # fmt: skip
-    render.add_argument("--seed", type=seed, default=0)
+    render.add_argument("--seed", type=seed, default=None, help="refine: seed (default: a scene file's, or 0)")
     add_device_option(render)
     return parser
 
@@ -142,18 +142,13 @@ def _parser() -> argparse.ArgumentParser:
 def _synth(args) -> None:
     from .dense import transfer_points
     from .pipeline import ViewSynthesis
-    from .scenefile import load_points, load_scene, require_finite_outputs, save_atomically
+    from .scenefile import fit_options, load_points, load_scene, require_finite_outputs, save_atomically
 
     t = np.asarray(check_values(args.t, "-t", MAX_TIMES), dtype=np.float64)
     scene = load_scene(args.scene)
     x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
-    method = args.method or scene.pop("method", None)  # the fit `vsynth fit` made, reproduced
-    scene.pop("method", None)
-    seed_ = scene.pop("seed", 0) if args.seed is None else args.seed
-    scene.pop("seed", None)
-    refine = args.refine or bool(scene.pop("refine", False))
-    scene.pop("refine", None)
-    options = dict(refine=True, threshold=args.threshold, seed=seed_) if refine else {}
+    method, options = fit_options(scene, method=args.method, refine=True if args.refine else None, seed=args.seed,
+                                  threshold=args.threshold)  # the fit `vsynth fit` made, reproduced  # fmt: skip
     points = load_points(args.points) if args.points else None
     vs = ViewSynthesis.fit(x_i, x_j, method=method, motion=args.motion, **options, **scene)
     if points is None:

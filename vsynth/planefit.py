@@ -181,6 +181,8 @@ def _photometric_fit(v, x, g_a, g_b, gx_b, gy_b, A, e, iterations: int):
         rate_xy = (e[:2][None] - xb * e[2]) / q[:, 2:]  # dx_b/dμ
         dI = p[3] * (_sample(gx_b, xb) * rate_xy[:, 0] + _sample(gy_b, xb) * rate_xy[:, 1])
         ok &= np.isfinite(dI)
+        if ok.sum() < 20:  # the warp left view b (e.g. a degenerate plane): keep what there is
+            break
         J = np.column_stack([dI[:, None] * X, I_b, np.ones(len(x))])[ok]
         w = np.minimum(1.0, scale / np.maximum(np.abs(r[ok]), 1e-12))  # Huber weights
         H = (J * w[:, None]).T @ J

@@ -130,10 +130,12 @@ def fit_set(set_dir: str, a: str, b: str, *, method=None, planes="3d", refine=Tr
     raise DegenerateConfiguration(f"--method {method}: {'; '.join(tried)}")
 
 
-def fit_scene(scene_path: str, shape_i, shape_j, *, method=None, refine=False, seed=0):
-    """The model of a SCENE.npz whose correspondences must lie in images of these (H, W) → model."""
+def fit_scene(scene_path: str, shape_i, shape_j, *, method=None, refine=None, seed=None):
+    """The model of a SCENE.npz whose correspondences must lie in images of these (H, W) → model;
+    ``method``, ``refine``, ``seed``: the scene's own (``vsynth fit`` writes them; else the
+    strongest method, not refined, seed 0) where None (:func:`vsynth.scenefile.fit_options`)."""
     from .pipeline import ViewSynthesis
-    from .scenefile import load_scene
+    from .scenefile import fit_options, load_scene
 
     scene = load_scene(scene_path)
     x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
@@ -149,7 +151,7 @@ def fit_scene(scene_path: str, shape_i, shape_j, *, method=None, refine=False, s
                     f"u in [{lo[0]:.1f}, {hi[0]:.1f}], v in [{lo[1]:.1f}, {hi[1]:.1f}]; the scene and the image "
                     "sizes disagree"
                 )
-    options = dict(refine=True, seed=seed) if refine else {}
+    method, options = fit_options(scene, method=method, refine=refine, seed=seed)
     return ViewSynthesis.fit(x_i, x_j, method=method, **options, **scene)
 
 
@@ -264,17 +266,11 @@ def run_render(args) -> str:
     if os.path.isdir(args.path):
         refine = True if args.refine is None else args.refine  # vsynth real's default
         model, _, note = fit_set(args.path, *args.views, method=args.method, planes=args.planes or "3d",
-                                 refine=refine, seed=args.seed)  # fmt: skip
+                                 refine=refine, seed=args.seed or 0)  # fmt: skip
         print(f"vsynth: {note}", file=sys.stderr)
     else:
-        model = fit_scene(
-            args.path,
-            image_i.shape[:2],
-            image_j.shape[:2],
-            method=args.method,
-            refine=bool(args.refine),
-            seed=args.seed,
-        )  # fmt: skip  (vsynth synth's default: off)
+        model = fit_scene(args.path, image_i.shape[:2], image_j.shape[:2], method=args.method, refine=args.refine,
+                          seed=args.seed)  # (the scene's own fit, as vsynth synth; else not refined)  # fmt: skip
     check_frame_times(model, times, "-t")  # M^t of every t, before the matching
     dense = dense_structure(model, image_i, image_j, method=args.dense, flow=flow, device=args.device)
     exposure = None

@@ -112,6 +112,18 @@ def load_scene(path: str) -> dict:
     return arrays
 
 
+def fit_options(scene: dict, *, method=None, refine=None, seed=None, threshold=None) -> tuple[str | None, dict]:
+    """The fit a scene asks for — its ``method``, ``refine`` and ``seed`` keys (as ``vsynth fit``
+    writes them; popped from ``scene``) — with each given argument (not None) in its place →
+    (method, options) for :meth:`vsynth.ViewSynthesis.fit` (``options``: refine, seed and
+    threshold if refined, else empty)."""
+    stored = {key: scene.pop(key) for key in ("method", "refine", "seed") if key in scene}
+    method = method or stored.get("method")
+    if not (stored.get("refine", False) if refine is None else refine):
+        return method, {}
+    return method, dict(refine=True, seed=stored.get("seed", 0) if seed is None else seed, threshold=threshold)
+
+
 def load_points(path: str) -> tuple[np.ndarray, np.ndarray]:
     """x_i, x_j of PTS.npz (``vsynth synth --points``): two (N, 2) correspondence sets, checked."""
     from ._checks import check_correspondences
