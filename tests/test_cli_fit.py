@@ -128,6 +128,33 @@ def test_bad_photographs_fail_cleanly(photos, tmp_path, capsys):
         assert not scene.exists() and not report.exists() and not _leftovers(tmp_path)
 
 
+def test_an_output_that_is_an_input_is_refused(photos, tmp_path, capsys):
+    """fit -o onto an image, synth -o onto its scene or --points file, render --video onto an
+    image: refused (exit 2, one line), the input left as it was."""
+    _, (img_i, img_j) = photos
+    x = np.random.default_rng(0).random((30, 2)) * 100
+    scene, video = tmp_path / "scene.npz", tmp_path / "clip.gif"
+    np.savez(scene, x_i=x, x_j=x + 1)
+    points = tmp_path / "pts.npz"
+    np.savez(points, x_i=x, x_j=x + 1)
+    video.write_bytes(b"GIF89a")  # an input that happens to be a .gif
+    before = {p: open(p, "rb").read() for p in (img_i, scene, points, video)}
+    frames = str(tmp_path / "f")
+    cases = [
+        (["fit", img_i, img_j, "-o", img_i, "--quiet"], "-o"),
+        (["synth", str(scene), "-t", "0.5", "-o", str(tmp_path / ".." / tmp_path.name / "scene.npz")], "-o"),
+        (["synth", str(scene), "-t", "0.5", "-o", str(points), "--points", str(points)], "-o"),
+        (["render", str(scene), "--images", str(video), img_j, "-t", "0.5", "-o", frames, "--video", str(video)],
+         "--video"),
+    ]  # fmt: skip
+    for argv, name in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"vsynth: error: {name}: ") and "is also an input" in err and "\n" not in err, err
+    assert all(open(p, "rb").read() == b for p, b in before.items())
+    assert not os.path.exists(frames)
+
+
 def test_scene_seed_beyond_int64_round_trips(tmp_path):
     """vsynth fit writes the seed as uint64 (seeds up to 2⁶⁴ − 1; int64 overflowed at 2⁶³) and
     synth's reader takes it back."""

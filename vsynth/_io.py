@@ -193,6 +193,15 @@ def output_dir_problem(path, files=()) -> str | None:
     return None
 
 
+def check_not_an_input(path, name: str, inputs) -> None:
+    """``InvalidInput`` naming ``name`` if the output ``path`` is one of the ``inputs`` (the same
+    file by its resolved path): writing it would replace what was read."""
+    out = os.path.realpath(os.fspath(path))
+    for given in inputs:
+        if given is not None and os.path.realpath(os.fspath(given)) == out:
+            raise InvalidInput(f"{name}: {path} is also an input ({given}); write the output elsewhere")
+
+
 def check_output_file(path, name: str) -> str:
     """An output file path that can be written — not empty, not a directory (nor ending in a
     separator), not a special file, in an existing, writable folder — as a str; else

@@ -140,11 +140,13 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _synth(args) -> None:
+    from ._io import check_not_an_input
     from .dense import transfer_points
     from .pipeline import ViewSynthesis
     from .scenefile import fit_options, load_points, load_scene, require_finite_outputs, save_atomically
 
     t = np.asarray(check_values(args.t, "-t", MAX_TIMES), dtype=np.float64)
+    check_not_an_input(args.out, "-o", (args.scene, args.points))
     scene = load_scene(args.scene)
     x_i, x_j = scene.pop("x_i"), scene.pop("x_j")
     method, options = fit_options(scene, method=args.method, refine=True if args.refine else None, seed=args.seed,
@@ -166,12 +168,13 @@ def _synth(args) -> None:
 
 
 def _fit(args, argv) -> None:
-    from ._io import staged_paths
+    from ._io import check_not_an_input, staged_paths
     from .confidence import MAX_ERROR_PX
     from .features import load_pair
     from .fitreport import scene_arrays, write_report
     from .frontend import METHODS, from_images
 
+    check_not_an_input(args.out, "-o", (args.image_i, args.image_j))  # (--report, a folder, cannot be one)
     images = load_pair(args.image_i, args.image_j)  # decoded once, for the fit and the report
     vs, cues = from_images(
         *images, seed=args.seed, methods=tuple(args.methods or METHODS),

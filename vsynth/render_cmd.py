@@ -41,7 +41,7 @@ import sys
 import numpy as np
 
 from ._checks import check_times
-from ._io import atomic_path, check_output_dir, check_output_file, staged_outputs
+from ._io import atomic_path, check_not_an_input, check_output_dir, check_output_file, staged_outputs
 from .errors import DegenerateConfiguration, InvalidInput
 
 VIDEO_EXTENSIONS = (".mp4", ".gif")
@@ -229,6 +229,8 @@ def run_render(args) -> str:
 
     times = frame_times(None if args.t is None else check_values(args.t, "-t", MAX_TIMES), args.frames)
     check_outputs(args.out, args.video, len(times))
+    if args.video is not None:
+        check_not_an_input(args.video, "--video", (args.path, *(args.images or ()), args.flow))
     if not (np.isfinite(args.fps) and args.fps > 0):
         raise InvalidInput(f"--fps: expected a positive number, got {args.fps!r}")
     if args.dense != "flow" and args.flow is not None:
