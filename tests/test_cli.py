@@ -111,6 +111,16 @@ def test_demo_writes_csv_and_png(tmp_path, capsys):
     assert (tmp_path / "demo_rmse.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_demo_where_every_trial_of_a_method_fails_writes_no_nan(tmp_path, capsys):
+    """σ = 20 px, one trial: pln fails; its RMSE is "—" in the table and empty in the CSV."""
+    assert main(["demo", "--out", str(tmp_path), "--trials", "1", "--sigma", "20", "--device", "cpu"]) == 0
+    printed = capsys.readouterr().out
+    text = (tmp_path / "demo_rmse.csv").read_text()
+    assert "nan" not in printed.lower() and "nan" not in text.lower()
+    failed = [r for r in csv.DictReader(text.splitlines()) if int(r["trials_ok"]) == 0]
+    assert failed and all(r["rmse_px"] == "" and r["mean_px"] == "" for r in failed) and "—" in printed
+
+
 def test_console_script_is_installed(tmp_path, paper):
     """The installed entry point (not just main()): exit status 2 and one line on stderr."""
     scene = write_scene(tmp_path / "scene.npz", paper.observe(0.0), drop=("x_i",))

@@ -255,6 +255,9 @@ def test_bad_input(rng):
         vsynth.relative_affine_structure(A, e, x_i, x_j[:9])
     with pytest.raises(InvalidInput, match=r"A_inf.*\(3, 3\)"):
         vsynth.relative_affine_structure(A[:2], e, x_i, x_j)
+    for singular in (np.zeros((3, 3)), np.outer([1.0, 2.0, 3.0], [1.0, 0.0, 1.0])):
+        with pytest.raises(InvalidInput, match="A_inf: expected an invertible homography"):
+            vsynth.relative_affine_structure(singular, e, x_i, x_j)
     with pytest.raises(InvalidInput, match="dtype"):
         vsynth.relative_affine_structure(A, e, x_i, x_j, dtype=np.int32)
     with pytest.raises(InvalidInput, match="mu"):

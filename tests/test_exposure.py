@@ -52,7 +52,7 @@ def test_too_few_pixels_or_a_wild_gain_leave_it_equal(pair):
     model, image_i, image_j, mu_i, _ = pair
     none = np.zeros(mu_i.shape, bool)
     ex = estimate_exposure(model, image_i, image_j, mu_i, none)
-    assert (ex.gain == 1).all() and (ex.offset == 0).all() and "left equal" in ex.note
+    assert (ex.gain == 1).all() and (ex.offset == 0).all() and "left equal" in ex.note and ex.residual is None
     flat = np.full_like(image_j, 0.5)
     wild = estimate_exposure(model, image_i, flat, mu_i, np.isfinite(mu_i))  # no relation: gain ~0
     assert (wild.gain == 1).all() and "outside" in wild.note
@@ -64,6 +64,10 @@ def test_bad_input(pair):
         estimate_exposure(model, image_i[:10], image_j, mu_i, np.isfinite(mu_i))
     with pytest.raises(InvalidInput, match="mu_i, matched_i: expected two"):
         estimate_exposure(model, image_i, image_j, mu_i, np.isfinite(mu_i)[:5])
+    for kwargs, message in ((dict(max_samples=-1), "max_samples"), (dict(max_samples=2.5), "max_samples"),
+                            (dict(seed=-1), "seed"), (dict(seed=1.5), "seed")):  # fmt: skip
+        with pytest.raises(InvalidInput, match=message):
+            estimate_exposure(model, image_i, image_j, mu_i, np.isfinite(mu_i), **kwargs)
     with pytest.raises(InvalidInput, match="image_j: 1 channel"):
         estimate_exposure(model, image_i, image_j[..., 0], mu_i, np.isfinite(mu_i))
 

@@ -139,6 +139,11 @@ def test_colour_uint8_images_match_like_their_grey(scene):
 def test_bad_inputs_name_the_argument(scene):
     with pytest.raises(InvalidInput, match="method"):
         dense_structure(scene.model, scene.image_i, scene.image_j, method="magic")
+    with pytest.raises(InvalidInput, match="model: expected a fitted ViewSynthesis"):
+        dense_structure(None, scene.image_i, scene.image_j)
+    for kwargs in (dict(tolerance=np.nan), dict(tolerance=-1), dict(max_epipolar=0), dict(threads=0)):
+        with pytest.raises(InvalidInput, match=next(iter(kwargs))):
+            dense_structure(scene.model, scene.image_i, scene.image_j, method="dis", **kwargs)
     with pytest.raises(InvalidInput, match="flow"):
         dense_structure(scene.model, scene.image_i, scene.image_j, method="flow")
     with pytest.raises(InvalidInput, match=r"flow: expected a flow of shape \(80, 112, 2\)"):

@@ -87,6 +87,7 @@ def test_bad_input(paper):
         (dict(plane=obs.plane - 2), InvalidInput, "plane: labels are >= 0"),
         (dict(parallel=[[0, 1], [2, 7]]), InvalidInput, r"parallel\[1, 1\]: label 7 names no plane"),
         (dict(parallel=[[0, 0], [2, 3]]), InvalidInput, "cannot be parallel to itself"),
+        (dict(planes=obs.plane), InvalidInput, r"fit: unknown argument\(s\) \['planes'\]"),
         (dict(parallel=[[0, 1], [1, 3]]), InvalidInput, "four different planes"),
         (dict(parallel=np.array([[0.5, 1], [2, 3]])), InvalidInput, "parallel: expected"),
         (dict(reference=3, method="pln"), InvalidInput, "reference: correspondence 3 lies on plane 0"),

@@ -448,6 +448,7 @@ def test_bad_input(rng):
         (dict(image_j=image[..., :2], mu_j=mu), "image_j: expected 3 channel"),
         (dict(shape=(0, 5)), "shape"),
         (dict(shape="big"), "shape"),
+        (dict(shape=(10**6, 10**6)), "shape: 1000000 × 1000000 × 3 channel\\(s\\) is more than 2,147,483,647 values"),
         (dict(model=np.eye(3)), "model"),
         (dict(model=np.where(M == 1, np.inf, M)), "model"),
         (dict(device="cuda:7"), "device"),

@@ -91,11 +91,17 @@ def run_demo(
     return errors
 
 
+def _value(x: float, spec: str) -> str:
+    """x formatted, or "" where no trial succeeded (every trial of a method failed: no RMSE)."""
+    return format(x, spec) if np.isfinite(x) else ""
+
+
 def format_table(t, errors: dict[str, Tally]) -> str:
+    """The RMSE table; "—" where every trial of a method failed (the ``fail`` row says so)."""
     head = f"{'t':>5} " + " ".join(f"{m:>10}" for m in errors)
     rows = [head]
     for k, tk in enumerate(t):
-        rows.append(f"{tk:5.2f} " + " ".join(f"{e.rmse[k]:10.3f}" for e in errors.values()))
+        rows.append(f"{tk:5.2f} " + " ".join(f"{_value(e.rmse[k], '.3f') or '—':>10}" for e in errors.values()))
     rows.append(f"{'fail':>5} " + " ".join(f"{e.failed:10d}" for e in errors.values()))
     return "\n".join(rows)
 
@@ -106,9 +112,8 @@ def write_csv(path: str, t, errors: dict[str, Tally], sigma: float) -> None:
         w.writerow(["method", "sigma_px", "t", "rmse_px", "mean_px", "trials_ok", "trials_failed"])
         for m, e in errors.items():
             for k, tk in enumerate(t):
-                w.writerow(
-                    [m, sigma, f"{tk:.4f}", f"{e.rmse[k]:.6f}", f"{e.mean[k]:.6f}", e.trials - e.failed, e.failed]
-                )
+                rmse, mean = _value(e.rmse[k], ".6f"), _value(e.mean[k], ".6f")  # (empty: every trial failed)
+                w.writerow([m, sigma, f"{tk:.4f}", rmse, mean, e.trials - e.failed, e.failed])
 
 
 def plot_rmse(path: str, t, errors: dict[str, Tally], title: str) -> None:

@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 from scipy.optimize import least_squares
 
+from ._checks import check_integer, check_seed
 from .errors import InvalidInput
 from .images import check_image
 
@@ -82,7 +83,7 @@ class Exposure:
     gain: np.ndarray  # (C,)
     offset: np.ndarray  # (C,)
     samples: int  # the matched pixels it was fitted to
-    residual: float  # root of the median squared residual, worst channel (images' units)
+    residual: float | None  # root of the median squared residual, worst channel (images' units); None if left equal
     note: str  # what was done, one line
     vignetting: tuple[float, float] = (0.0, 0.0)  # (k₁, k₂) of :func:`vignetting`; the gain and
     # offset then relate the images without it
@@ -98,7 +99,7 @@ class Exposure:
 
 
 def _equal(channels: int, samples: int, note: str) -> Exposure:
-    return Exposure(np.ones(channels), np.zeros(channels), samples, float("nan"), note)
+    return Exposure(np.ones(channels), np.zeros(channels), samples, None, note)
 
 
 def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: int = 20000, seed: int = 0,
@@ -111,11 +112,14 @@ def estimate_exposure(model, image_i, image_j, mu_i, matched_i, *, max_samples: 
         fourth is alpha: gain 1, offset 0).
     mu_i : (H, W) μ of view i; matched_i : (H, W) bool, the pixels whose μ was matched (e.g.
         ``DenseStructure.matched_i``).
-    max_samples : a random subset of the matched pixels this large (``seed``).
+    max_samples : a random subset of the matched pixels this large (``seed``), a positive
+        integer (``seed`` a non-negative one).
 
     Too few usable pixels, or a gain outside :data:`GAIN_RANGE`, leave the exposure equal
     (gain 1, offset 0), said in ``note``; so does a vignetting left out.
     """
+    max_samples = check_integer(max_samples, "max_samples", low=1)
+    seed = check_seed(seed)
     mu_i = np.asarray(mu_i, np.float64)
     matched_i = np.asarray(matched_i)
     if mu_i.ndim != 2 or matched_i.shape != mu_i.shape:

@@ -23,11 +23,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._checks import check_positive
 from .completion import CompletionParameters, complete_structure, resolve_visibility, sparse_planes
 from .errors import InvalidInput
 from .flowstructure import dis_flow, flow_structures, load_flow
 from .images import check_image_pair
 from .matching import SweepMatcher, SweepParameters
+from .render import check_threads
 
 METHODS = ("sweep", "dis", "flow")
 
@@ -91,6 +93,13 @@ def dense_structure(
     """
     if method not in METHODS:
         raise InvalidInput(f"method: expected one of {METHODS}, got {method!r}")
+    if not (hasattr(model, "A_inf") and hasattr(model, "epipole")):
+        raise InvalidInput(
+            f"model: expected a fitted ViewSynthesis (its A_inf and epipole), got {type(model).__name__}"
+        )
+    tolerance = check_positive(tolerance, "tolerance", "px")
+    max_epipolar = check_positive(max_epipolar, "max_epipolar", "px")
+    check_threads(threads)
     image_i, image_j = check_image_pair(image_i, image_j)
     shape_i, shape_j = image_i.shape[:2], image_j.shape[:2]
     A, e = np.asarray(model.A_inf, np.float64), np.asarray(model.epipole, np.float64)

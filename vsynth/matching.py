@@ -43,6 +43,7 @@ from vsynth.kernels import pyramid as pk
 
 from .errors import InvalidInput
 from .images import check_image_pair, grey_on_device
+from .render import check_threads
 from .sweepplan import DIRECTIONS as DIRECTIONS
 from .sweepplan import SweepParameters as SweepParameters
 from .sweepplan import _level_similarity, candidate_step, sparse_structure_j, sweep_plan, sweep_range
@@ -172,6 +173,7 @@ class SweepMatcher:
                 )
                 pyr.append(coarse)
         timer.lap("prepare")
+        check_threads(threads)  # (more than 2: as 2, one per view)
         threads = (2 if dev.is_cpu else 1) if threads is None else int(threads)
         timers = [timer, _Timer(profile, dev) if threads > 1 else timer]
         coarse_mu = [None, None]

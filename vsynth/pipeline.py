@@ -26,6 +26,7 @@ Every matrix exposed here is in pixel coordinates.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,6 +147,9 @@ class ViewSynthesis:
             (:func:`vsynth.estimates.estimate_epipolar`, with the same ``refine``), used
             instead of estimating F again.
         """
+        unknown = sorted(set(cues) - _FIT_OPTIONS)
+        if unknown:
+            raise InvalidInput(f"fit: unknown argument(s) {unknown}; expected some of {sorted(_FIT_OPTIONS)}")
         (result,) = cls.fit_many(x_i, x_j, [(method, motion, reference)], **cues)
         if isinstance(result, VSynthError):
             raise result
@@ -234,6 +238,10 @@ class ViewSynthesis:
         if x_i is None or x_j is None:
             raise InvalidInput("x_i, x_j: give both correspondence sets, or neither")
         return x_i, x_j
+
+
+#: The keyword arguments of :meth:`ViewSynthesis.fit` beyond method, motion and reference.
+_FIT_OPTIONS = frozenset(inspect.signature(ViewSynthesis.fit_many).parameters) - {"x_i", "x_j", "configurations"}
 
 
 def fit_dropping_misfits(x_i, x_j, parallel, **fit_args) -> tuple[ViewSynthesis, list, list]:

@@ -56,6 +56,7 @@ from .motion import balanced_logarithm, powers_of_logarithm
 from .splat_twins import pyramid_shapes
 
 Z_TOLERANCE = 0.02
+_MAX_VALUES = 2**31 - 1  # values of one output frame (Warp's arrays: int32 lengths)
 
 _POOL = ThreadPoolExecutor(2, thread_name_prefix="vsynth-splat")
 
@@ -166,6 +167,9 @@ class RenderPlan:
         _, shape_i, self.channels, self.dtype = self._views[0]["image"]
         self._channel_axis = self._views[0]["ndim"] == 3  # (H, W, 1) in, (H, W, 1) out
         self.shape = self._shape(shape, shape_i)
+        if self.shape[0] * self.shape[1] * self.channels > _MAX_VALUES:  # Warp's arrays index with int32
+            raise InvalidInput(f"shape: {self.shape[0]} × {self.shape[1]} × {self.channels} channel(s) is more than "
+                               f"{_MAX_VALUES:,} values a frame")  # fmt: skip
         self.fill, self.z_tolerance = bool(fill), float(z_tolerance)
         self.exposure = self._exposure(exposure)
         self._allocate(threads)
