@@ -6,6 +6,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from vsynth import InvalidInput
 from vsynth.cli import main
 from vsynth.render_cmd import fit_scene
 from vsynth.texscene import render_room
@@ -163,3 +164,6 @@ def test_scene_seed_beyond_int64_round_trips(tmp_path):
     x = np.random.default_rng(0).random((20, 2)) * 100
     np.savez(tmp_path / "s.npz", x_i=x, x_j=x + 1, seed=np.uint64(2**64 - 1), refine=np.bool_(True))
     assert load_scene(str(tmp_path / "s.npz"))["seed"] == 2**64 - 1
+    np.savez(tmp_path / "n.npz", x_i=x, x_j=x + 1, seed=np.int64(-3))  # refused even where unused (no refine)
+    with pytest.raises(InvalidInput, match="seed: expected"):
+        load_scene(str(tmp_path / "n.npz"))

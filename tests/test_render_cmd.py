@@ -172,6 +172,7 @@ def _bad_cases(scene, tmp_path):
         (["--images", p["i"], p["j"], "--dense", "flow"], "--dense flow: needs --flow"),
         (["--images", p["i"], p["j"], "--flow", str(wrong_flow)], "--flow: given with --dense sweep"),
         (["--images", p["i"], p["j"], "--views", "0", "1"], "a scene file takes --images"),
+        ([str(tmp_path / "no-such-set"), "--views", "000", "004"], "no-such-set: no such file or folder"),
         (["--images", p["i"], p["j"], "--video", str(tmp_path / "v.avi")], "--video: expected a .mp4 or .gif"),
         (["--images", p["i"], p["j"], "--frames", "0"], "argument --frames: expected a whole number from 1"),
         (["--images", p["i"], p["j"], "-t", "0", "--frames", "3"], "argument --frames: not allowed with argument -t"),

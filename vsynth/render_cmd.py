@@ -237,6 +237,8 @@ def run_render(args) -> str:
         raise InvalidInput(f"--flow: given with --dense {args.dense}; use --dense flow")
     if args.dense == "flow" and args.flow is None:
         raise InvalidInput("--dense flow: needs --flow FILE.npy (x_j − x_i, (H, W, 2))")
+    if not os.path.exists(args.path):
+        raise InvalidInput(f"{args.path}: no such file or folder (a VGG set folder or a SCENE.npz)")
     if os.path.isdir(args.path):
         from .datasets import VGGSet
 

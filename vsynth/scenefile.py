@@ -37,6 +37,7 @@ import re
 
 import numpy as np
 
+from ._checks import check_seed
 from ._io import atomic_path
 from .errors import DegenerateConfiguration, InvalidInput
 from .npzfile import read_npz
@@ -109,6 +110,8 @@ def load_scene(path: str) -> dict:
             if value.shape != () or value.dtype.kind not in kind:
                 raise InvalidInput(f"{key}: expected {what}, got shape {value.shape} dtype {value.dtype}")
             arrays[key] = value.item()
+    if "seed" in arrays:
+        arrays["seed"] = check_seed(arrays["seed"])
     return arrays
 
 
