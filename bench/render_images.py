@@ -60,7 +60,7 @@ def frame_bytes(plan: RenderPlan) -> int:
     C, B = plan.channels, plan.channels * np.dtype(plan.dtype).itemsize
     S, P, L = 4 * (C + 1), plan.pixels, plan.lanes
     sources = sum(v["n"] for v in plan._views)
-    per_source = (8 + 16) + 12 + (16 + B)  # transform, depth, colour
+    per_source = (8 + 16) + 12 + (16 + B) + (4 if plan.vignetting else 0)  # transform, depth, colour (1/V)
     per_target = 4 + 8 + (4 + 2 * S) + 2 * S  # clear, depth, colour, normalise (per lane)
     per_output = (12 if L == 2 else 0) + B + (S + 1) / 4 + 2 * S / 3 + 1 / 4  # merge, output, pyramid
     return int(sources * per_source + P * (L * per_target + per_output))

@@ -234,6 +234,13 @@ def speed(set_dir: str) -> dict:
     copy = copy_same_bytes(nbytes, "cpu", 2)
     copy_s = statistics.median(clock.time(lambda k: copy(), 15))
     out = dict(frame_s=frame, bytes=nbytes, pixels=plan.pixels, copy_s=copy_s)
+    lens = RenderPlan(synthetic_model(1920, 1080), image, mu, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(),
+                      device=device, threads=2, exposure=(0.98, -1.0), vignetting=(-0.1, -0.08))  # fmt: skip
+    lens.render(0.5)
+    both = [plan, lens]  # alternating, so that the load of the machine falls on both alike
+    runs = clock.time(lambda k: both[k % 2].render(times[k // 2]), 2 * len(times))
+    out.update(plain_s=statistics.median(runs[0::2]), lens_s=statistics.median(runs[1::2]))
+    out["lens_bytes"] = frame_bytes(lens)
     data = VGGSet(set_dir)
     image_i, image_j = set_image(data, "000"), set_image(data, "004")
     out["matching"] = []
@@ -335,6 +342,10 @@ def report(set_dir: str, write: bool) -> str:
         f"ms = {fps:.1f} frames/s | {sp['bytes'] / 1e6:.0f} MB a frame ({sp['bytes'] / sp['pixels']:.0f} B per "
         f"output pixel; steps: `kernels/splatting.py`) | {sp['copy_s'] * 1e3:.1f} ms (the frame takes {x_copy:.1f}× the copy) "
         f"| ≥ 10 frames/s {'✓' if fps >= 10 else '✗'} |",
+        f"| the same with the exposure and vignetting on, as `vsynth render` (alternating with the above) | "
+        f"{sp['lens_s'] * 1e3:.1f} ms = {1 / sp['lens_s']:.1f} frames/s ({sp['lens_s'] / sp['plain_s']:.3f}× the "
+        f"above's {sp['plain_s'] * 1e3:.1f} ms in the same run) | {sp['lens_bytes'] / 1e6:.0f} MB (+ 1/V, 4 B per "
+        f"source pixel) | | ≥ 10 frames/s {'✓' if sp['lens_s'] <= 0.1 else '✗'} |",
     ]
     for m in sp["matching"]:
         lines.append(
