@@ -18,11 +18,12 @@ from the centre, 7 at 300, 14 at 350. The model is then ``c_j / V(ρ_j) = gain �
 offset``, fitted jointly (k₁, k₂ shared by the channels) after the lines; left out (k = 0)
 where the matched pixels barely change their radius or V leaves :data:`VIGNETTING_RANGE` on
 the image. Fitted on the Corridor pairs 000-002, 002-004, 000-004, 004-006, 006-008, 004-008:
-V = 0.84-0.90 at the corners, the co-visible PSNR at t = 1 from one view +0.1 to +0.6 dB.
+V = 0.78-0.86 at ρ = 1, the co-visible PSNR at t = 1 from one view +0.2 to +0.9 dB.
 
 On VGG Corridor 000–004 (pln), t = 1 from image 000 alone against the real 004
-(``python docs/images_report.py``): 23.64 → 24.13 dB over the whole image, 27.31 → 28.16 dB
-over the co-visible pixels (see ``docs/images.md``).
+(``python docs/images_report.py``): 23.64 → 24.13 dB over the whole image with the exposure,
+24.47 dB with the vignetting too; 27.31 → 28.16 → 28.66 dB over the co-visible pixels (see
+``docs/images.md``).
 """
 
 from __future__ import annotations
