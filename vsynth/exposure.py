@@ -48,21 +48,27 @@ VIGNETTING_RANGE = (0.4, 1.1)
 MIN_RADIAL_CHANGE = 0.01
 
 
+def _rho2(shape, x, y) -> np.ndarray:
+    """ρ² at pixels (x, y) of an image of ``shape`` (see :func:`vignetting`)."""
+    h, w = shape[:2]
+    dx, dy = np.asarray(x, np.float64) - (w - 1) / 2, np.asarray(y, np.float64) - (h - 1) / 2
+    return (dx * dx + dy * dy) * (4.0 / (w * w + h * h))
+
+
+def _falloff(k, rho2):
+    return 1.0 + rho2 * (k[0] + k[1] * rho2)
+
+
 def vignetting(k, shape, x, y) -> np.ndarray:
     """``V = 1 + k₁ρ² + k₂ρ⁴`` at pixels (x, y) (arrays) of an image of ``shape`` (H, W, …):
     ρ = |(x, y) − c| / s, centre c = ((W − 1)/2, (H − 1)/2), s half the diagonal, √(W² + H²)/2
     (``kernels.splatting.vignetting_at``)."""
-    h, w = shape[:2]
-    rho2 = ((np.asarray(x, np.float64) - (w - 1) / 2) ** 2 + (np.asarray(y, np.float64) - (h - 1) / 2) ** 2) * (
-        4.0 / (w * w + h * h)
-    )
-    return 1.0 + rho2 * (k[0] + k[1] * rho2)
+    return _falloff(k, _rho2(shape, x, y))
 
 
 def _extremes(k) -> tuple[float, float]:
     """The least and largest V over ρ ∈ [0, 1] (the image lies within ρ < 1)."""
-    rho2 = np.linspace(0.0, 1.0, 257)
-    v = 1.0 + rho2 * (k[0] + k[1] * rho2)
+    v = _falloff(k, np.linspace(0.0, 1.0, 257))
     return float(v.min()), float(v.max())
 
 
@@ -182,8 +188,7 @@ def _fit_vignetting(x, y, radii, gain, offset, residual, top):
     and j; radii: (shape, columns, rows) of the samples in each view) from the lines' gain
     and offset → (k, gain, offset, residual, note); k = (0, 0) and the lines kept if left out."""
     (shape_i, u_i, v_i), (shape_j, u_j, v_j) = radii
-    r2_i = vignetting((1.0, 0.0), shape_i, u_i, v_i) - 1.0  # ρ²
-    r2_j = vignetting((1.0, 0.0), shape_j, u_j, v_j) - 1.0
+    r2_i, r2_j = _rho2(shape_i, u_i, v_i), _rho2(shape_j, u_j, v_j)
     change = float(np.mean(np.abs(r2_j - r2_i)))
     if change < MIN_RADIAL_CHANGE:
         note = f"; vignetting left out: ρ² changes by {change:.3f} (< {MIN_RADIAL_CHANGE})"
@@ -191,7 +196,7 @@ def _fit_vignetting(x, y, radii, gain, offset, residual, top):
     colour = x.shape[1]
 
     def residuals(p):
-        V_i, V_j = (1.0 + r2 * (p[0] + p[1] * r2) for r2 in (r2_i, r2_j))
+        V_i, V_j = _falloff(p, r2_i), _falloff(p, r2_j)
         g, o = p[2 : 2 + colour], p[2 + colour :]
         return (V_j[:, None] * (g * x / V_i[:, None] + o) - y).ravel()
 
