@@ -29,7 +29,7 @@ run_step() {  # the steps by name, in the order $STEPS gives (default: all, in t
   api) step api-cuda "${API_S:-80}" python3 -m bench.api --device cuda --sizes ${API_SIZES:-1e6 16e6} --ks 1 9 \
     --budget 1 --out "$OUT/api-cuda.json" ;;
   images) step images-cuda "${IMAGES_S:-60}" python3 -m bench.render_images --device cuda --sizes 1920x1080 3840x2160 \
-    --frames 60 --json "$OUT/images-cuda.json" ;;
+    --frames 60 --lens --json "$OUT/images-cuda.json" ;;
   matching) step matching-cuda "${MATCH_S:-90}" python3 -m bench.matching --device cuda --pair planes --size 3840x2160 \
     --repeats 3 --json "$OUT/matching-cuda.json" ;;
   esac

@@ -20,6 +20,7 @@ frame captured once as a CUDA graph (``wp.ScopedCapture``); the copy is device-t
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import statistics
@@ -96,10 +97,15 @@ class Clock:
         return [wp.get_event_elapsed_time(a, b) / 1e3 for a, b in events]
 
 
-def measure(device, width, height, channels, views, dtype, frames, threads, rng) -> list[dict]:
+#: ``--lens``: an exposure and a vignetting as ``vsynth render`` fits them (VGG Corridor-like).
+LENS = dict(exposure=(0.98, -1.0), vignetting=(-0.1, -0.08))
+
+
+def measure(device, width, height, channels, views, dtype, frames, threads, rng, lens=False) -> list[dict]:
     image, mu = scene(width, height, channels, dtype, rng)
     second = dict(image_j=image[::-1].copy(), mu_j=mu[::-1].copy()) if views == 2 else {}
-    plan = RenderPlan(synthetic_model(width, height), image, mu, device=device, threads=threads, **second)
+    options = LENS if lens else {}
+    plan = RenderPlan(synthetic_model(width, height), image, mu, device=device, threads=threads, **second, **options)
     times = np.linspace(0.0, 1.0, frames)
     clock = Clock(device)
     nbytes = frame_bytes(plan)
@@ -119,7 +125,7 @@ def measure(device, width, height, channels, views, dtype, frames, threads, rng)
                 views=views,
                 dtype=np.dtype(dtype).name,
                 threads=plan.lanes if device.is_cpu else None,
-                mode=mode,
+                mode=mode + ("+lens" if lens else ""),
                 ms=med * 1e3,
                 cpu_ms=cpu * 1e3 if cpu is not None else None,
                 fps=1.0 / med,
@@ -174,6 +180,7 @@ def main(argv=None) -> None:
     parser.add_argument("--channels", type=int, nargs="+", default=[1, 3])
     parser.add_argument("--views", type=int, nargs="+", default=[1, 2], choices=[1, 2])
     parser.add_argument("--profile", action="store_true", help="CPU: per-kernel CPU time per frame, one lane")
+    parser.add_argument("--lens", action="store_true", help="also each row with exposure and vignetting on (LENS)")
     parser.add_argument("--json", help="also write the rows as JSON")
     args = parser.parse_args(argv)
     wp.config.quiet = True
@@ -192,9 +199,10 @@ def main(argv=None) -> None:
         width, height = (int(s) for s in size.lower().split("x"))
         for channels in args.channels:
             for views in args.views:
-                for threads in (1, 2) if device.is_cpu else (1,):
+                lanes, lenses = (1, 2) if device.is_cpu else (1,), (False, True) if args.lens else (False,)
+                for threads, lens in itertools.product(lanes, lenses):
                     for r in measure(
-                        device, width, height, channels, views, np.dtype(args.dtype), args.frames, threads, rng
+                        device, width, height, channels, views, np.dtype(args.dtype), args.frames, threads, rng, lens
                     ):
                         rows.append(r)
                         mode = r["mode"] + (f", {r['threads']} thr" if device.is_cpu else "")
