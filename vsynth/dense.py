@@ -221,10 +221,9 @@ def relative_affine_structure(A_inf, e_ji, x_i, x_j, device=None, *, dtype=np.fl
     inputs' device otherwise.
     """
     A = check_matrix(A_inf, "A_inf", (3, 3))
-    if not abs(np.linalg.det(A)) > 1e-12 * np.linalg.norm(A) ** 3:  # (a homography is invertible)
-        raise InvalidInput(
-            f"A_inf: expected an invertible homography, got a singular matrix (det {np.linalg.det(A):.3g})"
-        )
+    sv = np.linalg.svd(A, compute_uv=False)
+    if not sv[2] > 1e-14 * sv[0]:  # a homography is invertible (its smallest singular value, relative)
+        raise InvalidInput(f"A_inf: expected an invertible homography, got singular values {sv[0]:.3g} … {sv[2]:.3g}")
     e = check_matrix(e_ji, "e_ji", (3,))
     check_threads(threads)
     if not _same_kind({"x_i": x_i, "x_j": x_j, **({} if out is None else {"out": out})}):
