@@ -1,6 +1,7 @@
 """Untrusted .npz files: every member checked before its data is read."""
 
 import io
+import warnings
 import zipfile
 
 import numpy as np
@@ -83,3 +84,14 @@ def test_files_that_are_not_npz(tmp_path):
         read_npz(str(tmp_path))
     with pytest.raises(InvalidInput, match="no such file"):
         read_npz(str(tmp_path / "missing.npz"))
+
+
+def test_a_name_twice_in_the_archive_is_refused(tmp_path):
+    path = tmp_path / "twice.npz"
+    with zipfile.ZipFile(path, "w") as z:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # zipfile warns of the duplicate name
+            z.writestr("x_i.npy", _member(X))
+            z.writestr("x_i.npy", _member(X + 1))
+    with pytest.raises(InvalidInput, match="x_i: appears twice in the archive"):
+        read_npz(str(path))

@@ -52,6 +52,8 @@ def read_npz(
             key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
             if skip is not None and skip(key):
                 continue
+            if key in arrays:  # a zip may hold one name twice: which is meant is not for us to guess
+                raise InvalidInput(f"{name}: {key}: appears twice in the archive")
             allowed = (kinds or {}).get(key, REAL_KINDS)
             arrays[key] = _member(archive, info, f"{name}: {key}", allowed, max_bytes)
     return arrays
