@@ -95,9 +95,9 @@ def test_a_forward_flow_alone_splats_mu_j(scene, tmp_path):
     assert np.mean(d < 2e-3) > 0.99 and np.median(d) < 1e-3
     completed = dense_structure(scene.model, scene.image_i, scene.image_j, method="flow", flow=forward, device=DEV)
     assert np.isfinite(completed.mu_j).all() and (completed.conf_j >= 0).all() and (completed.conf_j <= 1).all()
-    # a wrong flow (zero: no motion) is completed too, not a crash of the plane refinement
-    wrong = dense_structure(scene.model, scene.image_i, scene.image_j, method="flow", flow=np.zeros_like(forward),
-                            device=DEV)  # fmt: skip
+    # a wrong flow (zero: no motion; as integers, whole pixels) is completed too, not a crash of the plane refinement
+    wrong = dense_structure(scene.model, scene.image_i, scene.image_j, method="flow",
+                            flow=np.zeros(forward.shape, np.int16), device=DEV)  # fmt: skip
     assert np.isfinite(wrong.mu_i).all() and np.isfinite(wrong.mu_j).all()
 
 

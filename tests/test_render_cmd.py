@@ -156,6 +156,9 @@ def _bad_cases(scene, tmp_path):
     iio.imwrite(big_j, np.pad(pair.view_j.uint8(), ((0, 8), (0, 4), (0, 0))))
     wrong_flow = tmp_path / "flow.npy"
     np.save(wrong_flow, np.zeros((10, 10, 2), np.float32))
+    nan_flow, bool_flow = tmp_path / "nan_flow.npy", tmp_path / "bool_flow.npy"
+    np.save(nan_flow, np.where(np.arange(72 * 96 * 2).reshape(72, 96, 2) == 7, np.nan, 0.0))
+    np.save(bool_flow, np.zeros((72, 96, 2), bool))
     a_file = tmp_path / "a_file"
     a_file.write_text("")
     s = p["scene"]
@@ -170,6 +173,14 @@ def _bad_cases(scene, tmp_path):
             r"--flow: expected a flow of shape \(72, 96, 2\)",
         ),
         (["--images", p["i"], p["j"], "--dense", "flow"], "--dense flow: needs --flow"),
+        (
+            ["--images", p["i"], p["j"], "--dense", "flow", "--flow", str(nan_flow)],
+            r"--flow: expected finite displacements, got nan at index \(0, 3, 1\)",
+        ),
+        (
+            ["--images", p["i"], p["j"], "--dense", "flow", "--flow", str(bool_flow)],
+            "--flow: expected real displacements \\(float or integer\\), got dtype bool",
+        ),
         (["--images", p["i"], p["j"], "--flow", str(wrong_flow)], "--flow: given with --dense sweep"),
         (["--images", p["i"], p["j"], "--views", "0", "1"], "a scene file takes --images"),
         ([str(tmp_path / "no-such-set"), "--views", "000", "004"], "no-such-set: no such file or folder"),

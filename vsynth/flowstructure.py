@@ -36,8 +36,11 @@ def load_flow(flow, name: str, shape) -> np.ndarray:
         raise InvalidInput(
             f"{name}: expected a flow of shape {(*tuple(shape), 2)} (x_j − x_i per pixel), got {a.shape}"
         )
-    if a.dtype.kind != "f" or not np.isfinite(a).all():
-        raise InvalidInput(f"{name}: expected finite float displacements, got dtype {a.dtype}")
+    if a.dtype.kind not in "fiu":  # (whole-pixel flows as integers too)
+        raise InvalidInput(f"{name}: expected real displacements (float or integer), got dtype {a.dtype}")
+    if not np.isfinite(a).all():
+        where = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+        raise InvalidInput(f"{name}: expected finite displacements, got {a[where]} at index {where}")
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
