@@ -3,12 +3,13 @@ vignetting of the lens they share.
 
 Two photographs of one scene rarely share their exposure (auto exposure, white balance,
 light through a window): VGG Corridor's image 004 is about 4 grey levels darker than 000
-where they see the same points (fitted: 0.981 × 000 − 0.97). :class:`vsynth.RenderPlan` takes ``exposure=(gain, offset)`` and
-moves the virtual view's exposure from view i's (t = 0) to view j's (t = 1); this module
-estimates it from a dense match: the colours of matched pixels of view i against view j's
-(bilinear) at their transfer ``x_j ≅ A∞ x + μ e``, a robust line per channel (SciPy's
-``least_squares``, soft-L1 loss with a scale of 2 % of the range), leaving out pixels that
-are clipped (within 2 % of either end of the range) in either view.
+where they see the same points (fitted: 0.981 × 000 − 0.97). :class:`vsynth.RenderPlan` takes
+``exposure=(gain, offset)`` and moves the virtual view's exposure from view i's (t = 0) to
+view j's (t = 1) (:func:`exposure_at`); this module estimates it from a dense match: the
+colours of matched pixels of view i against view j's (bilinear) at their transfer
+``x_j ≅ A∞ x + μ e``, a robust line per channel (SciPy's ``least_squares``, soft-L1 loss with
+a scale of 2 % of the range), leaving out pixels that are clipped (within 2 % of either end
+of the range) in either view.
 
 Vignetting: one camera darkens the corners of both photographs alike, ``V = 1 + k₁ρ² + k₂ρ⁴``
 (:func:`vignetting`; ρ the distance from the image centre in half diagonals), so a point that
@@ -81,6 +82,18 @@ def check_vignetting(k, name: str = "vignetting") -> tuple[float, float]:
     if not (np.isfinite(k1) and np.isfinite(k2)) or _extremes((k1, k2))[0] <= 0:
         raise InvalidInput(f"{name}: expected finite (k1, k2) with 1 + k1·ρ² + k2·ρ⁴ > 0 for ρ ≤ 1, got {k!r}")
     return k1, k2
+
+
+def exposure_at(gain, offset, t: float):
+    """Gain and offset of view i and of view j at t → ((g_i, o_i), (g_j, o_j)), each (C,).
+
+    The exposure of the virtual view moves linearly from view i's (t = 0) to view j's (t = 1),
+    where view j ≈ gain · view i + offset: a colour c_i of view i is shown as
+    (1 + t(gain − 1)) c_i + t·offset, a colour c_j of view j as that of c_i = (c_j − offset)/gain.
+    """
+    a, b = np.asarray(gain, np.float64), np.asarray(offset, np.float64)
+    g_i, o_i = 1 + t * (a - 1), t * b
+    return (g_i, o_i), (g_i / a, o_i - g_i * b / a)
 
 
 @dataclass(frozen=True)
@@ -221,5 +234,6 @@ __all__ = [
     "Exposure",
     "check_vignetting",
     "estimate_exposure",
+    "exposure_at",
     "vignetting",
 ]

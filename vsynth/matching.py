@@ -159,6 +159,7 @@ class SweepMatcher:
         profile : synchronise after each stage and report its time in ``info["times"]``.
         """
         check_image_pair(image_i, image_j, self.shape_i, self.shape_j)
+        check_threads(threads)  # (more than 2: as 2, one per view)
         dev, p = self.device, self.params
         load_kernels(p.radius, dev, [size for _, sizes in self.plan for size in sizes])
         timer = _Timer(profile, dev)
@@ -173,7 +174,6 @@ class SweepMatcher:
                 )
                 pyr.append(coarse)
         timer.lap("prepare")
-        check_threads(threads)  # (more than 2: as 2, one per view)
         threads = (2 if dev.is_cpu else 1) if threads is None else int(threads)
         timers = [timer, _Timer(profile, dev) if threads > 1 else timer]
         coarse_mu = [None, None]

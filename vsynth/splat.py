@@ -49,7 +49,7 @@ from vsynth import kernels
 
 from ._checks import check_matrix, check_times
 from .errors import InvalidInput
-from .exposure import check_vignetting
+from .exposure import check_vignetting, exposure_at
 from .exposure import vignetting as falloff
 from .images import IMAGE_DTYPES, device_of, field_input, image_input, output_array
 from .motion import balanced_logarithm, powers_of_logarithm
@@ -89,18 +89,6 @@ def check_frame_times(model, times, name: str = "t") -> np.ndarray:
     return t
 
 
-def exposure_at(gain, offset, t: float):
-    """Gain and offset of view i and of view j at t → ((g_i, o_i), (g_j, o_j)), each (C,).
-
-    The exposure of the virtual view moves linearly from view i's (t = 0) to view j's (t = 1),
-    where view j ≈ gain · view i + offset: a colour c_i of view i is shown as
-    (1 + t(gain − 1)) c_i + t·offset, a colour c_j of view j as that of c_i = (c_j − offset)/gain.
-    """
-    a, b = np.asarray(gain, np.float64), np.asarray(offset, np.float64)
-    g_i, o_i = 1 + t * (a - 1), t * b
-    return (g_i, o_i), (g_i / a, o_i - g_i * b / a)
-
-
 def lens_of(k, shape):
     """The kernels' :class:`~vsynth.kernels.Vignetting` of (k₁, k₂) (or None) on an image of
     ``shape`` (H, W): :func:`vsynth.exposure.vignetting` (``on`` = 0 for none or zero)."""
@@ -132,7 +120,7 @@ class RenderPlan:
     exposure : (gain, offset), each a number or C numbers, with view j ≈ gain · view i + offset
         in the images' units (e.g. :func:`vsynth.exposure.estimate_exposure`), or None (equal
         exposures): the virtual view's exposure moves from view i's to view j's with t
-        (:func:`exposure_at`), for one view as for two.
+        (:func:`vsynth.exposure.exposure_at`), for one view as for two.
     vignetting : (k1, k2) of the lens both photographs share, ``V = 1 + k1·ρ² + k2·ρ⁴``
         (:func:`vsynth.exposure.vignetting`; e.g. ``Exposure.vignetting``), or None (none):
         the colours are splatted without it (divided by V at their source pixel) and the
@@ -415,4 +403,4 @@ def render_view(
     return frames
 
 
-__all__ = ["RenderPlan", "Z_TOLERANCE", "check_frame_times", "exposure_at", "render_view"]
+__all__ = ["RenderPlan", "Z_TOLERANCE", "check_frame_times", "render_view"]

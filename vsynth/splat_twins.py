@@ -220,7 +220,7 @@ def push_pull(level1, shapes) -> np.ndarray:
 def render(sources, out_shape, tolerance: float, fill: bool, dtype, vignetting=None) -> np.ndarray:
     """The whole frame from splat positions: ``sources`` a list of (u, v, z, q, image (N, C))
     per view, as :func:`transform_pixels` gives them, optionally followed by the view's gain
-    and offset (``vsynth.splat.exposure_at``) and V at its pixels → the image (out_h, out_w,
+    and offset (``vsynth.exposure.exposure_at``) and V at its pixels → the image (out_h, out_w,
     C) of ``dtype`` (what ``RenderPlan`` computes, in float64); vignetting: (out_h·out_w,) V
     of the output pixels, or None."""
     zbuf = np.zeros(out_shape[0] * out_shape[1])
