@@ -32,6 +32,7 @@ puts it there (between the ``images_report`` markers) and writes the strip of fr
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import statistics
 import sys
@@ -129,43 +130,48 @@ def epipolar_offsets(model, image_i, image_j) -> list[tuple[int, int, float, int
     return out
 
 
-def exposure_only(model, image_i, image_j, ds):
-    """The exposure ``fit_exposure`` fits, without the vignetting."""
-    from vsynth.exposure import estimate_exposure
-    from vsynth.render_cmd import blank_border
+@functools.cache
+def at_one(set_dir: str, a: str, b: str, method: str | None = None) -> dict:
+    """View b from view a alone at t = 1, as ``vsynth render`` fits and renders it (its model,
+    or ``method``; dense μ; conf off the blank border; the exposure and vignetting it fits):
+    the frames with both ("lens"), with the exposure alone ("flat") and with neither
+    ("plain"), and the co-visible pixels of view b off its blank border."""
+    from vsynth.datasets import VGGSet
+    from vsynth.render_cmd import blank_border, fit_exposure, fit_set, off_border, set_image
 
-    return estimate_exposure(model, image_i, image_j, ds.mu_i, ds.matched_i & ~blank_border(image_i),
-                             fit_vignetting=False)  # fmt: skip
+    data = VGGSet(set_dir)
+    image_i, image_j = set_image(data, a), set_image(data, b)
+    model, method, note = fit_set(set_dir, a, b, method=method)
+    ds = dense_structure(model, image_i, image_j)
+    exposure = fit_exposure(model, image_i, image_j, ds)
+    flat = fit_exposure(model, image_i, image_j, ds, fit_vignetting=False)
+    options = dict(lens=exposure.options(), flat=dict(exposure=flat.pair()), plain={})
+    frames = {name: RenderPlan(model, image_i, ds.mu_i, conf_i=off_border(ds.conf_i, image_i), shape=image_j.shape,
+                               **o).render(1.0).numpy().copy() for name, o in options.items()}  # fmt: skip
+    content = ~blank_border(image_j)  # 004's last two rows are blank (0): no image to compare with
+    return dict(image_i=image_i, image_j=image_j, model=model, method=method, note=note, ds=ds, exposure=exposure,
+                frames=frames, content=content, cov=covisible(model, ds) & content)  # fmt: skip
 
 
 def real(set_dir: str, write: bool) -> dict:
-    from vsynth.datasets import VGGSet
-    from vsynth.render_cmd import blank_border, fit_exposure, fit_set, set_image
-
-    data = VGGSet(set_dir)
-    image_i, image_j = set_image(data, "000"), set_image(data, "004")
-    content = ~blank_border(image_j)  # 004's last two rows are blank (0): no image to compare with
-    out = dict(identity=psnr8(image_i, image_j), models={}, blank=int((~content).sum()))
+    first = at_one(set_dir, "000", "004")
+    out = dict(models={}, identity=psnr8(first["image_i"], first["image_j"]), blank=int((~first["content"]).sum()))
     for which in (None, "ppm"):
-        model, method, note = fit_set(set_dir, "000", "004", method=which)
-        ds = dense_structure(model, image_i, image_j)
-        conf_i = np.where(blank_border(image_i), 0.0, ds.conf_i).astype(np.float32)  # as vsynth render does
-        conf_j = np.where(blank_border(image_j), 0.0, ds.conf_j).astype(np.float32)
-        exposure = fit_exposure(model, image_i, image_j, ds)  # as vsynth render does
-        options = {}, exposure.options(), dict(exposure=exposure_only(model, image_i, image_j, ds).pair())
-        plain, frame, flat = (RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape, **o)
-                              .render(1.0).numpy().copy() for o in options)  # t = 1 from view i alone  # fmt: skip
-        cov = covisible(model, ds) & content
+        r = at_one(set_dir, "000", "004", which)
+        image_i, image_j, model, ds, exposure, cov, content = (
+            r[k] for k in ("image_i", "image_j", "model", "ds", "exposure", "cov", "content")
+        )
+        frame = r["frames"]["lens"]
         H, W = image_j.shape
         u, v = np.meshgrid(np.arange(W), np.arange(H))
         radius = np.hypot(u - (W - 1) / 2, v - (H - 1) / 2)
         bands = [(lo, hi, psnr8(frame, image_j, cov & (radius >= lo) & (radius < hi)),
                   float(np.mean(cov[(radius >= lo) & (radius < hi)])))
                  for lo, hi in ((0, 100), (100, 200), (200, 300), (300, 400))]  # fmt: skip
-        out["models"][method] = dict(
-            note=note, exposure=exposure.note, **{name: (psnr8(f, image_j), psnr8(f, image_j, content),
-                                                         psnr8(f, image_j, cov)) for name, f in (("plain", plain),
-                                                                                                 ("flat", flat))},
+        out["models"][r["method"]] = dict(
+            note=r["note"], exposure=exposure.note, **{name: (psnr8(f, image_j), psnr8(f, image_j, content),
+                                                              psnr8(f, image_j, cov))
+                                                       for name, f in r["frames"].items() if name != "lens"},
             whole=psnr8(frame, image_j), content=psnr8(frame, image_j, content),
             bound=psnr8(np.where(content, image_j, frame), image_j),  # perfect but for 004's blank rows
             covisible=psnr8(frame, image_j, cov), fraction=float(cov.mean()),
@@ -176,8 +182,10 @@ def real(set_dir: str, write: bool) -> dict:
             import cv2
             import imageio.v3 as iio
 
-            plan = RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, image_j=image_j, mu_j=ds.mu_j, conf_j=conf_j,
-                              **exposure.options())  # fmt: skip
+            from vsynth.render_cmd import off_border
+
+            plan = RenderPlan(model, image_i, ds.mu_i, conf_i=off_border(ds.conf_i, image_i), image_j=image_j,
+                              mu_j=ds.mu_j, conf_j=off_border(ds.conf_j, image_j), **exposure.options())  # fmt: skip
             tiles = [cv2.resize(plan.render(t).numpy(), (256, 256), interpolation=cv2.INTER_AREA)
                      for t in np.linspace(0, 1, 5)]  # fmt: skip
             gap = np.full((256, 4), 255, np.uint8)
@@ -189,34 +197,23 @@ PAIRS = (("000", "002"), ("002", "004"), ("000", "004"), ("004", "006"), ("006",
 
 
 def vignetting_pairs(set_dir: str) -> list[dict]:
-    """Per pair of VGG Corridor (:data:`PAIRS`), ``vsynth render``'s model and dense μ: the
-    fitted V at ρ = 1 and the PSNR at t = 1 from view i alone with the exposure without and
-    with the vignetting (co-visible pixels; without blank rows)."""
-    from vsynth.datasets import VGGSet
-    from vsynth.render_cmd import blank_border, fit_exposure, fit_set, set_image
-
-    data = VGGSet(set_dir)
+    """Per pair of VGG Corridor (:data:`PAIRS`, :func:`at_one`; 000-004 is that of :func:`real`):
+    the fitted V at ρ = 1 and the PSNR at t = 1 from view i alone with the exposure without
+    and with the vignetting (co-visible pixels; without blank rows)."""
     rows = []
     for a, b in PAIRS:
-        image_i, image_j = set_image(data, a), set_image(data, b)
-        model, method, _ = fit_set(set_dir, a, b)
-        ds = dense_structure(model, image_i, image_j)
-        conf_i = np.where(blank_border(image_i), 0.0, ds.conf_i).astype(np.float32)
-        fitted = fit_exposure(model, image_i, image_j, ds)
-        options = dict(exposure=exposure_only(model, image_i, image_j, ds).pair()), fitted.options()
-        frames = [RenderPlan(model, image_i, ds.mu_i, conf_i=conf_i, shape=image_j.shape, **o).render(1.0).numpy().copy()
-                  for o in options]  # fmt: skip
-        cov, content = covisible(model, ds) & ~blank_border(image_j), ~blank_border(image_j)
-        rows.append(dict(pair=f"{a}-{b}", method=method, corner=1 + sum(fitted.vignetting),
-                         covisible=[psnr8(f, image_j, cov) for f in frames],
-                         content=[psnr8(f, image_j, content) for f in frames]))  # fmt: skip
+        r = at_one(set_dir, a, b)
+        frames = [r["frames"][k] for k in ("flat", "lens")]
+        rows.append(dict(pair=f"{a}-{b}", method=r["method"], corner=1 + sum(r["exposure"].vignetting),
+                         covisible=[psnr8(f, r["image_j"], r["cov"]) for f in frames],
+                         content=[psnr8(f, r["image_j"], r["content"]) for f in frames]))  # fmt: skip
     return rows
 
 
 def speed(set_dir: str) -> dict:
     from bench.matching import _median_time
     from bench.peers import copy_same_bytes
-    from bench.render_images import Clock, frame_bytes, scene, synthetic_model
+    from bench.render_images import LENS, Clock, frame_bytes, scene, synthetic_model
     from vsynth.datasets import VGGSet
     from vsynth.matching import SweepMatcher
     from vsynth.render_cmd import fit_set, set_image
@@ -235,7 +232,7 @@ def speed(set_dir: str) -> dict:
     copy_s = statistics.median(clock.time(lambda k: copy(), 15))
     out = dict(frame_s=frame, bytes=nbytes, pixels=plan.pixels, copy_s=copy_s)
     lens = RenderPlan(synthetic_model(1920, 1080), image, mu, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(),
-                      device=device, threads=2, exposure=(0.98, -1.0), vignetting=(-0.1, -0.08))  # fmt: skip
+                      device=device, threads=2, **LENS)  # fmt: skip
     lens.render(0.5)
     both = [plan, lens]  # alternating, so that the load of the machine falls on both alike
     runs = clock.time(lambda k: both[k % 2].render(times[k // 2]), 2 * len(times))

@@ -182,12 +182,19 @@ def _video_writer(path: str, fps: float):
     return iio2.get_writer(path, fps=fps, codec="libx264", macro_block_size=2, ffmpeg_log_level="error")
 
 
-def fit_exposure(model, image_i, image_j, dense):
+def fit_exposure(model, image_i, image_j, dense, *, fit_vignetting: bool = True):
     """The exposure and vignetting ``vsynth render`` applies: :func:`vsynth.exposure.estimate_exposure`
     on the matched pixels of view i off its blank border (:func:`blank_border`)."""
     from .exposure import estimate_exposure
 
-    return estimate_exposure(model, image_i, image_j, dense.mu_i, dense.matched_i & ~blank_border(image_i))
+    return estimate_exposure(model, image_i, image_j, dense.mu_i, dense.matched_i & ~blank_border(image_i),
+                             fit_vignetting=fit_vignetting)  # fmt: skip
+
+
+def off_border(conf, image) -> np.ndarray:
+    """A view's confidence as ``vsynth render`` splats it: float32, 0 on the image's blank
+    border (:func:`blank_border`), whose pixels take no part."""
+    return np.where(blank_border(image), 0.0, conf).astype(np.float32)
 
 
 def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=None, fps: float = 10.0,
@@ -200,8 +207,7 @@ def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=
 
     from .splat import RenderPlan
 
-    conf_i = np.where(blank_border(image_i), 0.0, dense.conf_i).astype(np.float32)
-    conf_j = np.where(blank_border(image_j), 0.0, dense.conf_j).astype(np.float32)
+    conf_i, conf_j = off_border(dense.conf_i, image_i), off_border(dense.conf_j, image_j)
     options = {} if exposure is None else exposure.options()
     plan = RenderPlan(model, image_i, dense.mu_i, conf_i=conf_i, image_j=image_j, mu_j=dense.mu_j, conf_j=conf_j,
                       device=device, **options)  # fmt: skip
@@ -297,6 +303,7 @@ __all__ = [
     "fit_set",
     "frame_names",
     "frame_times",
+    "off_border",
     "read_image",
     "render_frames",
     "run_render",
