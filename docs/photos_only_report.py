@@ -24,7 +24,7 @@ import warp as wp
 from threadpoolctl import threadpool_limits
 
 from vsynth import ViewSynthesis, VSynthError, from_images
-from vsynth.confidence import MAX_ERROR_PX, REPLICATES
+from vsynth.confidence import BREAKDOWN_FACTOR, MAX_ERROR_PX, MU_NEIGHBOUR_RATIO, MU_NEIGHBOURS, REPLICATES
 from vsynth.conventions import homogeneous
 from vsynth.datasets import VGGSet
 from vsynth.frontend import SCREEN_REPLICATES
@@ -313,6 +313,19 @@ def main(data: str) -> None:
            "within 0.5 px of the camera floor when the floor is small), and about what makes a synthesised point "
            "visibly misplaced. The issue's pairs not accepted at the default, fitted again with larger limits (same "
            "seed):", ""] + sensitivity + ["",
+           "Two rules of the prediction (`vsynth.confidence`, added 2026-12-18; measured with this report before "
+           "and after). A point whose μ differs more than "
+           f"{MU_NEIGHBOUR_RATIO:g}× from that of each of its {MU_NEIGHBOURS} nearest points is left out of the "
+           "prediction, as the fence in log μ leaves out points outside the scene's range: a match wrong along its "
+           "epipolar line. On corridor 000-006 one such point (μ = 15.2 at (328, 206), its four neighbours within "
+           "8 px 0.57-0.60, the scene 0.05-1.44) had a predicted error of 31.6 px and set the own model RMSE "
+           "alone (2.40 px; the median point 0.15 px). And a replicate whose x(0.5) lies more than "
+           f"{BREAKDOWN_FACTOR:g} times the median replicate's distance from the fit has broken down and counts "
+           "as a failed one (more than 20 % of them: unstable), not in the spread: there 2 of 24 replicates of "
+           "the plnvp fit on parallel pair (1, 2) lay 2.3 and 11 px out where the others lay 0.05-0.64 px, and "
+           "set its RMS spread to 2.8 px. With both, that fit is kept (0.626 px measured, within 0.857) and "
+           "coverage went from 6 to 7 of the 9 pairs; model house 002-004, before refused only for its "
+           "predicted error, is now refused by its rotation test (its kept candidate changed).", "",
            "## Where the time goes (corridor 000-004, medians)", "", "| stage | s |", "|---|---|"]  # fmt: skip
     md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
     front = sum(v for k, v in stages.items() if "fit" not in k)

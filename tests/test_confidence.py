@@ -119,6 +119,68 @@ def test_structure_inliers_fence_wrong_matches_and_blocks_are_compact(paper, rng
     assert len(np.unique(blocks[obs.plane == -1])) == (obs.plane == -1).sum()
 
 
+def test_a_point_whose_mu_no_neighbour_shares_is_left_out_and_a_depth_edge_is_kept():
+    """Two surfaces side by side (μ 0.1 left, 1.0 right: a depth edge), and one point of the
+    left with μ 1.0 — inside the scene's range, so no fence in log μ catches it, but none of
+    its neighbours is within a factor 3 of it: a match wrong along its epipolar line."""
+    from types import SimpleNamespace
+
+    g = np.stack(np.meshgrid(np.arange(10.0), np.arange(6.0)), -1).reshape(-1, 2) * 10
+    mu = np.where(g[:, 0] < 50, 0.1, 1.0)
+    wrong = 22  # (20, 20): left surface
+    mu[wrong] = 1.0
+    fit = SimpleNamespace(mu=mu, inliers=np.ones(len(mu), bool), x_i=g)
+    ok = structure_inliers(fit)
+    assert not ok[wrong] and ok.sum() == len(ok) - 1  # both sides of the edge kept
+
+
+class _Shifted:
+    """A stand-in model whose x(t) is the fit's shifted by ``d`` px (x only)."""
+
+    def __init__(self, d):
+        self.d = d
+
+    def transfer(self, t, x_i, x_j, dtype=None):
+        return (np.asarray(x_i, np.float64) + [self.d, 0.0])[None]
+
+
+def test_a_replicate_far_out_among_the_replicates_counts_as_failed():
+    """Replicates 0.1-0.3 px from the fit and one 6 px: that one has broken down (more than
+    BREAKDOWN_FACTOR medians out); it goes to the failures, not into the spread."""
+    from vsynth.confidence import BREAKDOWN_FACTOR, _drop_breakdowns, _model_spread
+
+    x = np.zeros((5, 2))
+    fit = _Shifted(0.0)
+    models = [_Shifted(d) for d in (0.1, 0.2, 0.15, 0.3, 0.25, 6.0, 0.2)]
+    used, failures = list(range(7)), []
+    kept, kept_used = _drop_breakdowns(fit, models, used, failures, x, x, 0.5, np.ones(5, bool))
+    assert [m.d for m in kept] == [0.1, 0.2, 0.15, 0.3, 0.25, 0.2] and kept_used == [0, 1, 2, 3, 4, 6]
+    assert len(failures) == 1 and failures[0].startswith("x(0.5) of a replicate 6 px RMS from the fit's")
+    assert np.allclose(
+        _model_spread(fit, kept, x, x, 0.5), np.sqrt(np.mean(np.square([0.1, 0.2, 0.15, 0.3, 0.25, 0.2])))
+    )
+    within = [_Shifted(d) for d in (0.1, 0.2, BREAKDOWN_FACTOR * 0.2 - 1e-9)]  # at the limit: kept
+    assert len(_drop_breakdowns(fit, within, [0, 1, 2], [], x, x, 0.5, np.ones(5, bool))[0]) == 3
+
+
+def test_assess_counts_a_broken_down_replicate_with_the_failures(paper, monkeypatch):
+    from vsynth import pipeline
+
+    obs = paper.observe(0.5, np.random.default_rng(0))
+    fit, cues = _fit(obs, "pln", [[0, 1], [2, 3]])
+    real, calls = pipeline.ViewSynthesis.fit, []
+
+    def fit_or_break(*args, **kwargs):
+        calls.append(1)
+        return _Shifted(50.0) if len(calls) == 2 else real(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline.ViewSynthesis, "fit", fit_or_break)
+    a = assess(fit, obs.x_i, obs.x_j, replicates=6, max_error=5.0, **cues)
+    assert a.failed == 1 and len(a.models) == 5, a.failures
+    assert a.failures[0].startswith("x(0.5) of a replicate ") and "more than 8 times the median" in a.failures[0]
+    assert a.accepted and a.model_rmse < 1.0
+
+
 def test_implied_shift_is_small_for_a_right_fit(paper):
     obs = paper.observe(0.5, np.random.default_rng(2))
     fit, _ = _fit(obs, "pln", [[0, 1], [2, 3]])

@@ -12,7 +12,9 @@ geometry, and its predicted error, from the data alone.
    fit's own is the **model error** of each point; the **noise term** is the spread of x(t)
    under the fitted model when the correspondences themselves are perturbed by the noise
    measured from their epipolar residuals (σ̂ = 1.4826 · median Sampson distance). The
-   predicted RMSE is their quadrature sum, per point and over the inliers of F.
+   predicted RMSE is their quadrature sum, per point and over the inliers of F whose μ is
+   positive and no outlier (:func:`structure_inliers`). A replicate whose x(t) lies far out
+   among the replicates' (:data:`BREAKDOWN_FACTOR`) has broken down and counts as failed.
 2. **tests** (:mod:`vsynth.conditions`) residuals that vanish for the true geometry, each against its own bootstrap
    covariance C (Hotelling's ``T² = rᵀ C⁻¹ r``, refused above its p = 10⁻³ quantile,
    :func:`t2_limit`, when satisfying it would move x(t) by more than
@@ -30,8 +32,8 @@ geometry, and its predicted error, from the data alone.
    A replicate whose residual cannot be computed is left out of that test alone; a test
    with fewer than :data:`~vsynth.conditions.MIN_TEST_SAMPLES` replicates, or none for the
    fit itself, is not made (``Assessment.notes`` says why). A fit also fails when more than
-   :data:`MAX_FAILED_FRACTION` of its replicates cannot be fitted at all (the cues hold only
-   by luck).
+   :data:`MAX_FAILED_FRACTION` of its replicates cannot be fitted at all or break down (the
+   cues hold only by luck).
 3. **refuses** (``accepted = False`` with a one-line ``reason``) a fit that fails a test or
    whose predicted model error exceeds ``max_error`` or cannot be predicted (no inlier with a
    valid μ: a NaN RMSE is refused, never accepted); :meth:`Assessment.raise_if_refused`
@@ -99,7 +101,7 @@ class Assessment:
         self.accepted, self.reason = True, ""
         if self.failed > MAX_FAILED_FRACTION * self.replicates:
             self.accepted = False
-            self.reason = (f"unstable: {self.failed} of {self.replicates} resampled data sets give no fit "
+            self.reason = (f"unstable: {self.failed} of {self.replicates} resampled data sets give no fit or one far out "
                            f"({self.failures[0] if self.failures else ''})")  # fmt: skip
         elif failed:
             worst = max(failed, key=lambda k: k.chi2)
@@ -217,6 +219,35 @@ def _model_spread(fit, models, x_i, x_j, t) -> np.ndarray:
     return np.sqrt(d2)
 
 
+#: A replicate whose x(t) lies more than this many times the median replicate's distance
+#: from the fit's (RMS over the structure inliers) has broken down, as a failed fit has: a
+#: resample that loses the cue the estimate hinges on (corridor 000-006, plnvp on planes 1
+#: and 2: 22 of 24 replicates 0.05-0.64 px from the fit, then 2.3 and 11 px). It is counted
+#: with the failures, not in the spread: one such replicate would set the RMS spread alone.
+#: Of 24 replicates of a Gaussian spread along a single direction (the heaviest-tailed case;
+#: 10⁵ simulated bootstraps), the farthest lies more than 8 medians out in 0.25 % of the
+#: bootstraps (more than 5 in 7 %); along two directions, more than 6 in none.
+BREAKDOWN_FACTOR = 8.0
+
+
+def _drop_breakdowns(fit, models, used, failures, x_i, x_j, t, valid):
+    """The replicates (models, used) that have not broken down; the others go to ``failures``."""
+    if len(models) < 3 or not valid.any():
+        return models, used
+    ref = _transfer(fit, x_i, x_j, t)[valid]
+    with np.errstate(all="ignore"):
+        dist = np.array(
+            [np.sqrt(np.mean(np.sum((_transfer(m, x_i, x_j, t)[valid] - ref) ** 2, axis=1))) for m in models]
+        )
+    dist = np.where(np.isfinite(dist), dist, np.inf)
+    limit = BREAKDOWN_FACTOR * float(np.median(dist))
+    keep = dist <= limit
+    for d in dist[~keep]:
+        failures.append(f"x({t:g}) of a replicate {d:.3g} px RMS from the fit's, more than {BREAKDOWN_FACTOR:g} times "
+                        f"the median replicate's {limit / BREAKDOWN_FACTOR:.3g} px")  # fmt: skip
+    return [m for m, k in zip(models, keep) if k], [u for u, k in zip(used, keep) if k]
+
+
 def _noise_spread(fit, x_i, x_j, sigma, t, rng, draws: int = 8) -> np.ndarray:
     ref = _transfer(fit, x_i, x_j, t)
     d2 = np.mean(
@@ -233,10 +264,17 @@ def _noise_spread(fit, x_i, x_j, sigma, t, rng, draws: int = 8) -> np.ndarray:
 #: out of the overall prediction (a match wrong along its epipolar line: μ = 49 where the
 #: scene spans 0.43-1.86 on corridor 002-006), as are points with μ <= 0 (behind a camera).
 MU_FENCE_IQR = 3.0
+#: So are points whose μ differs by more than the factor MU_NEIGHBOUR_RATIO from that of
+#: each of their MU_NEIGHBOURS nearest such points in image i: a match wrong along its
+#: epipolar line inside the scene's range (corridor 000-006: μ = 15.2 at (328, 206), its four
+#: neighbours within 8 px 0.57-0.60, the scene 0.05-1.44), where a true depth edge leaves
+#: a point at least one neighbour on its own surface.
+MU_NEIGHBOURS, MU_NEIGHBOUR_RATIO = 4, 3.0
 
 
 def structure_inliers(fit) -> np.ndarray:
-    """(N,) bool: inliers of F whose μ is positive and not an outlier in log μ."""
+    """(N,) bool: inliers of F whose μ is positive and not an outlier in log μ, over the
+    scene or against its neighbours."""
     mu = np.asarray(fit.mu, dtype=np.float64)
     ok = fit.inliers & (mu > 0) & np.isfinite(mu)
     if ok.sum() >= 4:
@@ -244,6 +282,15 @@ def structure_inliers(fit) -> np.ndarray:
         fence = MU_FENCE_IQR * (q3 - q1)
         with np.errstate(divide="ignore", invalid="ignore"):
             ok &= (np.log(mu) >= q1 - fence) & (np.log(mu) <= q3 + fence)
+    idx = np.flatnonzero(ok)
+    if len(idx) > MU_NEIGHBOURS:
+        from scipy.spatial import cKDTree
+
+        x = np.asarray(fit.x_i, dtype=np.float64)[idx]
+        _, near = cKDTree(x).query(x, k=MU_NEIGHBOURS + 1)  # the first is the point itself
+        log_mu = np.log(mu[idx])
+        jump = np.abs(log_mu[near[:, 1:]] - log_mu[:, None]).min(axis=1)
+        ok[idx[jump > np.log(MU_NEIGHBOUR_RATIO)]] = False
     return ok
 
 
@@ -315,6 +362,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         if progress is not None:
             progress(b + 1)
     inl = structure_inliers(fit)
+    models, used = _drop_breakdowns(fit, models, used, failures, x_i, x_j, t, inl)
     model = _model_spread(fit, models, x_i, x_j, t)
     noise = _noise_spread(fit, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
     total = np.sqrt(model**2 + noise**2)
