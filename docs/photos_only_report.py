@@ -325,7 +325,9 @@ def main(data: str) -> None:
            "the plnvp fit on parallel pair (1, 2) lay 2.3 and 11 px out where the others lay 0.05-0.64 px, and "
            "set its RMS spread to 2.8 px. With both, that fit is kept (0.626 px measured, within 0.857) and "
            "coverage went from 6 to 7 of the 9 pairs; model house 002-004, before refused only for its "
-           "predicted error, is now refused by its rotation test (its kept candidate changed).", "",
+           "predicted error, is now refused by its rotation test (its kept candidate changed): a fit biased by "
+           "its cues that the bootstrap does not see (predicted 0.27 px, measured 2.65 px), which is why the "
+           "correlation of predicted and measured errors fell (Pearson 0.67 before, over the rows of then).", "",
            "## Where the time goes (corridor 000-004, medians)", "", "| stage | s |", "|---|---|"]  # fmt: skip
     md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
     front = sum(v for k, v in stages.items() if "fit" not in k)
