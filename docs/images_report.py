@@ -18,9 +18,10 @@ puts it there (between the ``images_report`` markers) and writes the strip of fr
   over the whole image and over the co-visible pixels: the pixels p of 004 whose position in
   000 by 004's own completed μ_j (``x_i ≅ A∞⁻¹ x_j + μ_j e'``) lies inside image 000 and
   that pass the left–right check on the completed fields (000's μ at the nearest pixel of
-  that position maps it back to within 1 px of p), outside 004's blank rows (its last two
-  rows are 0: no image; "whole image" is given with and without them; blank border rows take
-  no part in the frames, as in ``vsynth render``). Lens distortion: the distance of OpenCV
+  that position maps it back to within 1 px of p), off 004's blank border (its last two
+  rows are 0, its first and last columns broken: no image, ``vsynth.render_cmd.blank_border``;
+  "whole image" is given with and without it; the blank border takes no part in the frames,
+  as in ``vsynth render``). Lens distortion: the distance of OpenCV
   DIS matches (forward–backward consistent within 1 px) from the epipolar lines of the
   model's F, and the PSNR of the co-visible pixels, by radius from the image centre.
 * Vignetting over six pairs of the set: the fitted fall-off and what it gives at t = 1.
@@ -148,7 +149,7 @@ def at_one(set_dir: str, a: str, b: str, method: str | None = None) -> dict:
     options = dict(lens=exposure.options(), flat=dict(exposure=flat.pair()), plain={})
     frames = {name: RenderPlan(model, image_i, ds.mu_i, conf_i=off_border(ds.conf_i, image_i), shape=image_j.shape,
                                **o).render(1.0).numpy().copy() for name, o in options.items()}  # fmt: skip
-    content = ~blank_border(image_j)  # 004's last two rows are blank (0): no image to compare with
+    content = ~blank_border(image_j)  # 004's last two rows are 0, its first and last columns broken: no image
     return dict(image_i=image_i, image_j=image_j, model=model, method=method, note=note, ds=ds, exposure=exposure,
                 frames=frames, content=content, cov=covisible(model, ds) & content)  # fmt: skip
 
@@ -173,7 +174,7 @@ def real(set_dir: str, write: bool) -> dict:
                                                               psnr8(f, image_j, cov))
                                                        for name, f in r["frames"].items() if name != "lens"},
             whole=psnr8(frame, image_j), content=psnr8(frame, image_j, content),
-            bound=psnr8(np.where(content, image_j, frame), image_j),  # perfect but for 004's blank rows
+            bound=psnr8(np.where(content, image_j, frame), image_j),  # perfect but for 004's blank border
             covisible=psnr8(frame, image_j, cov), fraction=float(cov.mean()),
             matched=psnr8(frame, image_j, ds.matched_j), matched_fraction=float(np.mean(ds.matched_j)), bands=bands,
             offsets=epipolar_offsets(model, image_i, image_j),
@@ -199,7 +200,7 @@ PAIRS = (("000", "002"), ("002", "004"), ("000", "004"), ("004", "006"), ("006",
 def vignetting_pairs(set_dir: str) -> list[dict]:
     """Per pair of VGG Corridor (:data:`PAIRS`, :func:`at_one`; 000-004 is that of :func:`real`):
     the fitted V at ρ = 1 and the PSNR at t = 1 from view i alone with the exposure without
-    and with the vignetting (co-visible pixels; without blank rows)."""
+    and with the vignetting (co-visible pixels; off the blank border)."""
     rows = []
     for a, b in PAIRS:
         r = at_one(set_dir, a, b)
@@ -297,8 +298,8 @@ def report(set_dir: str, write: bool) -> str:
     lines += [
         "**VGG Corridor 000 → 004 (512 × 512 grey), t = 1 from image 000 alone against the real 004**",
         "",
-        "| model | whole image | without 004's blank rows | co-visible (fraction) | matched in 004 (fraction) | target "
-        "(without blank rows / co-visible) |",
+        "| model | whole image | off 004's blank border | co-visible (fraction) | matched in 004 (fraction) | target "
+        "(off the blank border / co-visible) |",
         "|---|---|---|---|---|---|",
     ]
     for method, m in rl["models"].items():
@@ -308,9 +309,10 @@ def report(set_dir: str, write: bool) -> str:
         for key, label in (("flat", "exposure without vignetting"), ("plain", "exposures left equal, no vignetting")):
             lines.append(f"| {method}, {label} | {m[key][0]:.2f} | {m[key][1]:.2f} | {m[key][2]:.2f} | | |")
     first = next(iter(rl["models"].values()))
-    lines += ["", f"Identity (image 000 as 004): {rl['identity']:.2f} dB. 004's blank rows: {rl['blank']} pixels "
-              f"(its last two rows are 0): a frame exact on every other pixel of 004 would score "
-              f"{first['bound']:.2f} dB over the whole image, so the whole-image target is read without them. "
+    lines += ["", f"Identity (image 000 as 004): {rl['identity']:.2f} dB. 004's blank border: {rl['blank']} pixels "
+              f"(its last two rows are 0, its first and last columns broken, `vsynth.render_cmd.blank_border`): a "
+              f"frame exact on every other pixel of 004 would score {first['bound']:.2f} dB over the whole image, so "
+              "the whole-image target is read off it. "
               f"`vsynth render`'s {first['note']}; its {first['exposure']} "
               "(`vsynth.exposure`; the rows without either: `--no-exposure`).", ""]  # fmt: skip
     lines += ["Lens distortion, by radius from the image centre (px):", "",
@@ -322,7 +324,7 @@ def report(set_dir: str, write: bool) -> str:
                      + " | ".join(f"{p:.2f} ({f:.0%})" for _, _, p, f in m["bands"]) + " |")  # fmt: skip
     lines += ["", "Vignetting over pairs of VGG Corridor (t = 1 from view i alone against view j, "
               "`vsynth render`'s model and dense μ; the exposure without → with the vignetting):", "",
-              "| pair | model | fitted V at ρ = 1 | co-visible (dB) | without blank rows (dB) |",
+              "| pair | model | fitted V at ρ = 1 | co-visible (dB) | off the blank border (dB) |",
               "|---|---|---|---|---|"]  # fmt: skip
     for r in vignetting_pairs(set_dir):
         lines.append(f"| {r['pair']} | {r['method']} | {r['corner']:.3f} | {r['covisible'][0]:.2f} → "

@@ -143,6 +143,23 @@ def test_blank_border_rows_and_columns():
     assert blank_border(np.zeros((3, 4), np.uint8)).all() and not blank_border(np.ones((3, 4))).any()
 
 
+def test_blank_border_takes_broken_lines_too_but_not_image(rng):
+    """A border line unlike its neighbours carries no image (VGG Corridor: its first column is
+    noise beside the image, its last at half brightness); image lines, noise alike, stay."""
+    ramp = np.add.outer(np.arange(40.0), np.arange(50.0)) * 2 + rng.normal(0, 1, (40, 50))
+    a = np.clip(ramp, 0, 255).astype(np.uint8)
+    assert not blank_border(a).any() and not blank_border(rng.integers(0, 256, (40, 50), dtype=np.uint8)).any()
+    a[:, 0] = rng.integers(0, 256, 40)  # a broken first column
+    a[:, -1] //= 2  # a last one at half the brightness
+    a[-2:] = 0  # and two blank rows, then a broken row above them
+    a[-3] = 255 - a[-4]
+    expected = np.zeros(a.shape, bool)
+    expected[:, 0] = expected[:, -1] = expected[-3:] = True
+    np.testing.assert_array_equal(blank_border(a), expected)
+    b = np.repeat(a[..., None], 3, axis=2)  # colour: the same lines
+    np.testing.assert_array_equal(blank_border(b), expected)
+
+
 def _bad_cases(scene, tmp_path):
     pair, p = scene
     text = tmp_path / "not_an_image.png"
@@ -223,6 +240,6 @@ def test_a_vgg_set_with_its_model_and_exposure_on_one_line_each(tmp_path, capsys
     frames = [iio.imread(out / n) for n in sorted(os.listdir(out))]
     assert len(frames) == 2 and all(f.shape == (512, 512) and f.dtype == np.uint8 for f in frames)
     image_000 = iio.imread(os.path.join(DATA, "images", "bt.000.pgm"))
-    image = ~blank_border(image_000)  # its last two rows are blank: they take no part, push–pull fills them
-    assert image.sum() == 510 * 512
+    image = ~blank_border(image_000)  # its last two rows are blank, its first and last columns broken:
+    assert image.sum() == 510 * 510  # they take no part, push–pull fills them
     np.testing.assert_array_equal(frames[1][image], image_000[image])  # the order given: t = 1, then t = 0

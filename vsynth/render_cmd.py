@@ -12,7 +12,7 @@
    ``--flow FILE.npy`` of x_j − x_i for ``flow``), completed.
 3. One :class:`vsynth.RenderPlan` over both views; one frame per t, in the order given:
    ``OUT_DIR/frame_0000.png`` …, image i's size and channels, 8-bit (blank border rows and
-   columns, entirely 0, take no part: :func:`blank_border`); the exposure moves from view
+   columns, entirely 0 or broken, take no part: :func:`blank_border`); the exposure moves from view
    i's to view j's with t and the lens's vignetting is taken off the views and given to the
    virtual one (:func:`vsynth.exposure.estimate_exposure` on the matched pixels, said on
    stderr; ``--no-exposure``: neither); ``--video`` adds an
@@ -155,21 +155,40 @@ def fit_scene(scene_path: str, shape_i, shape_j, *, method=None, refine=None, se
     return ViewSynthesis.fit(x_i, x_j, method=method, **options, **scene)
 
 
+#: A border line (row or column) that is not entirely 0 still carries no image when its mean
+#: absolute difference from the next line inward exceeds DEAD_LINE_FACTOR times that line's
+#: own difference from the one after it, plus DEAD_LINE_FLOOR of the image's value range: a
+#: digitiser's broken line (VGG Corridor: column 0 correlates −0.16 with column 1, where
+#: neighbouring columns correlate 0.995; the last column is at half the brightness of the one
+#: before). At most MAX_DEAD_LINES such lines from each edge, after the lines of zeros.
+DEAD_LINE_FACTOR, DEAD_LINE_FLOOR, MAX_DEAD_LINES = 4.0, 0.01, 4
+
+
 def blank_border(image) -> np.ndarray:
-    """The rows and columns at the edges of an image that are entirely 0 (a frame grabber's
-    blank lines: VGG Corridor's last two rows) → (H, W) bool. Their pixels carry no image and
-    take no part in a frame (else they splat a dark seam across the in-between views)."""
+    """The rows and columns at the edges of an image that carry no image → (H, W) bool:
+    entirely 0 (a frame grabber's blank lines: VGG Corridor's last two rows), then, inward,
+    up to :data:`MAX_DEAD_LINES` lines unlike their neighbours (:data:`DEAD_LINE_FACTOR`:
+    its first and last columns). Their pixels take no part in a frame (else they splat a
+    seam across the in-between views) nor in the scores of docs/images_report.py."""
     a = np.asarray(image)
+    grey = a.astype(np.float64) if a.ndim == 2 else a.astype(np.float64).mean(axis=2)
     zero = (a == 0) if a.ndim == 2 else np.all(a == 0, axis=2)
+    floor = DEAD_LINE_FLOOR * float(grey.max() - grey.min())
     out = np.zeros(zero.shape, bool)
     for axis in (0, 1):
         lines = np.all(zero, axis=1 - axis)  # per row (axis 0) or column (axis 1)
         n = len(lines)
-        first = int(np.argmin(lines)) if not lines.all() else n
-        last = int(np.argmin(lines[::-1])) if not lines.all() else n
-        sl = [slice(None), slice(None)]
-        for part in (slice(0, first), slice(n - last, n)):
-            sl[axis] = part
+        for edge in (1, -1):  # from the first line inward, then from the last
+            order = np.arange(n) if edge == 1 else np.arange(n)[::-1]
+            k = int(np.argmin(lines[order])) if not lines.all() else n  # the lines of zeros
+            dead = 0
+            while k + 2 < n and dead < MAX_DEAD_LINES:
+                l0, l1, l2 = (np.take(grey, order[k + d], axis=axis) for d in range(3))
+                if not np.mean(np.abs(l0 - l1)) > DEAD_LINE_FACTOR * np.mean(np.abs(l1 - l2)) + floor:
+                    break
+                k, dead = k + 1, dead + 1
+            sl = [slice(None), slice(None)]
+            sl[axis] = order[:k]
             out[tuple(sl)] = True
     return out
 
