@@ -14,7 +14,10 @@ row-major, pixel n = r·W + c, channels interleaved (n·C + k). One frame is
    the view's exposure gain and offset at t, × bilinear weight × view weight × confidence
    into each of the 4 target pixels around the source, for the contributions within the
    relative tolerance ``tolerance`` of that pixel's nearest inverse depth (the soft
-   z-buffer).
+   z-buffer). A clipped channel (255 in a uint8 image) splats at least what becomes the
+   output's 255 at its target: the light it saw was at least that bright, so a darker
+   exposure or the vignetting does not make it grey (VGG Corridor's white ceiling, clipped in
+   both views).
 4. ``normalise``: per 2×2 block of output pixels, the normalised colour of each reached
    pixel × V at that pixel (:class:`Vignetting`), written in the output's dtype (0
    elsewhere), the block's mean (without V) into level 1 of a pyramid and a bit per pixel
@@ -218,6 +221,9 @@ def colour_kernels(channels: int):
         view: int,
         inv_v: wp.array(dtype=wp.float32),  # (N,) 1 / V of the lens at each source pixel, if scaled
         scaled: int,  # 0: no vignetting (inv_v is not read)
+        clip: float,  # a colour channel at or above it is clipped (255 for uint8; float: none reaches it)
+        ceiling: float,  # the output's top: a clipped channel splats at least ceiling / V there
+        lens: Vignetting,  # of the output
         out_w: int,
         out_h: int,
         tolerance: float,  # relative: a contribution counts if z·(1 + tolerance) >= nearest
@@ -243,7 +249,17 @@ def colour_kernels(channels: int):
         if scaled != 0:  # 1 / V at the source pixel, on the colour channels (a fourth is alpha)
             s = inv_v[n]
         for k in range(C):
-            col[k] = qn * (gain[k] * wp.where(k < COLOUR, s, 1.0) * wp.float32(image[C * n + k]) + offset[k])
+            raw = wp.float32(image[C * n + k])
+            value = gain[k] * wp.where(k < COLOUR, s, 1.0) * raw + offset[k]
+            if k < COLOUR and raw >= clip:  # clipped: its radiance is at least what it shows, and it
+                g = wp.float32(1.0)  # stays clipped where the exposure or the vignetting darkens it:
+                if lens.on != 0:  # at least the ceiling at each of its 4 pixels (the least V of them)
+                    fx = float(x0)
+                    fy = float(y0)
+                    g = wp.min(wp.min(vignetting_at(lens, fx, fy), vignetting_at(lens, fx + 1.0, fy)),
+                               wp.min(vignetting_at(lens, fx, fy + 1.0), vignetting_at(lens, fx + 1.0, fy + 1.0)))  # fmt: skip
+                value = wp.max(value, ceiling / g)
+            col[k] = qn * value
         col[C] = qn
         near = z[n] * (1.0 + tolerance)
         bx = 1.0 - ax

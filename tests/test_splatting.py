@@ -129,20 +129,33 @@ def test_colour_and_normalise_match_twins(rng, channels, dtype, lens_k):
     rows, cols = np.divmod(np.arange(out[0] * out[1]), out[1])
     v_out = None if lens_k is None else vignetting(lens_k, out, cols, rows)
     image = (rng.integers(0, 256, (n, channels)) if dtype == np.uint8 else rng.random((n, channels))).astype(dtype)
+    if dtype == np.uint8:
+        image[rng.random((n, channels)) < 0.1] = 255  # clipped channels: at least the output's 255 where they land
     zbuf = twins.splat_depth(u, v, z, out).astype(np.float32)
     k = kernels.colour_kernels(channels)
     acc = wp.zeros(out[0] * out[1], dtype=k.vec)
     inputs = [wp.array(a) for a in (u, v, z, q)] + [wp.array(image.ravel())]
     gain, offset = rng.uniform(0.5, 1.5, channels), rng.uniform(-0.1, 0.1, channels) * (255 if dtype == np.uint8 else 1)
+    gain[0] = 0.7  # a darker view: its clipped channels stay clipped
     exposure = np.zeros((4, channels + 1), np.float32)
     exposure[0, :channels], exposure[2, :channels], exposure[3, :channels] = 1.0, gain, offset  # view 1 scaled
     gains = wp.array(exposure, dtype=k.vec)
     lens_out = lens_of(lens_k, out)
     inv_v = wp.array(np.ones(1, np.float32) if lens_k is None else (1 / v_src).astype(np.float32))
-    _launch(k.splat_colour, n, [*inputs, gains, 1, inv_v, int(lens_k is not None), out[1], out[0], 0.05, wp.array(zbuf),
-                                acc])  # fmt: skip
+    clip = (255.0, 255.0) if dtype == np.uint8 else (3e38, 3e38)
+    _launch(k.splat_colour, n, [*inputs, gains, 1, inv_v, int(lens_k is not None), *clip, lens_out, out[1], out[0], 0.05,
+                                wp.array(zbuf), acc])  # fmt: skip
+    floor = None
+    if dtype == np.uint8:
+        x0, y0 = np.floor(u.astype(np.float64)), np.floor(v.astype(np.float64))
+        corners = [vignetting(lens_k, out, x0 + dx, y0 + dy) for dx in (0, 1) for dy in (0, 1)] if lens_k else [1.0]
+        floor = 255.0 / np.min(corners, axis=0)
     want = twins.splat_colour(u, v, z, q, image, out, 0.05, zbuf, exposure[2, :channels], exposure[3, :channels],
-                              v_src)  # fmt: skip
+                              v_src, floor)  # fmt: skip
+    if dtype == np.uint8:  # the clipping did something
+        plain = twins.splat_colour(u, v, z, q, image, out, 0.05, zbuf, exposure[2, :channels], exposure[3, :channels],
+                                   v_src)  # fmt: skip
+        assert not np.allclose(plain, want)
     np.testing.assert_allclose(acc.numpy(), want, rtol=1e-5, atol=1e-4)  # float32 sums of <= ~40 terms
     # normalise, over both lanes (the second lane: the same accumulator again)
     shapes = twins.pyramid_shapes(out)
@@ -250,6 +263,32 @@ def test_exposure_moves_from_view_i_to_view_j(rng):
 
 
 # ------------------------------------------------------------------ exact renders
+
+
+def test_clipped_pixels_stay_clipped_under_a_darker_exposure_and_vignetting(rng):
+    """A uint8 view whose top rows are clipped (255), shown at t = 1 at a darker exposure and
+    with vignetting: the clipped pixels stay 255, the others darken; the plan against the
+    twin pipeline with the output's V at the splat positions. A float view has no clipping."""
+    h, w, k = 29, 35, (-0.3, 0.05)
+    image = rng.integers(100, 200, (h, w, 3)).astype(np.uint8)
+    image[:6] = 255
+    mu = rng.uniform(0.5, 1.5, (h, w)).astype(np.float32)
+    M = translation(1.0, 0.0)
+    plan = RenderPlan(M, image, mu, device="cpu", exposure=(0.8, -3.0), vignetting=k)
+    got = plan.render(1.0).numpy()
+    assert (got[:5, 2:] == 255).all() and (got[8:] < 200).all()
+    at = lambda shape, x, y: vignetting(k, shape, x, y)  # noqa: E731
+    rows, cols = np.divmod(np.arange(h * w), w)
+    (g, o), _ = exposure_at(0.8, -3.0, 1.0)
+    v = plan._views[0]
+    sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3), g, o, at((h, w), cols, rows)]]
+    want = twins.render(sources, (h, w), plan.z_tolerance, True, np.uint8, at((h, w), cols, rows),
+                        lambda x, y: at((h, w), x, y))  # fmt: skip
+    np.testing.assert_allclose(got.astype(float), want, atol=1)  # float32 against float64: a level at most
+    flat = RenderPlan(
+        M, (image / 255.0).astype(np.float32), mu, device="cpu", exposure=(0.8, -3.0 / 255), vignetting=k
+    ).render(1.0)
+    assert (flat.numpy()[:5, 2:] < 0.95).all()  # float: the same light, darkened
 
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.float32])

@@ -22,8 +22,8 @@ the image. Fitted on the Corridor pairs 000-002, 002-004, 000-004, 004-006, 006-
 V = 0.78-0.86 at ρ = 1, the co-visible PSNR at t = 1 from one view +0.2 to +0.9 dB.
 
 On VGG Corridor 000–004 (pln), t = 1 from image 000 alone against the real 004
-(``python docs/images_report.py``): 23.59 → 24.08 dB over the whole image with the exposure,
-24.41 dB with the vignetting too; 27.81 → 28.76 → 29.30 dB over the co-visible pixels (see
+(``python docs/images_report.py``): 23.59 → 24.14 dB over the whole image with the exposure,
+24.57 dB with the vignetting too; 27.81 → 28.86 → 29.53 dB over the co-visible pixels (see
 ``docs/images.md``).
 """
 

@@ -125,7 +125,8 @@ class RenderPlan:
         (:func:`vsynth.exposure.vignetting`; e.g. ``Exposure.vignetting``), or None (none):
         the colours are splatted without it (divided by V at their source pixel) and the
         virtual view has it again (× V at its pixel); exposure then relates the images
-        without vignetting.
+        without vignetting. A clipped channel of a uint8 view (255) stays clipped where the
+        exposure or the vignetting would darken it (the light it saw was at least that).
 
     The output, ``output``: (out_h, out_w) or (out_h, out_w, C) of image_i's dtype.
     """
@@ -238,6 +239,7 @@ class RenderPlan:
         self._slot = 0
         self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
         self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(self.lanes)]
+        self._lens_out = lens_of(self.vignetting, self.shape)
         # the sources of each lane: view i | view j, or the halves of view i, or all
         parts = [(k, 0, v["n"]) for k, v in enumerate(self._views)]
         if self.lanes == 1:
@@ -255,7 +257,6 @@ class RenderPlan:
         out_shape = (*self.shape, self.channels) if self._channel_axis else self.shape
         self.output = wp.zeros(out_shape, dtype=IMAGE_DTYPES[self.dtype], device=dev)
         self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
-        self._lens_out = lens_of(self.vignetting, self.shape)
         self._range = (0.5, 0.0, 255.0) if self.dtype == np.uint8 else (0.0, -3.0e38, 3.0e38)
 
     def _split(self, n):
@@ -268,7 +269,9 @@ class RenderPlan:
         u, v_, z, q = (x[a:b] for x in v["uvzq"])
         width = float(v["width"])
         scaled = self.vignetting is not None
-        colour_args = [v["inv_v"][a:b] if scaled else v["inv_v"], int(scaled), w, h, self.z_tolerance, self._zbuf[0]]
+        clip = (255.0, 255.0) if self.dtype == np.uint8 else (3.0e38, 3.0e38)  # (clipped at, the output's top)
+        colour_args = [v["inv_v"][a:b] if scaled else v["inv_v"], int(scaled), *clip, self._lens_out, w, h,
+                       self.z_tolerance, self._zbuf[0]]  # fmt: skip
         transform = [v["mu"][a:b], v["conf"][a:b], self._mats, self._weights, view, float(a), width, 1.0 / width]
         return dict(
             count=b - a,

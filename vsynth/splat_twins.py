@@ -78,19 +78,28 @@ def _colour_channels(channels: int) -> np.ndarray:
 
 
 def splat_colour(u, v, z, q, image, out_shape, tolerance: float, zbuf, gain=1.0, offset=0.0,
-                 vignetting=None) -> np.ndarray:  # fmt: skip
+                 vignetting=None, clipped_floor=None) -> np.ndarray:  # fmt: skip
     """Bilinear, weighted colour of the contributions within the soft z-buffer's tolerance
     → (P, C + 1): Σ w·q·colour and Σ w·q, w the bilinear weight, q the source's weight.
 
     image : (N, C) source colours; zbuf : (P,) the merged z-buffer; gain, offset : scalars or
     (C,), the colour splatted is gain·colour/V + offset (the view's exposure at t);
-    vignetting : (N,) V at each source pixel (its colour channels), or None (1).
+    vignetting : (N,) V at each source pixel (its colour channels), or None (1);
+    clipped_floor : (N,) or a number: for a uint8 image, the least colour a clipped channel
+    (255) splats — the output's 255 / the least V of the output at its 4 pixels — or None
+    (no clipping).
     """
     z = np.asarray(z, np.float64)
-    image = np.asarray(image, np.float64).reshape(len(z), -1)
+    raw = np.asarray(image, np.float64).reshape(len(z), -1)
+    image = raw
     if vignetting is not None:
         image = np.where(_colour_channels(image.shape[1]), image / np.asarray(vignetting, np.float64)[:, None], image)
     image = image * np.asarray(gain, np.float64) + offset
+    if clipped_floor is not None:
+        clipped = (raw >= 255.0) & _colour_channels(raw.shape[1])
+        image = np.where(
+            clipped, np.maximum(image, np.broadcast_to(np.asarray(clipped_floor, np.float64), len(z))[:, None]), image
+        )
     col = np.column_stack([image, np.ones(len(z))]) * np.asarray(q, np.float64)[:, None]
     acc = np.zeros((out_shape[0] * out_shape[1], col.shape[1]))
     for i, inside, ex, ey in _corners(u, v, z, out_shape):
@@ -217,16 +226,27 @@ def push_pull(level1, shapes) -> np.ndarray:
     return levels[0]
 
 
-def render(sources, out_shape, tolerance: float, fill: bool, dtype, vignetting=None) -> np.ndarray:
+def render(sources, out_shape, tolerance: float, fill: bool, dtype, vignetting=None, lens_at=None) -> np.ndarray:
     """The whole frame from splat positions: ``sources`` a list of (u, v, z, q, image (N, C))
     per view, as :func:`transform_pixels` gives them, optionally followed by the view's gain
     and offset (``vsynth.exposure.exposure_at``) and V at its pixels → the image (out_h, out_w,
     C) of ``dtype`` (what ``RenderPlan`` computes, in float64); vignetting: (out_h·out_w,) V
-    of the output pixels, or None."""
+    of the output pixels, or None; lens_at: V of the output at (x, y) (for the clipped
+    channels of uint8 images), or None (1)."""
     zbuf = np.zeros(out_shape[0] * out_shape[1])
     for u, v, z, *_ in sources:
         zbuf = merge_depth(zbuf, splat_depth(u, v, z, out_shape))
-    acc = sum(splat_colour(u, v, z, q, img, out_shape, tolerance, zbuf, *rest) for u, v, z, q, img, *rest in sources)
+
+    def floor(u, v):  # the least a clipped channel of a uint8 image splats: 255 at each of its 4 pixels
+        if np.dtype(dtype) != np.uint8:
+            return None
+        if lens_at is None:
+            return 255.0
+        x0, y0 = np.floor(np.asarray(u, np.float64)), np.floor(np.asarray(v, np.float64))
+        return 255.0 / np.min([lens_at(x0 + dx, y0 + dy) for dx in (0, 1) for dy in (0, 1)], axis=0)
+
+    acc = sum(splat_colour(u, v, z, q, img, out_shape, tolerance, zbuf, *rest, clipped_floor=floor(u, v))
+              for u, v, z, q, img, *rest in sources)  # fmt: skip
     image, level1, reached = normalise(acc, out_shape, dtype, vignetting)
     if not fill:
         return image
