@@ -168,6 +168,53 @@ def threshold_sensitivity(data: str, rows: list) -> list[str]:
     return out
 
 
+#: Further seeds of every random sampling (SIFT's ratio test is not random; MSAC, the plane
+#: segmentation, the vanishing points' RANSAC and the bootstrap are) for the issue's pairs.
+SEEDS = (1, 2)
+
+
+def seed_sweep(data: str, rows: list) -> tuple[list[str], dict]:
+    """The issue's pairs fitted again with each of :data:`SEEDS` → (markdown lines, per seed
+    (within, accepted over their tolerance))."""
+    out = [
+        "| set | views | " + " | ".join(f"seed {k}" for k in (0, *SEEDS)) + " |",
+        "|---|---|" + "---|" * (1 + len(SEEDS)),
+    ]
+    counts = {0: [0, 0], **{k: [0, 0] for k in SEEDS}}
+
+    def cell(verdict, rmse, tolerance, seed):
+        if rmse is None:
+            return verdict
+        within = rmse <= tolerance
+        if verdict == "accepted":
+            counts[seed][0 if within else 1] += 1
+        return f"{verdict}, {rmse:.3f} px{'' if within else ' (**over**)'}"
+
+    for r in rows:
+        if not r["issue"]:
+            continue
+        path = os.path.join(data, r["set"])
+        s = VGGSet(path)
+        a, b = r["views"].split("-")
+        images = [glob.glob(os.path.join(path, "images", f"{s.prefix}{v}.*"))[0] for v in (a, b)]
+        corr = s.correspondences(a, b)
+        P_a, P_b = s.metric_cameras[s.index(a)], s.metric_cameras[s.index(b)]
+        truth = ground_truth(P_a, P_b, s.metric_points[corr.ids], [0.5])[0]
+        cells = [cell(r["verdict"], r["measured"][0] if r.get("measured") else None, r["tolerance"], 0)]
+        for seed in SEEDS:
+            try:
+                fit, cues = from_images(*images, seed=seed, refuse=False)
+            except VSynthError:
+                cells.append("no fit")
+                continue
+            x_t = fit.transfer([0.5], corr.x_a, corr.x_b, dtype=np.float64)[0]
+            verdict = "accepted" if cues.choice.passed else "refused"
+            cells.append(cell(verdict, _stats(np.linalg.norm(x_t - truth, axis=1))[0], r["tolerance"], seed))
+        out.append(f"| {r['set']} | {r['views']} | " + " | ".join(cells) + " |")
+        print(out[-1], flush=True)
+    return out, counts
+
+
 def _line(row) -> str:
     m = row.get("measured")
     got = f"{m[0]:.3f}" if m else "—"
@@ -253,6 +300,7 @@ def main(data: str) -> None:
         rows = vgg_rows(data)
         rows += synthetic_rows()
         sensitivity = threshold_sensitivity(data, rows)
+        seeds, seed_counts = seed_sweep(data, rows)
         corridor = [os.path.join(data, "oxford_corridor", "images", f"bt.{v}.pgm") for v in ("000", "004")]
         totals, stages = timing(corridor)
         lens, lens_facts = distortion(data)
@@ -328,6 +376,12 @@ def main(data: str) -> None:
            "predicted error, is now refused by its rotation test (its kept candidate changed): a fit biased by "
            "its cues that the bootstrap does not see (predicted 0.27 px, measured 2.65 px), which is why the "
            "correlation of predicted and measured errors fell (Pearson 0.67 before, over the rows of then).", "",
+           "## Other seeds", "",
+           "The defaults fix `seed = 0`; the issue's pairs fitted again with other seeds (the table above is seed 0):",
+           ""] + seeds + ["",
+           "Accepted within / over their tolerance: " + "; ".join(
+               f"seed {k}: {w} / {o}" for k, (w, o) in seed_counts.items()) + ". The coverage of 7 is that of seed "
+           "0; a row accepted over its tolerance is a confidently wrong answer the refusal missed.", "",
            "## Where the time goes (corridor 000-004, medians)", "", "| stage | s |", "|---|---|"]  # fmt: skip
     md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
     front = sum(v for k, v in stages.items() if "fit" not in k)
