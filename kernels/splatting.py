@@ -221,8 +221,8 @@ def colour_kernels(channels: int):
         view: int,
         inv_v: wp.array(dtype=wp.float32),  # (N,) 1 / V of the lens at each source pixel, if scaled
         scaled: int,  # 0: no vignetting (inv_v is not read)
-        clip: float,  # a colour channel at or above it is clipped (255 for uint8; float: none reaches it)
-        ceiling: float,  # the output's top: a clipped channel splats at least ceiling / V there
+        top: float,  # the top of the images' range (255 for uint8; float: none reaches it): a colour
+        # channel there is clipped and splats at least top / V of the output
         lens: Vignetting,  # of the output
         out_w: int,
         out_h: int,
@@ -251,14 +251,14 @@ def colour_kernels(channels: int):
         for k in range(C):
             raw = wp.float32(image[C * n + k])
             value = gain[k] * wp.where(k < COLOUR, s, 1.0) * raw + offset[k]
-            if k < COLOUR and raw >= clip:  # clipped: its radiance is at least what it shows, and it
+            if k < COLOUR and raw >= top:  # clipped: its radiance is at least what it shows, and it
                 g = wp.float32(1.0)  # stays clipped where the exposure or the vignetting darkens it:
                 if lens.on != 0:  # at least the ceiling at each of its 4 pixels (the least V of them)
                     fx = float(x0)
                     fy = float(y0)
                     g = wp.min(wp.min(vignetting_at(lens, fx, fy), vignetting_at(lens, fx + 1.0, fy)),
                                wp.min(vignetting_at(lens, fx, fy + 1.0), vignetting_at(lens, fx + 1.0, fy + 1.0)))  # fmt: skip
-                value = wp.max(value, ceiling / g)
+                value = wp.max(value, top / g)
             col[k] = qn * value
         col[C] = qn
         near = z[n] * (1.0 + tolerance)

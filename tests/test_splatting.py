@@ -142,14 +142,12 @@ def test_colour_and_normalise_match_twins(rng, channels, dtype, lens_k):
     gains = wp.array(exposure, dtype=k.vec)
     lens_out = lens_of(lens_k, out)
     inv_v = wp.array(np.ones(1, np.float32) if lens_k is None else (1 / v_src).astype(np.float32))
-    clip = (255.0, 255.0) if dtype == np.uint8 else (3e38, 3e38)
-    _launch(k.splat_colour, n, [*inputs, gains, 1, inv_v, int(lens_k is not None), *clip, lens_out, out[1], out[0], 0.05,
+    top = 255.0 if dtype == np.uint8 else 3e38
+    _launch(k.splat_colour, n, [*inputs, gains, 1, inv_v, int(lens_k is not None), top, lens_out, out[1], out[0], 0.05,
                                 wp.array(zbuf), acc])  # fmt: skip
     floor = None
     if dtype == np.uint8:
-        x0, y0 = np.floor(u.astype(np.float64)), np.floor(v.astype(np.float64))
-        corners = [vignetting(lens_k, out, x0 + dx, y0 + dy) for dx in (0, 1) for dy in (0, 1)] if lens_k else [1.0]
-        floor = 255.0 / np.min(corners, axis=0)
+        floor = twins.clipped_floor(u, v, None if lens_k is None else lambda x, y: vignetting(lens_k, out, x, y))
     want = twins.splat_colour(u, v, z, q, image, out, 0.05, zbuf, exposure[2, :channels], exposure[3, :channels],
                               v_src, floor)  # fmt: skip
     if dtype == np.uint8:  # the clipping did something

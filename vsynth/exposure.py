@@ -49,11 +49,18 @@ VIGNETTING_RANGE = (0.4, 1.1)
 MIN_RADIAL_CHANGE = 0.01
 
 
+def lens_frame(shape) -> tuple[float, float, float]:
+    """(c_x, c_y, 1/s²) of an image of ``shape`` (H, W, …): its centre ((W − 1)/2, (H − 1)/2)
+    and s half its diagonal, √(W² + H²)/2 — where ρ of :func:`vignetting` is measured from."""
+    h, w = shape[:2]
+    return (w - 1) / 2, (h - 1) / 2, 4.0 / (w * w + h * h)
+
+
 def _rho2(shape, x, y) -> np.ndarray:
     """ρ² at pixels (x, y) of an image of ``shape`` (see :func:`vignetting`)."""
-    h, w = shape[:2]
-    dx, dy = np.asarray(x, np.float64) - (w - 1) / 2, np.asarray(y, np.float64) - (h - 1) / 2
-    return (dx * dx + dy * dy) * (4.0 / (w * w + h * h))
+    cx, cy, inv_s2 = lens_frame(shape)
+    dx, dy = np.asarray(x, np.float64) - cx, np.asarray(y, np.float64) - cy
+    return (dx * dx + dy * dy) * inv_s2
 
 
 def _falloff(k, rho2):
@@ -235,5 +242,6 @@ __all__ = [
     "check_vignetting",
     "estimate_exposure",
     "exposure_at",
+    "lens_frame",
     "vignetting",
 ]

@@ -171,7 +171,7 @@ def blank_border(image) -> np.ndarray:
     its first and last columns). Their pixels take no part in a frame (else they splat a
     seam across the in-between views) nor in the scores of docs/images_report.py."""
     a = np.asarray(image)
-    grey = a.astype(np.float64) if a.ndim == 2 else a.astype(np.float64).mean(axis=2)
+    grey = a.astype(np.float64) if a.ndim == 2 else a.mean(axis=2, dtype=np.float64)  # (no float64 copy of C)
     zero = (a == 0) if a.ndim == 2 else np.all(a == 0, axis=2)
     floor = DEAD_LINE_FLOOR * float(grey.max() - grey.min())
     out = np.zeros(zero.shape, bool)

@@ -49,7 +49,7 @@ from vsynth import kernels
 
 from ._checks import check_matrix, check_times
 from .errors import InvalidInput
-from .exposure import check_vignetting, exposure_at
+from .exposure import check_vignetting, exposure_at, lens_frame
 from .exposure import vignetting as falloff
 from .images import IMAGE_DTYPES, device_of, field_input, image_input, output_array
 from .motion import balanced_logarithm, powers_of_logarithm
@@ -93,10 +93,9 @@ def lens_of(k, shape):
     """The kernels' :class:`~vsynth.kernels.Vignetting` of (k₁, k₂) (or None) on an image of
     ``shape`` (H, W): :func:`vsynth.exposure.vignetting` (``on`` = 0 for none or zero)."""
     lens = kernels.Vignetting()
-    h, w = shape
     lens.on = int(k is not None and any(k))
     lens.k1, lens.k2 = k if k is not None else (0.0, 0.0)
-    lens.cx, lens.cy, lens.inv_s2 = (w - 1) / 2, (h - 1) / 2, 4.0 / (w * w + h * h)
+    lens.cx, lens.cy, lens.inv_s2 = lens_frame(shape)
     return lens
 
 
@@ -240,6 +239,7 @@ class RenderPlan:
         self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
         self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(self.lanes)]
         self._lens_out = lens_of(self.vignetting, self.shape)
+        self._range = (0.5, 0.0, 255.0) if self.dtype == np.uint8 else (0.0, -3.0e38, 3.0e38)  # rounding, lo, hi
         # the sources of each lane: view i | view j, or the halves of view i, or all
         parts = [(k, 0, v["n"]) for k, v in enumerate(self._views)]
         if self.lanes == 1:
@@ -257,7 +257,6 @@ class RenderPlan:
         out_shape = (*self.shape, self.channels) if self._channel_axis else self.shape
         self.output = wp.zeros(out_shape, dtype=IMAGE_DTYPES[self.dtype], device=dev)
         self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
-        self._range = (0.5, 0.0, 255.0) if self.dtype == np.uint8 else (0.0, -3.0e38, 3.0e38)
 
     def _split(self, n):
         """Pixel ranges for a gather: halves on two CPU lanes (if worth a thread), else all."""
@@ -269,8 +268,8 @@ class RenderPlan:
         u, v_, z, q = (x[a:b] for x in v["uvzq"])
         width = float(v["width"])
         scaled = self.vignetting is not None
-        clip = (255.0, 255.0) if self.dtype == np.uint8 else (3.0e38, 3.0e38)  # (clipped at, the output's top)
-        colour_args = [v["inv_v"][a:b] if scaled else v["inv_v"], int(scaled), *clip, self._lens_out, w, h,
+        top = self._range[2]  # the images' (and the output's) top: a channel there is clipped
+        colour_args = [v["inv_v"][a:b] if scaled else v["inv_v"], int(scaled), top, self._lens_out, w, h,
                        self.z_tolerance, self._zbuf[0]]  # fmt: skip
         transform = [v["mu"][a:b], v["conf"][a:b], self._mats, self._weights, view, float(a), width, 1.0 / width]
         return dict(

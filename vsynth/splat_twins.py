@@ -85,9 +85,8 @@ def splat_colour(u, v, z, q, image, out_shape, tolerance: float, zbuf, gain=1.0,
     image : (N, C) source colours; zbuf : (P,) the merged z-buffer; gain, offset : scalars or
     (C,), the colour splatted is gain·colour/V + offset (the view's exposure at t);
     vignetting : (N,) V at each source pixel (its colour channels), or None (1);
-    clipped_floor : (N,) or a number: for a uint8 image, the least colour a clipped channel
-    (255) splats — the output's 255 / the least V of the output at its 4 pixels — or None
-    (no clipping).
+    clipped_floor : (N,) for a uint8 image, the least colour a clipped channel (255) splats
+    (:func:`clipped_floor`), or None (no clipping).
     """
     z = np.asarray(z, np.float64)
     raw = np.asarray(image, np.float64).reshape(len(z), -1)
@@ -97,9 +96,7 @@ def splat_colour(u, v, z, q, image, out_shape, tolerance: float, zbuf, gain=1.0,
     image = image * np.asarray(gain, np.float64) + offset
     if clipped_floor is not None:
         clipped = (raw >= 255.0) & _colour_channels(raw.shape[1])
-        image = np.where(
-            clipped, np.maximum(image, np.broadcast_to(np.asarray(clipped_floor, np.float64), len(z))[:, None]), image
-        )
+        image = np.where(clipped, np.maximum(image, np.asarray(clipped_floor, np.float64)[:, None]), image)
     col = np.column_stack([image, np.ones(len(z))]) * np.asarray(q, np.float64)[:, None]
     acc = np.zeros((out_shape[0] * out_shape[1], col.shape[1]))
     for i, inside, ex, ey in _corners(u, v, z, out_shape):
@@ -226,6 +223,16 @@ def push_pull(level1, shapes) -> np.ndarray:
     return levels[0]
 
 
+def clipped_floor(u, v, lens_at=None):
+    """(N,) the least colour a clipped channel of a uint8 image splats from (u, v): 255 at each
+    of its 4 target pixels, 255 / their least V (``lens_at(x, y)``: V of the output, or None:
+    1)."""
+    if lens_at is None:
+        return np.full(len(np.atleast_1d(u)), 255.0)
+    x0, y0 = np.floor(np.asarray(u, np.float64)), np.floor(np.asarray(v, np.float64))
+    return 255.0 / np.min([lens_at(x0 + dx, y0 + dy) for dx in (0, 1) for dy in (0, 1)], axis=0)
+
+
 def render(sources, out_shape, tolerance: float, fill: bool, dtype, vignetting=None, lens_at=None) -> np.ndarray:
     """The whole frame from splat positions: ``sources`` a list of (u, v, z, q, image (N, C))
     per view, as :func:`transform_pixels` gives them, optionally followed by the view's gain
@@ -237,15 +244,9 @@ def render(sources, out_shape, tolerance: float, fill: bool, dtype, vignetting=N
     for u, v, z, *_ in sources:
         zbuf = merge_depth(zbuf, splat_depth(u, v, z, out_shape))
 
-    def floor(u, v):  # the least a clipped channel of a uint8 image splats: 255 at each of its 4 pixels
-        if np.dtype(dtype) != np.uint8:
-            return None
-        if lens_at is None:
-            return 255.0
-        x0, y0 = np.floor(np.asarray(u, np.float64)), np.floor(np.asarray(v, np.float64))
-        return 255.0 / np.min([lens_at(x0 + dx, y0 + dy) for dx in (0, 1) for dy in (0, 1)], axis=0)
-
-    acc = sum(splat_colour(u, v, z, q, img, out_shape, tolerance, zbuf, *rest, clipped_floor=floor(u, v))
+    clipping = np.dtype(dtype) == np.uint8  # a uint8 channel at 255 is clipped
+    acc = sum(splat_colour(u, v, z, q, img, out_shape, tolerance, zbuf, *rest,
+                           clipped_floor=clipped_floor(u, v, lens_at) if clipping else None)
               for u, v, z, q, img, *rest in sources)  # fmt: skip
     image, level1, reached = normalise(acc, out_shape, dtype, vignetting)
     if not fill:
