@@ -83,3 +83,42 @@ def test_families_and_bad_input(paper):
         refine_fundamental(F, obs.x_i[:7], obs.x_j[:7])
     with pytest.raises(DegenerateConfiguration, match="fewer constraints"):
         refine_infinite_homography(F, e, A, {}, [])
+
+
+def test_analytic_jacobian_of_the_a_inf_refinement_matches_finite_differences(paper, rng, monkeypatch):
+    """Every least-squares call of the A∞ refinement gets a Jacobian that finite differences
+    confirm (planes of a family, a vanishing point by its segments in both views, one by
+    its two points), on noisy data away from the optimum."""
+    from scipy.optimize import least_squares as real_least_squares
+
+    import vsynth.refine as refine
+
+    obs = paper.observe(0.5, rng=rng)
+    F = true_fundamental(paper)
+    _, e = epipoles_from_fundamental(F)
+    A = infinite_homography_from_cameras(paper.P_i, paper.P_j)
+    start = A + np.outer(e, [1e-4, -2e-4, 0.05])
+    noisy = lambda s: s + rng.normal(0, 0.5, s.shape)  # noqa: E731
+    vanishing = [
+        VanishingConstraint(segments_i=noisy(obs.segments_i[0]), segments_j=noisy(obs.segments_j[0])),
+        VanishingConstraint(vp_i=obs.vp_i[1], vp_j=obs.vp_j[1] + [3.0, -2.0, 0.0]),
+    ]
+    checked = []
+
+    def checking(fun, x0, jac=None, **kw):
+        x = x0 * (1 + rng.normal(0, 1e-4, x0.shape)) + rng.normal(0, 1e-6, x0.shape)  # off the start
+        assert jac is not None
+        analytic = jac(x)
+        for c in range(len(x)):  # central differences, steps small for the curvature of the angles
+            h = 1e-7 * max(1.0, abs(x[c]))
+            step = np.zeros_like(x)
+            step[c] = h
+            numeric = (fun(x + step) - fun(x - step)) / (2 * h)
+            assert np.abs(analytic[:, c] - numeric).max() <= 1e-5 * np.abs(numeric).max() + 1e-9, c
+        checked.append(analytic.shape)
+        return real_least_squares(fun, x0, jac=jac, **kw)
+
+    monkeypatch.setattr(refine, "least_squares", checking)
+    got = refine_infinite_homography(F, e, start, _planes(obs), [(0, 1), (2, 3)], vanishing)
+    assert len(checked) == 3 and checked[0][1] == 3 + 2 * (2 + 2) + 2  # v∞, two families, one segment point
+    assert np.abs(got.A_inf - A).max() < 0.05 * np.abs(A).max()

@@ -112,6 +112,18 @@ class _Segments:
         lx, ly, lz = my * v[2] - v[1], v[0] - mx * v[2], mx * v[1] - my * v[0]  # l = m × v
         return (lx * self.a[:, 0] + ly * self.a[:, 1] + lz) / np.hypot(lx, ly) * np.sqrt(2.0)
 
+    def jacobian(self, v: np.ndarray) -> np.ndarray:
+        """d residuals / dv → (L, 3)."""
+        mx, my = self.m[:, 0], self.m[:, 1]
+        lx, ly, lz = my * v[2] - v[1], v[0] - mx * v[2], mx * v[1] - my * v[0]
+        h = np.hypot(lx, ly)
+        dist = lx * self.a[:, 0] + ly * self.a[:, 1] + lz
+        # dr/dl = √2 (a_h / h − (l·a_h) (lx, ly, 0) / h³), and dl/dv = [m]×
+        gx = (self.a[:, 0] - dist * lx / h**2) / h
+        gy = (self.a[:, 1] - dist * ly / h**2) / h
+        gz = 1.0 / h
+        return np.sqrt(2.0) * np.column_stack([gy - gz * my, -gx + gz * mx, gx * my - gy * mx])
+
 
 class RefinedInfinite(NamedTuple):
     A_inf: np.ndarray  # (3, 3), det 1
@@ -234,6 +246,45 @@ def ml_infinite_homography(F, e, A_inf0, planes: dict, pairs, vanishing=(), *, r
                 out.append(con.weight * np.cross(u / np.linalg.norm(u), con.vp_j / np.linalg.norm(con.vp_j)))
         return out
 
+    def jacobian(x):
+        """d residuals / dx, one (rows of the group, len(x)) array per group (as :func:`groups`)."""
+        v_inf, lines, vps = unpack(x)
+        A = A0 + np.outer(e, v_inf)
+        out, k = [], 3
+        for family, (lp, cs), (l0, B, _) in zip(families, lines, family_init):
+            raw = l0 + B @ x[k : k + 2]
+            dl = (np.eye(3) - np.outer(lp, lp)) @ B / np.linalg.norm(raw)  # d lp / dδ
+            for j, (label, c) in enumerate(zip(family, cs)):
+                p, _ = pts[label]
+                y = p @ (A + np.outer(e, c * lp)).T  # y = A p + e s, s = v∞·p + c lp·p
+                g = (e[:2] - y[:, :2] / y[:, 2:] * e[2]) / y[:, 2:]  # (N, 2) dr/ds
+                J = np.zeros((len(p), 2, len(x)))
+                J[:, :, :3] = g[:, :, None] * p[:, None, :]
+                J[:, :, k : k + 2] = g[:, :, None] * (c * p @ dl)[:, None, :]
+                J[:, :, k + 2 + j] = g * (p @ lp)[:, None]
+                out.append(J.reshape(2 * len(p), len(x)))
+            k += 2 + len(cs)
+        for con, seg, p, (p0, B) in zip(vanishing, segments, vps, vp_init):
+            if p is not None:
+                dp = (np.eye(3) - np.outer(p, p)) @ B / np.linalg.norm(p0 + B @ x[k : k + 2])  # d p / dδ
+                Ji = np.zeros((len(seg[0].a), len(x)))
+                Ji[:, k : k + 2] = seg[0].jacobian(p) @ dp
+                gj = seg[1].jacobian(A @ p)  # (L, 3) d r / d(A p)
+                Jj = np.zeros((len(seg[1].a), len(x)))
+                Jj[:, :3] = (gj @ e)[:, None] * p[None, :]  # A p = A0 p + e (v∞·p)
+                Jj[:, k : k + 2] = gj @ A @ dp
+                out += [Ji, Jj]
+                k += 2
+            else:
+                u = A @ con.vp_i
+                nu = np.linalg.norm(u)
+                w = con.vp_j / np.linalg.norm(con.vp_j)
+                du = (np.eye(3) - np.outer(u, u) / nu**2) / nu @ np.outer(e, con.vp_i)  # d û / dv∞
+                Jv = np.zeros((3, len(x)))
+                Jv[:, :3] = -con.weight * skew(w) @ du  # cross(û, w) = −[w]× û
+                out.append(Jv)
+        return out
+
     x = np.concatenate([v_inf0] + [np.r_[0.0, 0.0, c0] for _, _, c0 in family_init]
                        + [np.zeros(2) for p0, _ in vp_init if p0 is not None])  # fmt: skip
     initial = groups(x)
@@ -242,7 +293,8 @@ def ml_infinite_homography(F, e, A_inf0, planes: dict, pairs, vanishing=(), *, r
         raise DegenerateConfiguration("refine: fewer constraints than unknowns for A∞")
     for rounds in range(reweight + 1):
         result = least_squares(
-            lambda x, w=weights: np.concatenate([wk * g for wk, g in zip(w, groups(x))]), x, method="lm", x_scale="jac"
+            lambda x, w=weights: np.concatenate([wk * g for wk, g in zip(w, groups(x))]), x, method="lm", x_scale="jac",
+            jac=lambda x, w=weights: np.concatenate([wk * J for wk, J in zip(w, jacobian(x))]),
         )
         x = result.x
         if rounds < reweight:
