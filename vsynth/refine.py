@@ -292,10 +292,9 @@ def ml_infinite_homography(F, e, A_inf0, planes: dict, pairs, vanishing=(), *, r
     if sum(g.size for g in initial) < x.size:
         raise DegenerateConfiguration("refine: fewer constraints than unknowns for A∞")
     for rounds in range(reweight + 1):
-        result = least_squares(
-            lambda x, w=weights: np.concatenate([wk * g for wk, g in zip(w, groups(x))]), x, method="lm", x_scale="jac",
-            jac=lambda x, w=weights: np.concatenate([wk * J for wk, J in zip(w, jacobian(x))]),
-        )
+        fun = lambda x, w=weights: np.concatenate([wk * g for wk, g in zip(w, groups(x))])  # noqa: E731
+        jac = lambda x, w=weights: np.concatenate([wk * J for wk, J in zip(w, jacobian(x))])  # noqa: E731
+        result = least_squares(fun, x, jac=jac, method="lm", x_scale="jac")
         x = result.x
         if rounds < reweight:
             rms = np.array([np.sqrt(np.mean(g**2)) for g in groups(x)])
