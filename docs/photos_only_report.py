@@ -170,25 +170,27 @@ def threshold_sensitivity(data: str, rows: list) -> list[str]:
 
 #: Further seeds of every random sampling (SIFT's ratio test is not random; MSAC, the plane
 #: segmentation, the vanishing points' RANSAC and the bootstrap are) for the issue's pairs.
-SEEDS = (1, 2)
+SEEDS = (1, 2, 3, 4, 5, 6, 7)
 
 
-def seed_sweep(data: str, rows: list) -> tuple[list[str], dict]:
+def seed_sweep(data: str, rows: list) -> tuple[list[str], dict, dict]:
     """The issue's pairs fitted again with each of :data:`SEEDS` → (markdown lines, per seed
-    (within, accepted over their tolerance))."""
+    (within, accepted over their tolerance), seconds of each fit by pair)."""
     out = [
         "| set | views | " + " | ".join(f"seed {k}" for k in (0, *SEEDS)) + " |",
         "|---|---|" + "---|" * (1 + len(SEEDS)),
     ]
     counts = {0: [0, 0], **{k: [0, 0] for k in SEEDS}}
+    seconds: dict = {}
 
     def cell(verdict, rmse, tolerance, seed):
         if rmse is None:
-            return verdict
+            return "—"
         within = rmse <= tolerance
         if verdict == "accepted":
             counts[seed][0 if within else 1] += 1
-        return f"{verdict}, {rmse:.3f} px{'' if within else ' (**over**)'}"
+        text = f"{'A' if verdict == 'accepted' else 'R'} {rmse:.3f}"
+        return text if within else f"**{text} over**"
 
     for r in rows:
         if not r["issue"]:
@@ -202,17 +204,20 @@ def seed_sweep(data: str, rows: list) -> tuple[list[str], dict]:
         truth = ground_truth(P_a, P_b, s.metric_points[corr.ids], [0.5])[0]
         cells = [cell(r["verdict"], r["measured"][0] if r.get("measured") else None, r["tolerance"], 0)]
         for seed in SEEDS:
+            t0 = time.perf_counter()
             try:
                 fit, cues = from_images(*images, seed=seed, refuse=False)
             except VSynthError:
-                cells.append("no fit")
+                cells.append("—")
                 continue
+            finally:
+                seconds.setdefault(f"{r['set']} {r['views']}", []).append(time.perf_counter() - t0)
             x_t = fit.transfer([0.5], corr.x_a, corr.x_b, dtype=np.float64)[0]
             verdict = "accepted" if cues.choice.passed else "refused"
             cells.append(cell(verdict, _stats(np.linalg.norm(x_t - truth, axis=1))[0], r["tolerance"], seed))
         out.append(f"| {r['set']} | {r['views']} | " + " | ".join(cells) + " |")
         print(out[-1], flush=True)
-    return out, counts
+    return out, counts, seconds
 
 
 def _line(row) -> str:
@@ -300,7 +305,7 @@ def main(data: str) -> None:
         rows = vgg_rows(data)
         rows += synthetic_rows()
         sensitivity = threshold_sensitivity(data, rows)
-        seeds, seed_counts = seed_sweep(data, rows)
+        seeds, seed_counts, seed_seconds = seed_sweep(data, rows)
         corridor = [os.path.join(data, "oxford_corridor", "images", f"bt.{v}.pgm") for v in ("000", "004")]
         totals, stages = timing(corridor)
         lens, lens_facts = distortion(data)
@@ -377,15 +382,29 @@ def main(data: str) -> None:
            "its cues that the bootstrap does not see (predicted 0.27 px, measured 2.65 px), which is why the "
            "correlation of predicted and measured errors fell (Pearson 0.67 before, over the rows of then).", "",
            "## Other seeds", "",
-           "The defaults fix `seed = 0`; the issue's pairs fitted again with other seeds (the table above is seed 0):",
-           ""] + seeds + ["",
+           "The defaults fix `seed = 0`; the issue's pairs fitted again with other seeds (the table above is seed 0). "
+           "A: accepted, R: refused, then the measured RMSE (px) at t = 0.5; —: no fit; **over**: beyond the row's "
+           "tolerance:", ""] + seeds + ["",
            "Accepted within / over their tolerance: " + "; ".join(
-               f"seed {k}: {w} / {o}" for k, (w, o) in seed_counts.items()) + ". The coverage of 7 is that of seed "
-           "0; a row accepted over its tolerance is a confidently wrong answer the refusal missed.", "",
+               f"seed {k}: {w} / {o}" for k, (w, o) in seed_counts.items()) + ". "
+           f"Coverage of at least 7 at {sum(w >= 7 for w, _ in seed_counts.values())} of the {len(seed_counts)} "
+           f"seeds (mean {np.mean([w for w, _ in seed_counts.values()]):.2f}); a confidently wrong answer (accepted "
+           f"over its tolerance) at {sum(o > 0 for _, o in seed_counts.values())} of them. Time of these fits "
+           "(seeds 1-" f"{SEEDS[-1]}): corridor 000-004 median "
+           f"{np.median(seed_seconds['oxford_corridor 000-004']):.1f} s, slowest "
+           f"{max(seed_seconds['oxford_corridor 000-004']):.1f} s; slowest of all pairs "
+           f"{max(max(v) for v in seed_seconds.values()):.1f} s "
+           f"({max(seed_seconds, key=lambda k: max(seed_seconds[k]))}).", "",
+           "Each candidate that passes the screen is now bootstrapped in full before the cross-check and the "
+           "choice (2026-12-18; before, only the best screened one, and the next if that one was refused). "
+           "Measured before the change with the same sweep over seeds 0-7 (commit a1b4f87): within / over "
+           "7 / 0, 6 / 0, 6 / 1, 6 / 1, 6 / 0, 5 / 0, 5 / 0, 5 / 0 — at seed 3 the screen's 8 replicates ranked "
+           "merton1 001-002's plnvp fit (measured 1.23 px, tolerance 0.646) above its vp3 fit (0.095 px); in "
+           "full, vp3 ranks first. The cost: a bootstrap per passing candidate, not one.", "",
            "## Where the time goes (corridor 000-004, medians)", "", "| stage | s |", "|---|---|"]  # fmt: skip
     md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
     front = sum(v for k, v in stages.items() if "fit" not in k)
-    md += ["", f"The two bootstraps ({SCREEN_REPLICATES} replicates per candidate to screen, {REPLICATES} for the one kept, each a refined "
+    md += ["", f"The two bootstraps ({SCREEN_REPLICATES} replicates per candidate to screen, {REPLICATES} for each that passes it, each a refined "
            f"fit) are most of it; loading, SIFT, F, LSD and the segment matching, the vanishing points and the "
            f"segmentation together take {front:.2f} s.", "",
            "## What the lens distortion costs (corridor 000-004)", ""]  # fmt: skip

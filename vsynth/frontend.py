@@ -16,9 +16,10 @@
    parallel pairs, with the vanishing points), ``vp3`` (three vanishing points) — each
    fitted in the refined mode and screened by :func:`vsynth.confidence.assess`
    (:mod:`vsynth.choice`); vanishing points every candidate fails on are left out and the
-   candidates refitted; passing candidates that disagree are refused; the one with the
-   smallest predicted error among those that pass is kept and assessed in full (the
-   segmentation is sampled afresh, up to 3 times, until one passes);
+   candidates refitted (the segmentation is sampled afresh, up to 3 times, until one
+   passes); every candidate that passes is assessed in full, passing candidates that
+   disagree are refused, and the one with the smallest predicted error among those left
+   is kept;
 
 and records, in :class:`Cues`, what it found and why each candidate was dropped (the planes
 shown are those of the segmentation the kept candidate was built on).
@@ -356,6 +357,16 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
             f"parallel pair(s), {len(cues.vanishing)} vanishing point(s) after {cues.attempts} segmentations): "
             + "; ".join(why)
         )
+    # every candidate that passes the screen gets the full bootstrap; the cross-check and the
+    # choice then rest on the full assessments (the screen's 8 replicates misranked corridor
+    # 000-006 and merton1 001-002 at some seeds: docs/photos-only.md, "Other seeds")
+    for c in [c for c in all_candidates if c.passed]:
+        with tqdm(total=replicates, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress,
+                  leave=False) as bar:  # fmt: skip
+            evaluate(c, x_i, x_j, seed, max_error, replicates, progress=lambda _: bar.update(1))
+        c.description += f" [{replicates} replicates]"
+        if not c.passed:
+            cues.notes.append(f"refused in full: {c.description}: {c.reason}")
     cross_check(all_candidates, cues.matches.x_i, cues.matches.x_j, cues.notes)
     ranked = sorted(
         (k for k, c in enumerate(all_candidates) if c.assessment is not None),
@@ -365,19 +376,7 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
         raise DegenerateConfiguration(
             "fit: every candidate failed: " + "; ".join(c.reason for c in all_candidates)[:400]
         )
-    # the best screened candidate gets the full bootstrap; if that refuses it, the next one
     cues.chosen = ranked[0]
-    for k in [k for k in ranked if all_candidates[k].passed]:
-        c = all_candidates[k]
-        with tqdm(
-            total=replicates, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress, leave=False
-        ) as bar:
-            evaluate(c, x_i, x_j, seed, max_error, replicates, progress=lambda _: bar.update(1))
-        c.description += f" [{replicates} replicates]"
-        if c.passed:
-            cues.chosen = k
-            break
-        cues.notes.append(f"refused in full: {c.description}: {c.reason}")
     clock("fit and bootstrap (kept)")
     c = cues.choice
     _show_segmentation(cues, c.attempt)  # the planes the kept candidate was built on (an earlier attempt's, maybe)
