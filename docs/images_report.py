@@ -194,6 +194,28 @@ def real(set_dir: str, write: bool) -> dict:
     return out
 
 
+#: Seeds of the completion's plane RANSAC (``CompletionParameters.seed``; 0 is the default).
+COMPLETION_SEEDS = (1, 2, 3, 4, 5)
+
+
+def completion_spread(set_dir: str) -> dict:
+    """Corridor 000 → 004 at t = 1 as :func:`at_one` renders it, with the completion's other
+    seeds: PSNR off the blank border and over each seed's own co-visible pixels."""
+    from vsynth.render_cmd import fit_exposure, off_border
+
+    r = at_one(set_dir, "000", "004")
+    model, image_i, image_j = r["model"], r["image_i"], r["image_j"]
+    out = dict(content=[], covisible=[])
+    for seed in COMPLETION_SEEDS:
+        ds = dense_structure(model, image_i, image_j, completion=CompletionParameters(seed=seed))
+        options = fit_exposure(model, image_i, image_j, ds).options()
+        frame = RenderPlan(model, image_i, ds.mu_i, conf_i=off_border(ds.conf_i, image_i), shape=image_j.shape,
+                           **options).render(1.0).numpy()  # fmt: skip
+        out["content"].append(psnr8(frame, image_j, r["content"]))
+        out["covisible"].append(psnr8(frame, image_j, covisible(model, ds) & r["content"]))
+    return out
+
+
 PAIRS = (("000", "002"), ("002", "004"), ("000", "004"), ("004", "006"), ("006", "008"), ("004", "008"))
 
 
@@ -315,6 +337,12 @@ def report(set_dir: str, write: bool) -> str:
               "the whole-image target is read off it. "
               f"`vsynth render`'s {first['note']}; its {first['exposure']} "
               "(`vsynth.exposure`; the rows without either: `--no-exposure`).", ""]  # fmt: skip
+    spread = completion_spread(set_dir)
+    lines += [f"The same frame with the completion's plane RANSAC seeded {COMPLETION_SEEDS[0]}-{COMPLETION_SEEDS[-1]} "
+              f"instead of 0: co-visible {min(spread['covisible']):.2f}-{max(spread['covisible']):.2f} dB, off the "
+              f"blank border {min(spread['content']):.2f}-{max(spread['content']):.2f} dB. The figures above carry "
+              "that much chance: a change of A∞ by 2e-7 of its entries (the refinement's analytic Jacobian, "
+              "2026-12-18) moved the co-visible PSNR from 29.53 to 29.83 dB.", ""]  # fmt: skip
     lines += ["Lens distortion, by radius from the image centre (px):", "",
               "| model | | 0–100 | 100–200 | 200–300 | 300–400 |", "|---|---|---|---|---|---|"]  # fmt: skip
     for method, m in rl["models"].items():

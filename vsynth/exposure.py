@@ -22,9 +22,9 @@ the image. Fitted on the Corridor pairs 000-002, 002-004, 000-004, 004-006, 006-
 V = 0.78-0.86 at ρ = 1, the co-visible PSNR at t = 1 from one view +0.2 to +0.9 dB.
 
 On VGG Corridor 000–004 (pln), t = 1 from image 000 alone against the real 004
-(``python docs/images_report.py``): 23.59 → 24.14 dB over the whole image with the exposure,
-24.57 dB with the vignetting too; 27.81 → 28.86 → 29.53 dB over the co-visible pixels (see
-``docs/images.md``).
+(``python docs/images_report.py``): 23.58 → 24.12 dB over the whole image with the exposure,
+24.57 dB with the vignetting too; 27.99 → 29.11 → 29.83 dB over the co-visible pixels (see
+``docs/images.md``; ±0.3 dB with the seed of the completion).
 """
 
 from __future__ import annotations
