@@ -377,7 +377,7 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
             "fit: every candidate failed: " + "; ".join(c.reason for c in all_candidates)[:400]
         )
     cues.chosen = ranked[0]
-    clock("fit and bootstrap (kept)")
+    clock("full bootstraps (those that pass the screen)")
     c = cues.choice
     _show_segmentation(cues, c.attempt)  # the planes the kept candidate was built on (an earlier attempt's, maybe)
     cues.notes.append(f"kept: {c.description}: {c.assessment.summary() if c.assessment else c.reason}")
