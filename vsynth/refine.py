@@ -11,7 +11,9 @@
   for each vanishing point the distances of its segments' endpoints to the lines through
   their midpoints and the vanishing point — ``p_i`` in image i (a parameter), ``A∞ p_i`` in
   image j. Each group of residuals (a plane, a vanishing point's segments in one image) is
-  weighted by its own noise level, re-estimated from the fit.
+  weighted by its own noise level, re-estimated from the fit. Its Jacobian is analytic (the
+  transfer's derivative is rank one in each point's plane offset; finite differences took
+  half of a ``from_images`` fit).
 
 Public (validate, then call the worker) → worker (trusts its inputs; the pipeline calls
 these): :func:`refine_fundamental` → :func:`ml_fundamental`,
