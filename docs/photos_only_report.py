@@ -27,7 +27,7 @@ from vsynth import ViewSynthesis, VSynthError, from_images
 from vsynth.confidence import BREAKDOWN_FACTOR, MAX_ERROR_PX, MU_NEIGHBOUR_RATIO, MU_NEIGHBOURS, REPLICATES
 from vsynth.conventions import homogeneous
 from vsynth.datasets import VGGSet
-from vsynth.frontend import SCREEN_REPLICATES
+from vsynth.frontend import BORDERLINE, BORDERLINE_FACTOR, SCREEN_REPLICATES
 from vsynth.real import ground_truth
 from vsynth.robust import sampson_distances
 
@@ -400,10 +400,14 @@ def main(data: str) -> None:
            "Measured before the change with the same sweep over seeds 0-7 (commit a1b4f87): within / over "
            "7 / 0, 6 / 0, 6 / 1, 6 / 1, 6 / 0, 5 / 0, 5 / 0, 5 / 0 — at seed 3 the screen's 8 replicates ranked "
            "merton1 001-002's plnvp fit (measured 1.23 px, tolerance 0.646) above its vp3 fit (0.095 px); in "
-           "full, vp3 ranks first. The cost: a bootstrap per passing candidate, not one.", "",
+           "full, vp3 ranks first. The cost: a bootstrap per passing candidate, not one. And a full assessment "
+           f"whose predicted model error lies within {BORDERLINE:g}× of `max_error` (either side), its replicates "
+           f"and tests passing, is made again on {BORDERLINE_FACTOR * REPLICATES} replicates (`vsynth.frontend."
+           "BORDERLINE`): the RMS of 24 replicates is itself uncertain by some 15 %. This report before that rule "
+           "(commit 7334ed0): 7 / 0, 6 / 0, 6 / 1, 7 / 0, 6 / 0, 5 / 0, 6 / 0, 6 / 0.", "",
            "## Where the time goes (corridor 000-004, medians)", "", "| stage | s |", "|---|---|"]  # fmt: skip
     md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
-    front = sum(v for k, v in stages.items() if "fit" not in k)
+    front = sum(v for k, v in stages.items() if "fit" not in k and "bootstrap" not in k)
     md += ["", f"The two bootstraps ({SCREEN_REPLICATES} replicates per candidate to screen, {REPLICATES} for each that passes it, each a refined "
            f"fit) are most of it; loading, SIFT, F, LSD and the segment matching, the vanishing points and the "
            f"segmentation together take {front:.2f} s.", "",

@@ -213,3 +213,23 @@ def test_progress_bars_are_closed_when_a_stage_fails(monkeypatch):
     with pytest.raises(DegenerateConfiguration, match="only 0 SIFT keypoints"):
         vsynth.from_images(blank, blank, progress=True)
     assert len(opened) == 1 and opened[0].n == 1 and closed[:1] == opened  # after "load", before SIFT ended
+
+
+def test_a_verdict_near_the_error_limit_is_made_again_on_more_replicates():
+    """Only an assessment whose replicates and tests pass, with its predicted model error
+    within BORDERLINE of max_error (either side), is borderline."""
+    from types import SimpleNamespace
+
+    from vsynth.frontend import BORDERLINE, _borderline
+
+    def assessment(model_rmse, failed=0, tests=()):
+        return SimpleNamespace(model_rmse=model_rmse, failed=failed, replicates=24, tests=list(tests))
+
+    limit = 0.5
+    assert _borderline(assessment(0.45), limit) and _borderline(assessment(0.55), limit)
+    assert not _borderline(assessment(limit / BORDERLINE * 0.99), limit)
+    assert not _borderline(assessment(limit * BORDERLINE * 1.01), limit)
+    assert not _borderline(assessment(0.5, failed=6), limit)  # unstable: refused whatever the error
+    assert not _borderline(assessment(0.5, tests=[SimpleNamespace(passed=False)]), limit)  # a test fails
+    assert _borderline(assessment(0.5, tests=[SimpleNamespace(passed=True)]), limit)
+    assert not _borderline(None, limit)

@@ -17,7 +17,8 @@
    fitted in the refined mode and screened by :func:`vsynth.confidence.assess`
    (:mod:`vsynth.choice`); vanishing points every candidate fails on are left out and the
    candidates refitted (the segmentation is sampled afresh, up to 3 times, until one
-   passes); every candidate that passes is assessed in full, passing candidates that
+   passes); every candidate that passes is assessed in full (again on twice the
+   replicates when its predicted error lies near the limit), passing candidates that
    disagree are refused, and the one with the smallest predicted error among those left
    is kept;
 
@@ -35,7 +36,7 @@ import numpy as np
 
 from ._checks import check_flag, check_integer, check_positive, check_seed, describe
 from .choice import METHODS, Candidate, candidates, cross_check, evaluate, spurious_vanishing
-from .confidence import MAX_ERROR_PX, REPLICATES, UnreliableFit
+from .confidence import MAX_ERROR_PX, MAX_FAILED_FRACTION, REPLICATES, UnreliableFit
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .features import MAX_FEATURES, RATIO, PointMatches, _match_points, check_matching, load_pair
 from .frontplanes import segment_planes
@@ -61,8 +62,13 @@ MAX_HOMOGRAPHY_FRACTION = 0.9
 WEAK_VANISHING = 5
 #: Segmentations sampled until a candidate passes (random restarts).
 SEGMENTATION_ATTEMPTS = 3
-#: Replicates of the screening bootstrap of each candidate (the kept one gets ``replicates``).
+#: Replicates of the screening bootstrap of each candidate (each that passes then gets ``replicates``).
 SCREEN_REPLICATES = 8
+#: A full assessment whose predicted model error lies within this factor of ``max_error``
+#: (either side) is made again on BORDERLINE_FACTOR times the replicates: the RMS of 24
+#: replicates is itself uncertain by ~15 % (1/√48 for Gaussian ones), and the verdict should not be (seeds 0-7 of the
+#: issue's pairs, docs/photos-only.md: 6.12 pairs within their tolerance on average → 6.38).
+BORDERLINE, BORDERLINE_FACTOR = 1.25, 2
 
 
 @dataclass
@@ -314,6 +320,14 @@ def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio
             check_flag(progress, "progress"), *check_matching(ratio, max_features))  # fmt: skip
 
 
+def _borderline(a, max_error: float) -> bool:
+    """Whether an assessment's verdict rests on its predicted model error alone (its
+    replicates and tests pass) and that error lies within :data:`BORDERLINE` of the limit."""
+    if a is None or a.failed > MAX_FAILED_FRACTION * a.replicates or any(not k.passed for k in a.tests):
+        return False
+    return max_error / BORDERLINE < a.model_rmse < max_error * BORDERLINE
+
+
 def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress):
     """Steps 4-5 of :func:`from_images` on the cues of steps 1-3."""
     from tqdm import tqdm
@@ -365,6 +379,9 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
                   leave=False) as bar:  # fmt: skip
             evaluate(c, x_i, x_j, seed, max_error, replicates, progress=lambda _: bar.update(1))
         c.description += f" [{replicates} replicates]"
+        if _borderline(c.assessment, max_error):  # the verdict hangs on the predicted error alone, near its limit
+            evaluate(c, x_i, x_j, seed, max_error, BORDERLINE_FACTOR * replicates)
+            c.description += f" [borderline: {BORDERLINE_FACTOR * replicates} replicates]"
         if not c.passed:
             cues.notes.append(f"refused in full: {c.description}: {c.reason}")
     cross_check(all_candidates, cues.matches.x_i, cues.matches.x_j, cues.notes)
