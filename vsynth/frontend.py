@@ -371,16 +371,19 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
             f"parallel pair(s), {len(cues.vanishing)} vanishing point(s) after {cues.attempts} segmentations): "
             + "; ".join(why)
         )
+
     # every candidate that passes the screen gets the full bootstrap; the cross-check and the
     # choice then rest on the full assessments (the screen's 8 replicates misranked corridor
     # 000-006 and merton1 001-002 at some seeds: docs/photos-only.md, "Other seeds")
+    def bootstrap(c, n: int) -> None:
+        with tqdm(total=n, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress, leave=False) as bar:
+            evaluate(c, x_i, x_j, seed, max_error, n, progress=lambda _: bar.update(1))
+
     for c in [c for c in all_candidates if c.passed]:
-        with tqdm(total=replicates, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress,
-                  leave=False) as bar:  # fmt: skip
-            evaluate(c, x_i, x_j, seed, max_error, replicates, progress=lambda _: bar.update(1))
+        bootstrap(c, replicates)
         c.description += f" [{replicates} replicates]"
         if _borderline(c.assessment, max_error):  # the verdict hangs on the predicted error alone, near its limit
-            evaluate(c, x_i, x_j, seed, max_error, BORDERLINE_FACTOR * replicates)
+            bootstrap(c, BORDERLINE_FACTOR * replicates)
             c.description += f" [borderline: {BORDERLINE_FACTOR * replicates} replicates]"
         if not c.passed:
             cues.notes.append(f"refused in full: {c.description}: {c.reason}")
