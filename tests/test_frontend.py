@@ -220,16 +220,19 @@ def test_a_verdict_near_the_error_limit_is_made_again_on_more_replicates():
     within BORDERLINE of max_error (either side), is borderline."""
     from types import SimpleNamespace
 
+    from vsynth.confidence import Assessment
     from vsynth.frontend import BORDERLINE, _borderline
 
     def assessment(model_rmse, failed=0, tests=()):
-        return SimpleNamespace(model_rmse=model_rmse, failed=failed, replicates=24, tests=list(tests))
+        none = np.zeros(0)
+        return Assessment(True, "", 0.5, model_rmse, model_rmse, 0.0, none, none, 0.2, list(tests), 24, failed)
 
     limit = 0.5
     assert _borderline(assessment(0.45), limit) and _borderline(assessment(0.55), limit)
     assert not _borderline(assessment(limit / BORDERLINE * 0.99), limit)
     assert not _borderline(assessment(limit * BORDERLINE * 1.01), limit)
     assert not _borderline(assessment(0.5, failed=6), limit)  # unstable: refused whatever the error
-    assert not _borderline(assessment(0.5, tests=[SimpleNamespace(passed=False)]), limit)  # a test fails
-    assert _borderline(assessment(0.5, tests=[SimpleNamespace(passed=True)]), limit)
+    failing, passing = SimpleNamespace(passed=False, name="rotation"), SimpleNamespace(passed=True, name="rotation")
+    assert not _borderline(assessment(0.5, tests=[failing]), limit)  # a test fails
+    assert _borderline(assessment(0.5, tests=[passing]), limit)
     assert not _borderline(None, limit)

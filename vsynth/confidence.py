@@ -94,12 +94,20 @@ class Assessment:
     models: list = field(default_factory=list, repr=False)  # the replicate fits
     notes: list = field(default_factory=list)  # the tests not made, and why
 
+    def unstable(self) -> bool:
+        """Whether more than :data:`MAX_FAILED_FRACTION` of the replicates failed or broke down."""
+        return self.failed > MAX_FAILED_FRACTION * self.replicates
+
+    def failed_tests(self, ignore=()) -> list:
+        """The tests that fail, but those named in ``ignore``."""
+        return [k for k in self.tests if not k.passed and k.name not in ignore]
+
     def decide(self, ignore=()) -> Assessment:
         """Set ``accepted`` and ``reason`` from the replicates, the tests (but those named in
         ``ignore``: cues found wrong elsewhere) and the predicted error; returns self."""
-        failed = [k for k in self.tests if not k.passed and k.name not in ignore]
+        failed = self.failed_tests(ignore)
         self.accepted, self.reason = True, ""
-        if self.failed > MAX_FAILED_FRACTION * self.replicates:
+        if self.unstable():
             self.accepted = False
             self.reason = (f"unstable: {self.failed} of {self.replicates} resampled data sets give no fit or one far out "
                            f"({self.failures[0] if self.failures else ''})")  # fmt: skip

@@ -36,7 +36,7 @@ import numpy as np
 
 from ._checks import check_flag, check_integer, check_positive, check_seed, describe
 from .choice import METHODS, Candidate, candidates, cross_check, evaluate, spurious_vanishing
-from .confidence import MAX_ERROR_PX, MAX_FAILED_FRACTION, REPLICATES, UnreliableFit
+from .confidence import MAX_ERROR_PX, REPLICATES, UnreliableFit
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .features import MAX_FEATURES, RATIO, PointMatches, _match_points, check_matching, load_pair
 from .frontplanes import segment_planes
@@ -323,7 +323,7 @@ def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio
 def _borderline(a, max_error: float) -> bool:
     """Whether an assessment's verdict rests on its predicted model error alone (its
     replicates and tests pass) and that error lies within :data:`BORDERLINE` of the limit."""
-    if a is None or a.failed > MAX_FAILED_FRACTION * a.replicates or any(not k.passed for k in a.tests):
+    if a is None or a.unstable() or a.failed_tests():
         return False
     return max_error / BORDERLINE < a.model_rmse < max_error * BORDERLINE
 
