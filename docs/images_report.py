@@ -279,6 +279,38 @@ def speed(set_dir: str) -> dict:
     return out
 
 
+GPU_DIR = os.path.join(ROOT, "bench", "gpu-h100")
+
+
+def gpu_rows() -> list[str]:
+    """The GPU targets' rows from the JSON of the last GPU run (``bench/gpu-h100``; this
+    machine has no GPU): the 1080p colour frame of two views, graph-captured, and the 4K match
+    (``matching-cuda-8.json`` of ``bench/gpu_check.sh`` where it exists, else that of
+    ``bench/gpu_session.sh``)."""
+    import json
+
+    try:
+        images = json.load(open(os.path.join(GPU_DIR, "images-cuda.json")))
+        path = os.path.join(GPU_DIR, "matching-cuda-8.json")
+        match = json.load(open(path if os.path.exists(path) else os.path.join(GPU_DIR, "matching-cuda.json")))
+    except OSError:
+        return ["| 1080p frames/s graph-captured, GPU | not run (bench/RESULTS.md, section GPU) | | | ≥ 1,000 frames/s |",
+                "| matching a 4K pair, GPU | not run (bench/RESULTS.md, section GPU) | | | ≤ 100 ms |"]  # fmt: skip
+    r = next(r for r in images["rows"] if r["size"] == "1920x1080" and r["channels"] == 3 and r["views"] == 2
+             and r["mode"] == "graph+lens")  # fmt: skip
+    card = images["name"]
+    m, stages = match["median_s"], match["stages_s_threads1"]
+    return [
+        f"| 1920 × 1080 colour uint8, two views, exposure and vignetting, CUDA graph, {card} (`bench/gpu-h100`, "
+        f"2026-12-23) | {r['ms']:.2f} ms = {r['fps']:,.0f} frames/s | {r['bytes'] / 1e6:.0f} MB a frame | "
+        f"{r['copy_ms']:.2f} ms ({r['x_copy']:.1f}×) | ≥ 1,000 frames/s {'✓' if r['fps'] >= 1000 else '✗'} |",
+        f"| matching a 3840 × 2160 planar pair, both views, {match['directions']} paths ({match['aggregation']}), "
+        f"{card} | {m * 1e3:.0f} ms (aggregation {stages['aggregate'] * 1e3:.0f} ms, cost {stages['cost'] * 1e3:.0f} "
+        f"ms) | {match['memory_bytes'] / 2**30:.2f} GiB of buffers | {match['copy_of_cost_volume_s'] * 1e3:.1f} ms "
+        f"(a cost volume) | ≤ 100 ms {'✓' if m <= 0.1 else '✗'} |",
+    ]
+
+
 def _row(label, cells, target="", met=None) -> str:
     verdict = "" if met is None else (" ✓" if met else " ✗")
     return f"| {label} | " + " | ".join(f"{c:.2f}" for c in cells) + f" | {target}{verdict} |"
@@ -381,10 +413,7 @@ def report(set_dir: str, write: bool) -> str:
             f"buffers; cost volume {m['volume_bytes'] / 2**20:.0f} MiB | {m['copy_s'] * 1e3:.1f} ms "
             f"(the match takes {m['seconds'] / m['copy_s']:.0f}× the copy) | ≤ 2 s {'✓' if m['seconds'] <= 2 else '✗'} |"
         )
-    lines += [
-        "| 1080p frames/s graph-captured, H100 | not run: no GPU machine started (bench/RESULTS.md, section GPU) | | | ≥ 1,000 frames/s |",
-        "| matching a 4K pair, H100 | not run: no GPU machine started (bench/RESULTS.md, section GPU) | | | ≤ 100 ms |",
-    ]
+    lines += gpu_rows()
     text = "\n".join(lines)
     return text.replace("{load1}", f"{os.getloadavg()[0]:.1f}").replace(
         "{minutes}", f"{(time.perf_counter() - t_start) / 60:.1f}"

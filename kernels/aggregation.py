@@ -28,6 +28,10 @@ _BIG = wp.constant(BIG)
 _STEP: dict = {}
 _FRONT_MIN: dict = {}
 _SCANLINE: dict = {}
+_PATHS: dict = {}
+
+#: Most candidates for :func:`sgm_paths` (its L lives in registers, fully unrolled).
+PATHS_MAX_PLANES = 64
 
 
 #: Element types of the two L buffers of a path (ping-pong): a kernel that stores one type and
@@ -186,4 +190,80 @@ def sgm_scanline(planes: int):
     return _SCANLINE[planes]
 
 
-__all__ = ["BIG", "L_TYPES", "sgm_front_min", "sgm_scanline", "sgm_step"]
+def sgm_paths(planes: int):
+    """The kernel of every aggregation path at once, a thread per scanline of each path (the
+    GPU form for Dp ≤ :data:`PATHS_MAX_PLANES`): the L of a scanline lives in registers (a
+    vector of Dp, the candidate loop unrolled), and the paths, run concurrently, add into S by
+    atomics on int32 (exact: integer sums do not depend on their order). The same recursion
+    as :func:`sgm_scanline`, which launches one path at a time and keeps L in memory: on an
+    H100 at 4K, 8 paths of 2160-3840 threads each left the GPU latency-bound (docs/dense-matching.md).
+
+    Launched over the scanlines of all paths; ``paths[k] = (dr, dc, first thread)``, in order."""
+    if planes not in _PATHS:
+        vec = wp.types.vector(length=planes, dtype=wp.int32)
+        last = planes - 1
+
+        @wp.kernel(module="unique", module_options={"enable_backward": False, "max_unroll": planes})
+        def sgm_paths_kernel(
+            cost: wp.array(dtype=wp.uint16),  # (H*Wp*Dp,)
+            image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded
+            width: int,  # W
+            height: int,  # H
+            pad: int,  # R
+            paths: wp.array(dtype=wp.vec3i),  # (P,) (dr, dc, first thread) of each path
+            p1: int,
+            p2: int,
+            tau: wp.float64,
+            S: wp.array(dtype=wp.int32),  # (H*Wp*Dp,) in/out: the sum over paths
+        ):
+            t = wp.tid()
+            k = wp.int32(0)
+            for j in range(1, paths.shape[0]):
+                if t >= paths[j][2]:
+                    k = j
+            dr = paths[k][0]
+            dc = paths[k][1]
+            start = scan_start(t - paths[k][2], dr, dc, width, height)
+            r = start[0]
+            c = start[1]
+            wpad = width + 2 * pad
+            L = vec()
+            m = wp.int32(0)
+            first = wp.int32(1)
+            while r >= 0 and r < height and c >= 0 and c < width:
+                p = r * wpad + c + pad
+                jump = int(p1)
+                if first == 0:
+                    q = p + pad * wpad
+                    g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - dr * wpad - dc]))
+                    jump = p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))  # P2 adapted
+                lowest = wp.int32(BIG)
+                left = wp.int32(BIG)  # the previous pixel's L at d − 1
+                for d in range(planes):
+                    C = wp.int32(cost[p * planes + d])
+                    value = int(C)
+                    old = L[d]
+                    if first == 0:
+                        right = wp.where(d < last, L[wp.min(d + 1, last)], _BIG)
+                        value = C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
+                    left = old
+                    L[d] = value
+                    lowest = wp.min(lowest, value)
+                    wp.atomic_add(S, p * planes + d, value)
+                m = lowest
+                first = wp.int32(0)
+                r = r + dr
+                c = c + dc
+
+        _PATHS[planes] = sgm_paths_kernel
+    return _PATHS[planes]
+
+
+@wp.kernel
+def narrow_sum(S: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.uint16)):
+    """out ← S (the host checks that the sum over paths fits uint16)."""
+    n = wp.tid()
+    out[n] = wp.uint16(S[n])
+
+
+__all__ = ["BIG", "L_TYPES", "PATHS_MAX_PLANES", "narrow_sum", "sgm_front_min", "sgm_paths", "sgm_scanline", "sgm_step"]

@@ -29,7 +29,10 @@ import warp as wp
 
 from .aggregation import BIG as BIG
 from .aggregation import L_TYPES as L_TYPES
+from .aggregation import PATHS_MAX_PLANES as PATHS_MAX_PLANES
+from .aggregation import narrow_sum as narrow_sum
 from .aggregation import sgm_front_min as sgm_front_min
+from .aggregation import sgm_paths as sgm_paths
 from .aggregation import sgm_scanline as sgm_scanline
 from .aggregation import sgm_step as sgm_step
 from .sweepcost import BLOCK as BLOCK
@@ -171,10 +174,13 @@ __all__ = [
     "COST_SCALE",
     "bilinear",
     "box_rows",
+    "PATHS_MAX_PLANES",
     "lr_check",
+    "narrow_sum",
     "pack_block",
     "select_winner",
     "sgm_front_min",
+    "sgm_paths",
     "sgm_scanline",
     "sgm_step",
     "sweep_origin",

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 import warp as wp
+from conftest import DEVICES
 from vsynth.kernels import matching as mk
 from vsynth.kernels import pyramid as pk
 
@@ -143,11 +144,14 @@ def test_sgm_step_and_front_min_match_twins():
                 np.testing.assert_array_equal(out_jumps.numpy(), want_jumps)
 
 
-@pytest.mark.parametrize("directions, aggregation", [(4, "fronts"), (8, "fronts"), (8, "scanlines")])
-def test_aggregation_matches_plain_sgm(directions, aggregation):
+@pytest.mark.parametrize(
+    "directions, aggregation, D",
+    [(4, "fronts", 16), (8, "fronts", 16), (8, "scanlines", 16), (4, "scanlines", 80)],  # 80: a launch per path
+)
+def test_aggregation_matches_plain_sgm(directions, aggregation, D):
     rng = np.random.default_rng(4 + directions)
-    H, W, R, D = 7, 11, 2, mk.BLOCK
-    load_kernels(R, DEV, [(H, W, D)])
+    H, W, R = 7, 11, 2
+    load_kernels(R, DEV, [(H, W, D)], aggregation)
     sw = _ViewSweep(H, W, D, R, wp.get_device(DEV))
     cost = rng.integers(0, 1001, (H, W, D))
     image = rng.random((H, W)).astype(np.float32)
@@ -178,6 +182,31 @@ def test_scanline_kernel_matches_twin(dr, dc, D):
     wp.launch(mk.sgm_scanline(D), dim=lines, inputs=inputs, outputs=[S], device=DEV)
     got = S.numpy().reshape(H, Wp, D)[:, R : R + W]
     np.testing.assert_array_equal(got, tw.sgm_scanline(cost, image, dr, dc, 40, 400, 0.05))
+
+
+@pytest.mark.parametrize("device", DEVICES)
+@pytest.mark.parametrize("directions, D", [(8, 16), (4, 48), (8, mk.PATHS_MAX_PLANES)])
+def test_all_paths_kernel_matches_twin(directions, D, device):
+    """Every path in one launch (L in registers, int32 atomics; the GPU's aggregation): the
+    plain sum over paths, on every device."""
+    rng = np.random.default_rng(D + directions)
+    H, W, R = 6, 9, 1
+    Wp = W + 2 * R
+    cost = rng.integers(0, 1001, (H, W, D))
+    image = rng.random((H, W)).astype(np.float32)
+    padded = np.zeros((H, Wp, D), np.uint16)
+    padded[:, R : R + W] = cost
+    paths, first = [], 0
+    for dr, dc in DIRECTIONS[:directions]:
+        paths.append((dr, dc, first))
+        first += H if dr == 0 else W if dc == 0 else H + W - 1
+    S = wp.zeros(H * Wp * D, dtype=wp.int32, device=device)
+    grey = wp.array(np.pad(image, R, mode="edge").ravel(), dtype=wp.float32, device=device)
+    inputs = [wp.array(padded.ravel(), device=device), grey, W, H, R,
+              wp.array(np.array(paths, np.int32), dtype=wp.vec3i, device=device), 40, 400, 0.05]  # fmt: skip
+    wp.launch(mk.sgm_paths(D), dim=first, inputs=inputs, outputs=[S], device=device)
+    got = S.numpy().reshape(H, Wp, D)[:, R : R + W]
+    np.testing.assert_array_equal(got, tw.sgm_aggregate(cost, image, DIRECTIONS[:directions], 40, 400, 0.05))
 
 
 @pytest.mark.parametrize("D", [2 * mk.BLOCK, 17 * mk.BLOCK])

@@ -161,7 +161,7 @@ class SweepMatcher:
         check_image_pair(image_i, image_j, self.shape_i, self.shape_j)
         check_threads(threads)  # (more than 2: as 2, one per view)
         dev, p = self.device, self.params
-        load_kernels(p.radius, dev, [size for _, sizes in self.plan for size in sizes])
+        load_kernels(p.radius, dev, [size for _, sizes in self.plan for size in sizes], p.aggregation)
         timer = _Timer(profile, dev)
         grey = [grey_on_device(image_i, dev), grey_on_device(image_j, dev)]
         pyramids = [[g] for g in grey]

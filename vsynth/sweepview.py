@@ -40,12 +40,13 @@ class _ViewSweep:
         self.L = [wp.zeros((K + 2) * planes, dtype=t, device=device) for t in mk.L_TYPES]  # virtual slots 0
         self.m = [wp.zeros(K + 2, dtype=wp.int64, device=device) for _ in range(2)]
         self.jumps = wp.zeros(K, dtype=wp.float64, device=device)
-        self.scratch = None  # scanline aggregation: L of each scanline, allocated on first use
+        self.scratch = None  # scanline aggregation: the int32 sum over paths (Dp ≤ 64), else L of each scanline
+        self.paths = None  # (dr, dc, first thread) of each path, with the int32 sum
 
     @staticmethod
     def memory_bytes(height: int, width: int, planes: int, radius: int, scanlines: bool = False) -> int:
         """Device bytes of the buffers of ``__init__`` (and, ``scanlines``, of the scanline
-        aggregation's scratch): per pixel of the padded grid 8 float32 + 2 float64 (48 B), of
+        aggregation's scratch: the int32 sum, 4·Dp B per pixel, for Dp ≤ 64, else per line): per pixel of the padded grid 8 float32 + 2 float64 (48 B), of
         the row-padded grid 6 float32 (24 B) and the cost, aggregated and block volumes (uint16:
         4·Dp + 32 B), per pixel 3 float32 (12 B); per line the fronts' L, m and jumps."""
         npad = (width + 2 * radius) * (height + 2 * radius)
@@ -54,7 +55,10 @@ class _ViewSweep:
         per_pixel = 4 * nrow * planes + 2 * mk.BLOCK * nrow + 48 * npad + 24 * nrow + 12 * width * height
         per_line = (lines + 2) * planes * sum(wp.types.type_size_in_bytes(t) for t in mk.L_TYPES)
         per_line += 2 * 8 * (lines + 2) + 8 * lines
-        return per_pixel + per_line + (4 * (height + width - 1) * planes if scanlines else 0)
+        scratch = 0
+        if scanlines:
+            scratch = 4 * (height + width - 1) * planes if planes > mk.PATHS_MAX_PLANES else 4 * nrow * planes + 96
+        return per_pixel + per_line + scratch
 
     def run(self, grey_a, grey_b, size_b, A, e, prior, delta_mu: float, params: SweepParameters, timer) -> None:
         """Fill ``mu`` and ``conf`` (before the LR check) for view a against view b.
@@ -101,17 +105,31 @@ class _ViewSweep:
     def _aggregate(self, params: SweepParameters) -> None:
         """S = Σ over paths of L (the recursion in kernels/matching.py), front by front: front t
         reads L[t % 2] and m[t % 2], writes L[1 − t % 2]; its closing launch writes m[1 − t % 2].
-        Or, ``aggregation="scanlines"``, one launch per path."""
+        Or, ``aggregation="scanlines"``, a thread per scanline: for Dp ≤ 64 every path in one
+        launch (L in registers, an int32 sum narrowed into S), else one launch per path."""
         dev, R, Wp, D = self.device, self.radius, self.wp_, self.planes
         self.S.zero_()
         if params.aggregation == "scanlines":
-            lines = self.h + self.w - 1
-            if getattr(self, "scratch", None) is None:
-                self.scratch = wp.zeros(lines * D, dtype=wp.int32, device=dev)
-            for dr, dc in DIRECTIONS[: params.directions]:
-                count = self.h if dr == 0 else self.w if dc == 0 else lines
-                inputs = [self.cost, self.grey, self.w, self.h, R, dr, dc, int(params.p1), int(params.p2),
-                          float(params.tau), self.scratch]  # fmt: skip
+            directions = DIRECTIONS[: params.directions]
+            lines = [self.h if dr == 0 else self.w if dc == 0 else self.h + self.w - 1 for dr, dc in directions]
+            common = [self.w, self.h, R]
+            rest = [int(params.p1), int(params.p2), float(params.tau)]
+            if D <= mk.PATHS_MAX_PLANES:  # every path in one launch, L in registers, S summed by int32 atomics
+                if self.scratch is None:
+                    self.scratch = wp.zeros(self.S.shape[0], dtype=wp.int32, device=dev)
+                if self.paths is None or self.paths.shape[0] != len(directions):
+                    firsts = np.concatenate([[0], np.cumsum(lines)[:-1]])
+                    table = np.array([(dr, dc, f) for (dr, dc), f in zip(directions, firsts)], np.int32)
+                    self.paths = wp.array(table, dtype=wp.vec3i, device=dev)
+                self.scratch.zero_()
+                inputs = [self.cost, self.grey, *common, self.paths, *rest]
+                wp.launch(mk.sgm_paths(D), dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
+                wp.launch(mk.narrow_sum, dim=self.S.shape[0], inputs=[self.scratch], outputs=[self.S], device=dev)
+                return
+            if self.scratch is None:
+                self.scratch = wp.zeros((self.h + self.w - 1) * D, dtype=wp.int32, device=dev)
+            for (dr, dc), count in zip(directions, lines):  # one launch per path, L in memory
+                inputs = [self.cost, self.grey, *common, dr, dc, *rest, self.scratch]
                 wp.launch(mk.sgm_scanline(D), dim=count, inputs=inputs, outputs=[self.S], device=dev)
             return
         for dr, dc in DIRECTIONS[: params.directions]:
@@ -142,17 +160,21 @@ class _ViewSweep:
                 close[s].launch()
 
 
-def load_kernels(radius: int, device, sizes=()) -> None:
+def load_kernels(radius: int, device, sizes=(), aggregation: str | None = None) -> None:
     """Compile and load every kernel the sweep launches for these (H, W, Dp) (before any
-    thread launches them: two threads loading one module at once race in Warp)."""
+    thread launches them: two threads loading one module at once race in Warp), with the
+    aggregation's of ``aggregation`` ("fronts" or "scanlines"; None: both)."""
     for module in (ck, ak, mk, pk):
         wp.load_module(module, device=device)
     kernels = [mk.box_rows(radius)]
     for _, w, planes in sizes:
         wpad = w + 2 * radius
         kernels += [mk.window_stats(radius, wpad), mk.zncc_cost(radius, wpad), mk.select_winner(planes)]
-        kernels += [mk.sgm_step(planes, rows, s) for rows in (True, False) for s in (0, 1)]
-        kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)] + [mk.sgm_scanline(planes)]
+        if aggregation != "scanlines":
+            kernels += [mk.sgm_step(planes, rows, s) for rows in (True, False) for s in (0, 1)]
+            kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)]
+        if aggregation != "fronts":
+            kernels.append(mk.sgm_paths(planes) if planes <= mk.PATHS_MAX_PLANES else mk.sgm_scanline(planes))
     for kernel in kernels:
         wp.load_module(kernel.module, device=device)
 
