@@ -27,7 +27,7 @@ from vsynth import ViewSynthesis, VSynthError, from_images
 from vsynth.confidence import BREAKDOWN_FACTOR, MAX_ERROR_PX, MU_NEIGHBOUR_RATIO, MU_NEIGHBOURS, REPLICATES
 from vsynth.conventions import homogeneous
 from vsynth.datasets import VGGSet
-from vsynth.frontend import BORDERLINE, BORDERLINE_FACTOR, SCREEN_REPLICATES
+from vsynth.frontend import BORDERLINE_ABOVE, BORDERLINE_BELOW, BORDERLINE_FACTOR, SCREEN_REPLICATES
 from vsynth.real import ground_truth
 from vsynth.robust import sampson_distances
 
@@ -220,6 +220,88 @@ def seed_sweep(data: str, rows: list) -> tuple[list[str], dict, dict]:
     return out, counts, seconds
 
 
+#: The convergence study: resampling seeds of the default-size bootstrap, and the large one.
+CONVERGENCE_SEEDS, CONVERGENCE_REPLICATES = tuple(range(12)), 192
+
+
+def replicate_convergence(data: str) -> tuple[list[str], dict]:
+    """Corridor 000-006 at seed 0: each full-assessed candidate's predicted model RMSE from
+    REPLICATES replicates over CONVERGENCE_SEEDS resampling seeds, and from
+    CONVERGENCE_REPLICATES; the share of the squared spread that the farthest 5 % carry."""
+    from vsynth.confidence import _transfer, assess, structure_inliers
+
+    path = os.path.join(data, "oxford_corridor")
+    images = [os.path.join(path, "images", f"bt.{v}.pgm") for v in ("000", "006")]
+    fit, cues = from_images(*images, refuse=False)
+    x_i, x_j = cues.matches.x_i, cues.matches.x_j
+    s = VGGSet(path)
+    corr = s.correspondences("000", "006")
+    P_a, P_b = s.metric_cameras[s.index("000")], s.metric_cameras[s.index("006")]
+    truth = ground_truth(P_a, P_b, s.metric_points[corr.ids], [0.5])[0]
+    cam = ViewSynthesis.fit(corr.x_a, corr.x_b, method="ppm", P_i=P_a, P_j=P_b, refine=True)
+    floor = _stats(np.linalg.norm(cam.transfer(0.5, dtype=np.float64)[0] - truth, axis=1))[0]
+    out = [f"| candidate | {REPLICATES} replicates, {len(CONVERGENCE_SEEDS)} resampling seeds: min / median / max | "
+           f"{CONVERGENCE_REPLICATES} replicates | farthest 5 % of them: share of the squared spread | measured RMSE "
+           "(VGG's points) | beyond the floor, √(RMSE² − floor²) | verdict now |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    facts = {}
+    for c in cues.candidates:
+        if c.assessment is None or c.assessment.replicates < REPLICATES:
+            continue  # screened out
+        kw = dict(check_vanishing=c.check_vanishing, vanishing_labels=c.vanishing_labels, **c.arguments)
+        small = [assess(c.fit, x_i, x_j, replicates=REPLICATES, resample_seed=k, **kw).model_rmse
+                 for k in CONVERGENCE_SEEDS]  # fmt: skip
+        big = assess(c.fit, x_i, x_j, replicates=CONVERGENCE_REPLICATES, resample_seed=100, **kw)
+        inl = structure_inliers(c.fit)
+        ref = _transfer(c.fit, x_i, x_j, 0.5)[inl]
+        d2 = np.sort([np.mean(np.sum((_transfer(m, x_i, x_j, 0.5)[inl] - ref) ** 2, 1)) for m in big.models])[::-1]
+        share = float(d2[: max(1, len(d2) // 20)].sum() / d2.sum())
+        name = c.description.split(" [")[0]
+        rmse = _stats(np.linalg.norm(c.fit.transfer([0.5], corr.x_a, corr.x_b, dtype=np.float64)[0] - truth, axis=1))[0]
+        beyond = float(np.sqrt(max(rmse**2 - floor**2, 0.0)))
+        verdict = "accepted" if c.passed else f"refused ({c.reason.split(':')[0]})"
+        out.append(f"| {name} | {min(small):.3f} / {np.median(small):.3f} / {max(small):.3f} | {big.model_rmse:.3f} | "
+                   f"{100 * share:.0f} % | {rmse:.3f} | {beyond:.3f} | {verdict}, {c.assessment.model_rmse:.3f} px on {c.assessment.replicates} |")  # fmt: skip
+        facts[name] = dict(big=big.model_rmse, beyond=beyond, d2=d2)
+        print(out[-1], flush=True)
+    out += ["", *_rule_simulation(next(iter(facts.values()))["d2"])]
+    return out, dict(facts=facts, floor=floor)
+
+
+def _rule_simulation(d2: np.ndarray, draws: int = 3000) -> list[str]:
+    """How often a fit is accepted at MAX_ERROR_PX under the former and the present borderline
+    rule, its replicates drawn from these squared distances (the breakdown rule applied),
+    scaled to a converged model RMSE of 0.45, 0.55 and 0.7 px."""
+    rng = np.random.default_rng(0)
+    limit, truths = MAX_ERROR_PX, (0.45, 0.55, 0.7)
+    rules = (("former: within 1.25× either side, on 48", 1.25, 1.25, 2),
+             ("present", BORDERLINE_BELOW, BORDERLINE_ABOVE, BORDERLINE_FACTOR))  # fmt: skip
+
+    def rms(x):
+        d = np.sqrt(x)
+        return float(np.sqrt(np.mean(x[d <= BREAKDOWN_FACTOR * np.median(d)])))
+
+    lines = [f"A simulation of the rule ({draws} bootstraps a case, replicates drawn from the squared distances of "
+             f"the first row's {len(d2)}, scaled to the converged model RMSE named; `max_error` {limit:g} px): "
+             "how often the fit is accepted, and the mean number of replicates.", "",
+             "| rule | " + " | ".join(f"{t:g} px" for t in truths) + " |", "|---|" + "---|" * len(truths)]  # fmt: skip
+    for label, below, above, factor in rules:
+        cells = []
+        for t in truths:
+            x = d2 * t**2 / np.mean(d2)
+            accepted = count = 0
+            for _ in range(draws):
+                sample = rng.choice(x, factor * REPLICATES)
+                e = rms(sample[:REPLICATES])
+                n = REPLICATES
+                if limit / below < e < limit * above:
+                    e, n = rms(sample), factor * REPLICATES
+                accepted += e <= limit
+                count += n
+            cells.append(f"{100 * accepted / draws:.0f} % ({count / draws:.0f})")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def _line(row) -> str:
     m = row.get("measured")
     got = f"{m[0]:.3f}" if m else "—"
@@ -306,6 +388,7 @@ def main(data: str) -> None:
         rows += synthetic_rows()
         sensitivity = threshold_sensitivity(data, rows)
         seeds, seed_counts, seed_seconds = seed_sweep(data, rows)
+        convergence, conv = replicate_convergence(data)
         corridor = [os.path.join(data, "oxford_corridor", "images", f"bt.{v}.pgm") for v in ("000", "004")]
         totals, stages = timing(corridor)
         lens, lens_facts = distortion(data)
@@ -401,10 +484,26 @@ def main(data: str) -> None:
            "7 / 0, 6 / 0, 6 / 1, 6 / 1, 6 / 0, 5 / 0, 5 / 0, 5 / 0 — at seed 3 the screen's 8 replicates ranked "
            "merton1 001-002's plnvp fit (measured 1.23 px, tolerance 0.646) above its vp3 fit (0.095 px); in "
            "full, vp3 ranks first. The cost: a bootstrap per passing candidate, not one. And a full assessment "
-           f"whose predicted model error lies within {BORDERLINE:g}× of `max_error` (either side), its replicates "
-           f"and tests passing, is made again on {BORDERLINE_FACTOR * REPLICATES} replicates (`vsynth.frontend."
-           "BORDERLINE`): the RMS of 24 replicates is itself uncertain by some 15 %. This report before that rule "
-           "(commit 7334ed0): 7 / 0, 6 / 0, 6 / 1, 7 / 0, 6 / 0, 5 / 0, 6 / 0, 6 / 0.", "",
+           f"whose predicted model error lies between `max_error` / {BORDERLINE_BELOW:g} and {BORDERLINE_ABOVE:g} × `max_error`, its replicates "
+           f"and tests passing, is extended to {BORDERLINE_FACTOR * REPLICATES} replicates (`vsynth.frontend."
+           "BORDERLINE_BELOW`; see below). This report before that rule (commit 7334ed0): 7 / 0, 6 / 0, 6 / 1, 7 / 0, "
+           "6 / 0, 5 / 0, 6 / 0, 6 / 0; with it at 1.25× and 48 replicates (commit a7727e3): 7 / 0, 6 / 0, 6 / 1, "
+           "7 / 0, 7 / 0, 6 / 0, 6 / 0, 6 / 0.", "",
+           "## How many replicates", "",
+           "Corridor 000-006 at seed 0, each candidate that passed the screen: its predicted model RMSE (px) from "
+           f"{REPLICATES} replicates under {len(CONVERGENCE_SEEDS)} resampling seeds, and from "
+           f"{CONVERGENCE_REPLICATES} (`replicate_convergence` in this script):", ""] + convergence + ["",
+           "The distances of the replicates from the fit are heavy-tailed: a resample that draws a plane's "
+           "points from few of its spatial blocks fixes that plane poorly, and the farthest few replicates carry "
+           f"much of the squared spread. {REPLICATES} replicates then often miss the tail and the predicted error "
+           "of one and the same fit moves across the limit with the seed; the verdict on a candidate between "
+           f"`max_error` / {BORDERLINE_BELOW:g} and {BORDERLINE_ABOVE:g} × `max_error` is therefore made on {BORDERLINE_FACTOR * REPLICATES} (until "
+           "2026-12-23: within 1.25×, on 48; the further replicates are drawn after the first, which are kept, "
+           "as the full bootstrap now extends the screen's). The floor of this pair is "
+           f"{conv['floor']:.3f} px; its candidates' spreads from {CONVERGENCE_REPLICATES} replicates are "
+           + ", ".join(f"{v['big']:.3f}" for v in conv["facts"].values()) + " px against "
+           + ", ".join(f"{v['beyond']:.3f}" for v in conv["facts"].values())
+           + " px of measured error beyond the floor: it lies on the limit.", "",
            "## Where the time goes (corridor 000-004, medians)", "", "| stage | s |", "|---|---|"]  # fmt: skip
     md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
     front = sum(v for k, v in stages.items() if "fit" not in k and "bootstrap" not in k)

@@ -80,6 +80,23 @@ def test_predicted_error_is_calibrated(paper, method, parallel, low, high):
     assert low < ratio < high, (real, predicted)
 
 
+def test_an_extended_assessment_is_the_assessment_on_all_its_replicates(paper):
+    """``extend`` keeps the replicates drawn and draws only the further ones: replicate b is
+    the same draw either way, so 6 extended to 12 is the assessment on 12."""
+    obs = paper.observe(1.0, np.random.default_rng(1))
+    fit, cues = _fit(obs, "pln", [[0, 2], [1, 3]])
+    whole = assess(fit, obs.x_i, obs.x_j, replicates=12, max_error=5.0, resample_seed=3, **cues)
+    first = assess(fit, obs.x_i, obs.x_j, replicates=6, max_error=5.0, resample_seed=3, **cues)
+    calls = []
+    more = assess(fit, obs.x_i, obs.x_j, replicates=12, max_error=5.0, resample_seed=3, extend=first,
+                  progress=calls.append, **cues)  # fmt: skip
+    assert calls == list(range(7, 13))  # only the six further replicates were fitted
+    assert more.replicates == 12 and more.failed == whole.failed and len(more.models) == len(whole.models)
+    assert more.model_rmse == pytest.approx(whole.model_rmse, rel=1e-12)
+    np.testing.assert_allclose(more.per_point_model, whole.per_point_model, rtol=1e-12)
+    assert [k.chi2 for k in more.tests] == pytest.approx([k.chi2 for k in whole.tests], rel=1e-9)
+
+
 def test_assess_refuses_a_large_predicted_error_and_checks_its_arguments(paper):
     obs = paper.observe(1.0, np.random.default_rng(0))
     fit, cues = _fit(obs, "plnvp", [[0, 1]])

@@ -217,20 +217,20 @@ def test_progress_bars_are_closed_when_a_stage_fails(monkeypatch):
 
 def test_a_verdict_near_the_error_limit_is_made_again_on_more_replicates():
     """Only an assessment whose replicates and tests pass, with its predicted model error
-    within BORDERLINE of max_error (either side), is borderline."""
+    in the band around max_error (wide below it: the bootstrap under-predicts), is borderline."""
     from types import SimpleNamespace
 
     from vsynth.confidence import Assessment
-    from vsynth.frontend import BORDERLINE, _borderline
+    from vsynth.frontend import BORDERLINE_ABOVE, BORDERLINE_BELOW, _borderline
 
     def assessment(model_rmse, failed=0, tests=()):
         none = np.zeros(0)
         return Assessment(True, "", 0.5, model_rmse, model_rmse, 0.0, none, none, 0.2, list(tests), 24, failed)
 
     limit = 0.5
-    assert _borderline(assessment(0.45), limit) and _borderline(assessment(0.55), limit)
-    assert not _borderline(assessment(limit / BORDERLINE * 0.99), limit)
-    assert not _borderline(assessment(limit * BORDERLINE * 1.01), limit)
+    assert _borderline(assessment(0.3), limit) and _borderline(assessment(0.55), limit)
+    assert not _borderline(assessment(limit / BORDERLINE_BELOW * 0.99), limit)
+    assert not _borderline(assessment(limit * BORDERLINE_ABOVE * 1.01), limit)
     assert not _borderline(assessment(0.5, failed=6), limit)  # unstable: refused whatever the error
     failing, passing = SimpleNamespace(passed=False, name="rotation"), SimpleNamespace(passed=True, name="rotation")
     assert not _borderline(assessment(0.5, tests=[failing]), limit)  # a test fails

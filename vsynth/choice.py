@@ -132,24 +132,27 @@ def cross_check(found: list, x_i, x_j, notes: list) -> None:
             notes.append(f"{c.description}: {c.reason}")
 
 
-def evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None) -> None:
+def evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None, extend: bool = False) -> None:
+    """Fit the candidate and assess it on ``replicates``; ``extend``: keep its fit and the
+    replicates of its assessment (the same draws), and draw only the further ones."""
     from .pipeline import ViewSynthesis, fit_dropping_misfits
 
-    args = dict(c.arguments, seed=seed)
-    try:
-        if args.get("parallel") is None:
-            c.fit = ViewSynthesis.fit(x_i, x_j, method=c.method, **args)
-        else:  # refined pln: a plane that does not fit its family takes the extra pairs that hold it
-            c.fit, pairs, dropped = fit_dropping_misfits(x_i, x_j, method=c.method, **args)
-            args["parallel"] = np.array(pairs)
-            c.description += "".join(f"; pairs {extra} dropped ({exc})" for extra, exc in dropped)
-    except VSynthError as exc:
-        c.reason = f"fit failed: {exc}"
-        return
-    c.arguments = args
+    if not extend:
+        args = dict(c.arguments, seed=seed)
+        try:
+            if args.get("parallel") is None:
+                c.fit = ViewSynthesis.fit(x_i, x_j, method=c.method, **args)
+            else:  # refined pln: a plane that does not fit its family takes the extra pairs that hold it
+                c.fit, pairs, dropped = fit_dropping_misfits(x_i, x_j, method=c.method, **args)
+                args["parallel"] = np.array(pairs)
+                c.description += "".join(f"; pairs {extra} dropped ({exc})" for extra, exc in dropped)
+        except VSynthError as exc:
+            c.reason = f"fit failed: {exc}"
+            return
+        c.arguments = args
     c.assessment = assess(c.fit, x_i, x_j, max_error=max_error, replicates=replicates, resample_seed=seed,
                           check_vanishing=c.check_vanishing, vanishing_labels=c.vanishing_labels, progress=progress,
-                          **args)  # fmt: skip
+                          extend=c.assessment if extend else None, **c.arguments)  # fmt: skip
     c.reason = "" if c.assessment.accepted else c.assessment.reason
 
 

@@ -93,6 +93,8 @@ class Assessment:
     max_error: float = MAX_ERROR_PX
     models: list = field(default_factory=list, repr=False)  # the replicate fits
     notes: list = field(default_factory=list)  # the tests not made, and why
+    # every replicate drawn (models, used, failure messages), before the breakdown rule: for assess's extend
+    drawn: tuple = field(default=((), (), ()), repr=False)
 
     def unstable(self) -> bool:
         """Whether more than :data:`MAX_FAILED_FRACTION` of the replicates failed or broke down."""
@@ -318,7 +320,8 @@ def replicate_seed(seed: int, b: int) -> int:
 
 
 def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
-           resample_seed: int = 0, check_vanishing=(), vanishing_labels=None, progress=None, **cues) -> Assessment:  # fmt: skip
+           resample_seed: int = 0, check_vanishing=(), vanishing_labels=None, progress=None, extend=None,
+           **cues) -> Assessment:  # fmt: skip
     """Test and bootstrap a fitted ViewSynthesis (see the module docstring).
 
     Parameters
@@ -337,12 +340,17 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     vanishing_labels : names of the ``vp_segments`` vanishing points in the tests (default
         0, 1, …; further checks continue the count unless labelled).
     progress : optional callable ``progress(k)`` after each replicate (a progress bar).
+    extend : an Assessment of this fit by this call with fewer replicates (same seed, t and
+        cues): its replicates are kept and only the further ones drawn (replicate b is the
+        same draw in either).
     """
     from .pipeline import ViewSynthesis
 
     if not isinstance(fit, ViewSynthesis):
         raise InvalidInput(f"fit: expected a ViewSynthesis, got {type(fit).__name__}")
     replicates = check_integer(replicates, "replicates", low=4)
+    if extend is not None:
+        replicates = max(replicates, extend.replicates)
     max_error, t = check_positive(max_error, "max_error", "pixels"), check_real(t, "t")
     resample_seed = check_seed(resample_seed, "resample_seed")
     n = len(fit.x_i)
@@ -355,8 +363,8 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     sigma = measured_sigma(fit, x_i, x_j)
     labels = cues.get("plane")
     blocks = spatial_blocks(x_i, np.asarray(labels), resample_seed) if labels is not None else None
-    models, used, failures = [], [], []
-    for b in range(int(replicates)):
+    models, used, failures = ([], [], []) if extend is None else (list(k) for k in extend.drawn)
+    for b in range(0 if extend is None else extend.replicates, int(replicates)):
         rng = np.random.default_rng([resample_seed, b])
         idx, args = _replicate_arguments(rng, n, fit_cues, sigma, blocks)
         args["seed"] = replicate_seed(args.get("seed", 0), b)
@@ -370,6 +378,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         if progress is not None:
             progress(b + 1)
     inl = structure_inliers(fit)
+    drawn = (tuple(models), tuple(used), tuple(failures))
     models, used = _drop_breakdowns(fit, models, used, failures, x_i, x_j, t, inl)
     model = _model_spread(fit, models, x_i, x_j, t)
     noise = _noise_spread(fit, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
@@ -391,7 +400,8 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         else []
     )
     out = Assessment(True, "", float(t), rms(total), rms(model), rms(noise), total, model, sigma, tests,
-                     int(replicates), len(failures), sorted(set(failures)), float(max_error), models, notes)  # fmt: skip
+                     int(replicates), len(failures), sorted(set(failures)), float(max_error), models, notes,
+                     drawn)  # fmt: skip
     return out.decide()
 
 

@@ -62,13 +62,19 @@ MAX_HOMOGRAPHY_FRACTION = 0.9
 WEAK_VANISHING = 5
 #: Segmentations sampled until a candidate passes (random restarts).
 SEGMENTATION_ATTEMPTS = 3
-#: Replicates of the screening bootstrap of each candidate (each that passes then gets ``replicates``).
+#: Replicates of the screening bootstrap of each candidate (each that passes is then extended to ``replicates``:
+#: replicate b is the same draw in both).
 SCREEN_REPLICATES = 8
-#: A full assessment whose predicted model error lies within this factor of ``max_error``
-#: (either side) is made again on BORDERLINE_FACTOR times the replicates: the RMS of 24
-#: replicates is itself uncertain by ~15 % (1/√48 for Gaussian ones), and the verdict should not be (seeds 0-7 of the
-#: issue's pairs, docs/photos-only.md: 6.12 pairs within their tolerance on average → 6.38).
-BORDERLINE, BORDERLINE_FACTOR = 1.25, 2
+#: A full assessment whose predicted model error lies between ``max_error / BORDERLINE_BELOW``
+#: and ``max_error × BORDERLINE_ABOVE`` is extended to BORDERLINE_FACTOR times the replicates.
+#: The replicates' distances from the fit are heavy-tailed (corridor 000-006, plnvp on planes
+#: 1 and 2, 192 replicates: the farthest 5 % carry 45 % of the squared spread), so 24 of them
+#: often miss the tail and under-predict: over 12 resampling seeds that fit's predicted model
+#: RMSE ranged 0.29-0.77 px, against 0.69 px from 192 (docs/photos-only.md, "How many
+#: replicates"); hence the wide band below the limit. Its simulation of this rule and the
+#: former (within 1.25× either side, on 48) on those 192 distances: a fit whose converged error
+#: is 0.7 px at a 0.5 px limit was accepted 17 % of the time before, 3 % now.
+BORDERLINE_BELOW, BORDERLINE_ABOVE, BORDERLINE_FACTOR = 2.0, 1.25, 4
 
 
 @dataclass
@@ -322,10 +328,11 @@ def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio
 
 def _borderline(a, max_error: float) -> bool:
     """Whether an assessment's verdict rests on its predicted model error alone (its
-    replicates and tests pass) and that error lies within :data:`BORDERLINE` of the limit."""
+    replicates and tests pass) and that error lies in the band of :data:`BORDERLINE_BELOW` and
+    :data:`BORDERLINE_ABOVE` around the limit."""
     if a is None or a.unstable() or a.failed_tests():
         return False
-    return max_error / BORDERLINE < a.model_rmse < max_error * BORDERLINE
+    return max_error / BORDERLINE_BELOW < a.model_rmse < max_error * BORDERLINE_ABOVE
 
 
 def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress):
@@ -375,9 +382,11 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
     # every candidate that passes the screen gets the full bootstrap; the cross-check and the
     # choice then rest on the full assessments (the screen's 8 replicates misranked corridor
     # 000-006 and merton1 001-002 at some seeds: docs/photos-only.md, "Other seeds")
-    def bootstrap(c, n: int) -> None:
-        with tqdm(total=n, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress, leave=False) as bar:
-            evaluate(c, x_i, x_j, seed, max_error, n, progress=lambda _: bar.update(1))
+    def bootstrap(c, n: int) -> None:  # the further replicates up to n (the first are the screen's draws)
+        done = c.assessment.replicates
+        with tqdm(total=n - done, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress,
+                  leave=False) as bar:  # fmt: skip
+            evaluate(c, x_i, x_j, seed, max_error, n, progress=lambda _: bar.update(1), extend=True)
 
     for c in [c for c in all_candidates if c.passed]:
         bootstrap(c, replicates)
