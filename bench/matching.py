@@ -69,8 +69,12 @@ def main(argv=None) -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: 2 on the CPU)")
     parser.add_argument("--directions", type=int, default=None, help="aggregation paths, 4 or 8")
-    parser.add_argument("--aggregation", choices=("fronts", "scanlines"), default=None,
-                        help="fronts (CPU default) or scanlines (GPU default)")
+    parser.add_argument(
+        "--aggregation",
+        choices=("fronts", "scanlines"),
+        default=None,
+        help="fronts (CPU default) or scanlines (GPU default)",
+    )
     parser.add_argument("--max-planes", type=int, default=None, help="candidates beyond which it goes coarse-to-fine")
     parser.add_argument("--json", default=None, help="write the figures to this file")
     args = parser.parse_args(argv)

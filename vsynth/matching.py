@@ -219,6 +219,7 @@ class SweepMatcher:
         timer.lap("lr")
         out = [x.numpy().reshape(s.h, s.w) for s, c in zip((a, b), consistent) for x in (s.mu, c)]
         err = [x.numpy().reshape(s.h, s.w) for s, x in zip((a, b), errors)]
+        timer.lap("download")
         times = {k: timers[0].times.get(k, 0.0) for k in timers[0].times}
         if threads > 1 and profile:
             times = {k: max(timers[0].times.get(k, 0.0), timers[1].times.get(k, 0.0)) for k in
