@@ -3,8 +3,9 @@
 A path visits the pixels front by front (a row, or a column for horizontal paths); each
 front is one launch of :func:`sgm_step` over (front pixel, d) and one of
 :func:`sgm_front_min` over the front pixels (it adds the front into S, takes its minima and
-the next front's P2) — the CPU form; :func:`sgm_scanline` runs a whole path, a thread per
-scanline — the GPU form. L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1 are
+the next front's P2) — the CPU form; :func:`sgm_paths` runs every path at once, a thread per
+scanline, L in registers — the GPU form (Dp ≤ 64; beyond, :func:`sgm_scanline`, a launch per
+path). L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1 are
 virtual pixels beyond the image (L = 0, so the path restarts with L = C).
 ``L(p, d) = C(p, d) + min(L(p', d), L(p', d ± 1) + P1, m(p') + P2(p)) − m(p')``,
 ``m(p') = min_d L(p', d)``, ``P2(p) = P1 + (P2 − P1) / (1 + |I(p) − I(p')| / τ)``.
@@ -128,6 +129,20 @@ def sgm_front_min(planes: int, parity: int):
     return _FRONT_MIN[key]
 
 
+@wp.func
+def scan_p2(image: wp.array(dtype=wp.float32), q: int, back: int, p1: int, p2: int, tau: wp.float64):
+    """P2 of padded pixel q after the pixel ``back`` entries before it: lowered across an
+    intensity step (the scanline kernels; sgm_front_min computes it per front)."""
+    g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - back]))
+    return p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))
+
+
+@wp.func
+def sgm_value(C: wp.int32, old: wp.int32, left: wp.int32, right: wp.int32, m: wp.int32, jump: wp.int32, p1: int):
+    """The recursion at one candidate: C + min(L(d), L(d ± 1) + P1, m + P2) − m."""
+    return C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
+
+
 def sgm_scanline(planes: int):
     """The kernel of one whole aggregation path, one thread per scanline (the GPU form: one
     launch per path instead of one per front; on the CPU its loops stay scalar). Dp
@@ -163,9 +178,7 @@ def sgm_scanline(planes: int):
                 p = r * wpad + c + pad
                 jump = int(p1)
                 if first == 0:
-                    q = p + pad * wpad
-                    g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - dr * wpad - dc]))
-                    jump = p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))  # P2 adapted
+                    jump = scan_p2(image, p + pad * wpad, dr * wpad + dc, p1, p2, tau)
                 lowest = wp.int32(BIG)
                 left = wp.int32(BIG)  # the previous pixel's L at d − 1
                 for d in range(planes):
@@ -176,7 +189,7 @@ def sgm_scanline(planes: int):
                         right = wp.int32(BIG)
                         if d < planes - 1:
                             right = scratch[o + d + 1]
-                        L = C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
+                        L = sgm_value(C, old, left, right, m, jump, p1)
                     left = old
                     scratch[o + d] = L
                     lowest = wp.min(lowest, L)
@@ -196,7 +209,9 @@ def sgm_paths(planes: int):
     vector of Dp, the candidate loop unrolled), and the paths, run concurrently, add into S by
     atomics on int32 (exact: integer sums do not depend on their order). The same recursion
     as :func:`sgm_scanline`, which launches one path at a time and keeps L in memory: on an
-    H100 at 4K, 8 paths of 2160-3840 threads each left the GPU latency-bound (docs/dense-matching.md).
+    H100 at 4K, 8 such launches of 2160-3840 threads each took 1.1 s (bench/RESULTS.md, GPU).
+    Bytes per pixel and path: 2·Dp of cost and 8 of image read, Dp int32 atomic adds (4·Dp B
+    read and written where the sum lives; the host zeroes it before and narrows it after).
 
     Launched over the scanlines of all paths; ``paths[k] = (dr, dc, first thread)``, in order."""
     if planes not in _PATHS:
@@ -234,9 +249,7 @@ def sgm_paths(planes: int):
                 p = r * wpad + c + pad
                 jump = int(p1)
                 if first == 0:
-                    q = p + pad * wpad
-                    g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - dr * wpad - dc]))
-                    jump = p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))  # P2 adapted
+                    jump = scan_p2(image, p + pad * wpad, dr * wpad + dc, p1, p2, tau)
                 lowest = wp.int32(BIG)
                 left = wp.int32(BIG)  # the previous pixel's L at d − 1
                 for d in range(planes):
@@ -245,7 +258,7 @@ def sgm_paths(planes: int):
                     old = L[d]
                     if first == 0:
                         right = wp.where(d < last, L[wp.min(d + 1, last)], _BIG)
-                        value = C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
+                        value = sgm_value(C, old, left, right, m, jump, p1)
                     left = old
                     L[d] = value
                     lowest = wp.min(lowest, value)

@@ -46,9 +46,10 @@ class _ViewSweep:
     @staticmethod
     def memory_bytes(height: int, width: int, planes: int, radius: int, scanlines: bool = False) -> int:
         """Device bytes of the buffers of ``__init__`` (and, ``scanlines``, of the scanline
-        aggregation's scratch: the int32 sum, 4·Dp B per pixel, for Dp ≤ 64, else per line): per pixel of the padded grid 8 float32 + 2 float64 (48 B), of
-        the row-padded grid 6 float32 (24 B) and the cost, aggregated and block volumes (uint16:
-        4·Dp + 32 B), per pixel 3 float32 (12 B); per line the fronts' L, m and jumps."""
+        aggregation's scratch: the int32 sum, 4·Dp B per pixel of the row-padded grid, for
+        Dp ≤ 64, else L per line): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
+        of the row-padded grid 6 float32 (24 B) and the cost, aggregated and block volumes
+        (uint16: 4·Dp + 32 B), per pixel 3 float32 (12 B); per line the fronts' L, m and jumps."""
         npad = (width + 2 * radius) * (height + 2 * radius)
         nrow = (width + 2 * radius) * height
         lines = max(height, width)
