@@ -215,6 +215,24 @@ def test_progress_bars_are_closed_when_a_stage_fails(monkeypatch):
     assert len(opened) == 1 and opened[0].n == 1 and closed[:1] == opened  # after "load", before SIFT ended
 
 
+def test_of_the_refused_one_refused_for_its_error_ranks_before_an_unstable_one():
+    from types import SimpleNamespace
+
+    from vsynth.confidence import Assessment
+    from vsynth.frontend import _rank
+
+    def candidate(model_rmse, failed=0, tests=()):
+        none = np.zeros(0)
+        a = Assessment(True, "", 0.5, model_rmse, model_rmse, 0.0, none, none, 0.2, list(tests), 24, failed).decide()
+        return SimpleNamespace(passed=a.accepted, assessment=a)
+
+    failing = SimpleNamespace(passed=False, name="rotation", chi2=30.0, limit=20.0, detail="")
+    accepted, too_large = candidate(0.3), candidate(0.6)
+    unstable, biased = candidate(0.2, failed=6), candidate(0.1, tests=[failing])
+    order = sorted([unstable, biased, too_large, accepted], key=_rank)
+    assert order[:2] == [accepted, too_large] and not too_large.passed and not unstable.passed
+
+
 def test_a_verdict_near_the_error_limit_is_made_again_on_more_replicates():
     """Only an assessment whose replicates and tests pass, with its predicted model error
     in the band around max_error (wide below it: the bootstrap under-predicts), is borderline."""

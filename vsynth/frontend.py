@@ -284,7 +284,8 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
     replicates : bootstrap size of the kept fit's assessment.
     methods : the A∞ sources to try, a list or tuple, a subset of ``("pln", "plnvp", "vp3")``.
     refuse : raise :class:`~vsynth.confidence.UnreliableFit` when no candidate passes
-        (default); with False, return the best refused one (``cues.choice.assessment``
+        (default); with False, return the best refused one — one refused for its predicted
+        error before one unstable or failing a test (``cues.choice.assessment``
         says why it failed).
     progress : show progress bars (stderr).
     ratio, max_features : of the SIFT matching (:func:`vsynth.features.match_points`).
@@ -333,6 +334,14 @@ def _borderline(a, max_error: float) -> bool:
     if a is None or a.unstable() or a.failed_tests():
         return False
     return max_error / BORDERLINE_BELOW < a.model_rmse < max_error * BORDERLINE_ABOVE
+
+
+def _rank(c) -> tuple:
+    """Sort key of the assessed candidates: passing first, by predicted model error; of the
+    refused, those refused for their predicted error alone (or by the cross-check) before
+    those unstable or failing a test, whose predicted error means less."""
+    a = c.assessment
+    return not c.passed, a.unstable() or bool(a.failed_tests()), a.model_rmse
 
 
 def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress):
@@ -397,10 +406,9 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
         if not c.passed:
             cues.notes.append(f"refused in full: {c.description}: {c.reason}")
     cross_check(all_candidates, cues.matches.x_i, cues.matches.x_j, cues.notes)
-    ranked = sorted(
-        (k for k, c in enumerate(all_candidates) if c.assessment is not None),
-        key=lambda k: (not all_candidates[k].passed, all_candidates[k].assessment.model_rmse),
-    )
+
+    ranked = sorted((k for k, c in enumerate(all_candidates) if c.assessment is not None),
+                    key=lambda k: _rank(all_candidates[k]))  # fmt: skip
     if not ranked:
         raise DegenerateConfiguration(
             "fit: every candidate failed: " + "; ".join(c.reason for c in all_candidates)[:400]
