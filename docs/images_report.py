@@ -289,10 +289,14 @@ def gpu_rows() -> list[str]:
     ``bench/gpu_session.sh``)."""
     import json
 
+    def read(name):
+        with open(os.path.join(GPU_DIR, name)) as f:
+            return json.load(f)
+
     try:
-        images = json.load(open(os.path.join(GPU_DIR, "images-cuda.json")))
-        path = os.path.join(GPU_DIR, "matching-cuda-8.json")
-        match = json.load(open(path if os.path.exists(path) else os.path.join(GPU_DIR, "matching-cuda.json")))
+        images = read("images-cuda.json")
+        match = read("matching-cuda-8.json" if os.path.exists(os.path.join(GPU_DIR, "matching-cuda-8.json"))
+                     else "matching-cuda.json")  # fmt: skip
     except OSError:
         return ["| 1080p frames/s graph-captured, GPU | not run (bench/RESULTS.md, section GPU) | | | ≥ 1,000 frames/s |",
                 "| matching a 4K pair, GPU | not run (bench/RESULTS.md, section GPU) | | | ≤ 100 ms |"]  # fmt: skip

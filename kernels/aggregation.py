@@ -41,6 +41,20 @@ PATHS_MAX_PLANES = 64
 L_TYPES = (wp.int32, wp.float32)
 
 
+@wp.func
+def scan_p2(image: wp.array(dtype=wp.float32), q: int, back: int, p1: int, p2: int, tau: wp.float64):
+    """P2 of padded pixel q after the pixel ``back`` entries before it on its path: lowered
+    across an intensity step (every aggregation kernel)."""
+    g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - back]))
+    return p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))
+
+
+@wp.func
+def sgm_value(C: wp.int32, old: wp.int32, left: wp.int32, right: wp.int32, m: wp.int32, jump: wp.int32, p1: int):
+    """The recursion at one candidate: C + min(L(d), L(d ± 1) + P1, m + P2) − m."""
+    return C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
+
+
 def sgm_step(planes: int, rows: bool, parity: int):
     """The kernel of one front of one aggregation path, for Dp = ``planes`` candidates
     (compile-time) on a row front (``rows``: consecutive front pixels are consecutive pixels,
@@ -121,26 +135,10 @@ def sgm_front_min(planes: int, parity: int):
                     lowest = wp.min(lowest, value)
                     S[c + b * _BLOCK + t] = wp.uint16(wp.int32(S[c + b * _BLOCK + t]) + value)
             m[k + 1] = wp.int64(lowest)
-            q = next_base + k * pixel_stride + pad_offset
-            g = wp.abs(wp.float64(image[q]) - wp.float64(image[q + prev_offset]))
-            jumps[k] = wp.float64(p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau)))  # P2 adapted
+            jumps[k] = wp.float64(scan_p2(image, next_base + k * pixel_stride + pad_offset, -prev_offset, p1, p2, tau))
 
         _FRONT_MIN[key] = sgm_front_min_kernel
     return _FRONT_MIN[key]
-
-
-@wp.func
-def scan_p2(image: wp.array(dtype=wp.float32), q: int, back: int, p1: int, p2: int, tau: wp.float64):
-    """P2 of padded pixel q after the pixel ``back`` entries before it: lowered across an
-    intensity step (the scanline kernels; sgm_front_min computes it per front)."""
-    g = wp.abs(wp.float64(image[q]) - wp.float64(image[q - back]))
-    return p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))
-
-
-@wp.func
-def sgm_value(C: wp.int32, old: wp.int32, left: wp.int32, right: wp.int32, m: wp.int32, jump: wp.int32, p1: int):
-    """The recursion at one candidate: C + min(L(d), L(d ± 1) + P1, m + P2) − m."""
-    return C + wp.min(wp.min(old, wp.min(left, right) + p1), m + jump) - m
 
 
 def sgm_scanline(planes: int):

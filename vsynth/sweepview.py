@@ -109,7 +109,6 @@ class _ViewSweep:
         Or, ``aggregation="scanlines"``, a thread per scanline: for Dp ≤ 64 every path in one
         launch (L in registers, an int32 sum narrowed into S), else one launch per path."""
         dev, R, Wp, D = self.device, self.radius, self.wp_, self.planes
-        self.S.zero_()
         if params.aggregation == "scanlines":
             directions = DIRECTIONS[: params.directions]
             lines = [self.h if dr == 0 else self.w if dc == 0 else self.h + self.w - 1 for dr, dc in directions]
@@ -125,14 +124,18 @@ class _ViewSweep:
                 self.scratch.zero_()
                 inputs = [self.cost, self.grey, *common, self.paths, *rest]
                 wp.launch(mk.sgm_paths(D), dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
-                wp.launch(mk.narrow_sum, dim=self.S.shape[0], inputs=[self.scratch], outputs=[self.S], device=dev)
+                wp.launch(
+                    mk.narrow_sum, dim=self.S.shape[0], inputs=[self.scratch], outputs=[self.S], device=dev
+                )  # writes S whole (the other forms zero it and add into it)
                 return
             if self.scratch is None:
                 self.scratch = wp.zeros((self.h + self.w - 1) * D, dtype=wp.int32, device=dev)
+            self.S.zero_()
             for (dr, dc), count in zip(directions, lines):  # one launch per path, L in memory
                 inputs = [self.cost, self.grey, *common, dr, dc, *rest, self.scratch]
                 wp.launch(mk.sgm_scanline(D), dim=count, inputs=inputs, outputs=[self.S], device=dev)
             return
+        self.S.zero_()
         for dr, dc in DIRECTIONS[: params.directions]:
             for buffer in (*self.L, *self.m, self.jumps):
                 buffer.zero_()
