@@ -24,10 +24,10 @@ import warp as wp
 from threadpoolctl import threadpool_limits
 
 from vsynth import ViewSynthesis, VSynthError, from_images
+from vsynth.choice import BORDERLINE_ABOVE, BORDERLINE_BELOW, BORDERLINE_FACTOR, SCREEN_REPLICATES
 from vsynth.confidence import BREAKDOWN_FACTOR, MAX_ERROR_PX, MU_NEIGHBOUR_RATIO, MU_NEIGHBOURS, REPLICATES
 from vsynth.conventions import homogeneous
 from vsynth.datasets import VGGSet
-from vsynth.frontend import BORDERLINE_ABOVE, BORDERLINE_BELOW, BORDERLINE_FACTOR, SCREEN_REPLICATES
 from vsynth.real import ground_truth
 from vsynth.robust import sampson_distances
 
@@ -485,7 +485,7 @@ def main(data: str) -> None:
            "merton1 001-002's plnvp fit (measured 1.23 px, tolerance 0.646) above its vp3 fit (0.095 px); in "
            "full, vp3 ranks first. The cost: a bootstrap per passing candidate, not one. And a full assessment "
            f"whose predicted model error lies between `max_error` / {BORDERLINE_BELOW:g} and {BORDERLINE_ABOVE:g} × `max_error`, its replicates "
-           f"and tests passing, is extended to {BORDERLINE_FACTOR * REPLICATES} replicates (`vsynth.frontend."
+           f"and tests passing, is extended to {BORDERLINE_FACTOR * REPLICATES} replicates (`vsynth.choice."
            "BORDERLINE_BELOW`; see below). This report before that rule (commit 7334ed0): 7 / 0, 6 / 0, 6 / 1, 7 / 0, "
            "6 / 0, 5 / 0, 6 / 0, 6 / 0; with it at 1.25× and 48 replicates (commit a7727e3): 7 / 0, 6 / 0, 6 / 1, "
            "7 / 0, 7 / 0, 6 / 0, 6 / 0, 6 / 0.", "",

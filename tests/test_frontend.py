@@ -218,8 +218,8 @@ def test_progress_bars_are_closed_when_a_stage_fails(monkeypatch):
 def test_of_the_refused_one_refused_for_its_error_ranks_before_an_unstable_one():
     from types import SimpleNamespace
 
+    from vsynth.choice import rank
     from vsynth.confidence import Assessment
-    from vsynth.frontend import _rank
 
     def candidate(model_rmse, failed=0, tests=()):
         none = np.zeros(0)
@@ -229,7 +229,7 @@ def test_of_the_refused_one_refused_for_its_error_ranks_before_an_unstable_one()
     failing = SimpleNamespace(passed=False, name="rotation", chi2=30.0, limit=20.0, detail="")
     accepted, too_large = candidate(0.3), candidate(0.6)
     unstable, biased = candidate(0.2, failed=6), candidate(0.1, tests=[failing])
-    order = sorted([unstable, biased, too_large, accepted], key=_rank)
+    order = sorted([unstable, biased, too_large, accepted], key=rank)
     assert order[:2] == [accepted, too_large] and not too_large.passed and not unstable.passed
 
 
@@ -238,19 +238,19 @@ def test_a_verdict_near_the_error_limit_is_made_again_on_more_replicates():
     in the band around max_error (wide below it: the bootstrap under-predicts), is borderline."""
     from types import SimpleNamespace
 
+    from vsynth.choice import BORDERLINE_ABOVE, BORDERLINE_BELOW, borderline
     from vsynth.confidence import Assessment
-    from vsynth.frontend import BORDERLINE_ABOVE, BORDERLINE_BELOW, _borderline
 
     def assessment(model_rmse, failed=0, tests=()):
         none = np.zeros(0)
         return Assessment(True, "", 0.5, model_rmse, model_rmse, 0.0, none, none, 0.2, list(tests), 24, failed)
 
     limit = 0.5
-    assert _borderline(assessment(0.3), limit) and _borderline(assessment(0.55), limit)
-    assert not _borderline(assessment(limit / BORDERLINE_BELOW * 0.99), limit)
-    assert not _borderline(assessment(limit * BORDERLINE_ABOVE * 1.01), limit)
-    assert not _borderline(assessment(0.5, failed=6), limit)  # unstable: refused whatever the error
+    assert borderline(assessment(0.3), limit) and borderline(assessment(0.55), limit)
+    assert not borderline(assessment(limit / BORDERLINE_BELOW * 0.99), limit)
+    assert not borderline(assessment(limit * BORDERLINE_ABOVE * 1.01), limit)
+    assert not borderline(assessment(0.5, failed=6), limit)  # unstable: refused whatever the error
     failing, passing = SimpleNamespace(passed=False, name="rotation"), SimpleNamespace(passed=True, name="rotation")
-    assert not _borderline(assessment(0.5, tests=[failing]), limit)  # a test fails
-    assert _borderline(assessment(0.5, tests=[passing]), limit)
-    assert not _borderline(None, limit)
+    assert not borderline(assessment(0.5, tests=[failing]), limit)  # a test fails
+    assert borderline(assessment(0.5, tests=[passing]), limit)
+    assert not borderline(None, limit)

@@ -11,7 +11,9 @@
 * :func:`spurious_vanishing` — the vanishing points every candidate fails on: a wrong cue,
   left out;
 * :func:`cross_check` — two passing candidates that disagree beyond their predicted errors
-  are both refused (at least one is biased).
+  are both refused (at least one is biased);
+* :func:`borderline` — a verdict near the limit, made again on more replicates; :func:`rank`
+  — the order in which the assessed candidates are kept.
 """
 
 from __future__ import annotations
@@ -30,6 +32,20 @@ if TYPE_CHECKING:
     from .frontend import Cues
 
 METHODS = ("pln", "plnvp", "vp3")
+
+#: Replicates of the screening bootstrap of each candidate (each that passes is then extended to ``replicates``:
+#: replicate b is the same draw in both).
+SCREEN_REPLICATES = 8
+#: A full assessment whose predicted model error lies between ``max_error / BORDERLINE_BELOW``
+#: and ``max_error × BORDERLINE_ABOVE`` is extended to BORDERLINE_FACTOR times the replicates.
+#: The replicates' distances from the fit are heavy-tailed (corridor 000-006, plnvp on planes
+#: 1 and 2, 192 replicates: the farthest 5 % carry 45 % of the squared spread), so 24 of them
+#: often miss the tail and under-predict: over 12 resampling seeds that fit's predicted model
+#: RMSE ranged 0.29-0.77 px, against 0.69 px from 192 (docs/photos-only.md, "How many
+#: replicates"); hence the wide band below the limit. Its simulation of this rule and the
+#: former (within 1.25× either side, on 48) on those 192 distances: a fit whose converged error
+#: is 0.7 px at a 0.5 px limit was accepted 17 % of the time before, 3 % now.
+BORDERLINE_BELOW, BORDERLINE_ABOVE, BORDERLINE_FACTOR = 2.0, 1.25, 4
 
 
 @dataclass
@@ -156,4 +172,22 @@ def evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None,
     c.reason = "" if c.assessment.accepted else c.assessment.reason
 
 
-__all__ = ["METHODS", "Candidate", "candidates", "cross_check", "evaluate", "spurious_vanishing"]
+def borderline(a, max_error: float) -> bool:
+    """Whether an assessment's verdict rests on its predicted model error alone (its
+    replicates and tests pass) and that error lies in the band of :data:`BORDERLINE_BELOW` and
+    :data:`BORDERLINE_ABOVE` around the limit."""
+    if a is None or a.unstable() or a.failed_tests():
+        return False
+    return max_error / BORDERLINE_BELOW < a.model_rmse < max_error * BORDERLINE_ABOVE
+
+
+def rank(c) -> tuple:
+    """Sort key of the assessed candidates: passing first, by predicted model error; of the
+    refused, those refused for their predicted error alone (or by the cross-check) before
+    those unstable or failing a test, whose predicted error means less."""
+    a = c.assessment
+    return not c.passed, a.unstable() or bool(a.failed_tests()), a.model_rmse
+
+
+__all__ = ["BORDERLINE_ABOVE", "BORDERLINE_BELOW", "BORDERLINE_FACTOR", "METHODS", "SCREEN_REPLICATES", "Candidate",
+           "borderline", "candidates", "cross_check", "evaluate", "rank", "spurious_vanishing"]  # fmt: skip

@@ -35,7 +35,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._checks import check_flag, check_integer, check_positive, check_seed, describe
-from .choice import METHODS, Candidate, candidates, cross_check, evaluate, spurious_vanishing
+from .choice import (
+    BORDERLINE_FACTOR,
+    METHODS,
+    SCREEN_REPLICATES,
+    Candidate,
+    borderline,
+    candidates,
+    cross_check,
+    evaluate,
+    rank,
+    spurious_vanishing,
+)
 from .confidence import MAX_ERROR_PX, REPLICATES, UnreliableFit
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .features import MAX_FEATURES, RATIO, PointMatches, _match_points, check_matching, load_pair
@@ -62,19 +73,6 @@ MAX_HOMOGRAPHY_FRACTION = 0.9
 WEAK_VANISHING = 5
 #: Segmentations sampled until a candidate passes (random restarts).
 SEGMENTATION_ATTEMPTS = 3
-#: Replicates of the screening bootstrap of each candidate (each that passes is then extended to ``replicates``:
-#: replicate b is the same draw in both).
-SCREEN_REPLICATES = 8
-#: A full assessment whose predicted model error lies between ``max_error / BORDERLINE_BELOW``
-#: and ``max_error × BORDERLINE_ABOVE`` is extended to BORDERLINE_FACTOR times the replicates.
-#: The replicates' distances from the fit are heavy-tailed (corridor 000-006, plnvp on planes
-#: 1 and 2, 192 replicates: the farthest 5 % carry 45 % of the squared spread), so 24 of them
-#: often miss the tail and under-predict: over 12 resampling seeds that fit's predicted model
-#: RMSE ranged 0.29-0.77 px, against 0.69 px from 192 (docs/photos-only.md, "How many
-#: replicates"); hence the wide band below the limit. Its simulation of this rule and the
-#: former (within 1.25× either side, on 48) on those 192 distances: a fit whose converged error
-#: is 0.7 px at a 0.5 px limit was accepted 17 % of the time before, 3 % now.
-BORDERLINE_BELOW, BORDERLINE_ABOVE, BORDERLINE_FACTOR = 2.0, 1.25, 4
 
 
 @dataclass
@@ -327,23 +325,6 @@ def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio
             check_flag(progress, "progress"), *check_matching(ratio, max_features))  # fmt: skip
 
 
-def _borderline(a, max_error: float) -> bool:
-    """Whether an assessment's verdict rests on its predicted model error alone (its
-    replicates and tests pass) and that error lies in the band of :data:`BORDERLINE_BELOW` and
-    :data:`BORDERLINE_ABOVE` around the limit."""
-    if a is None or a.unstable() or a.failed_tests():
-        return False
-    return max_error / BORDERLINE_BELOW < a.model_rmse < max_error * BORDERLINE_ABOVE
-
-
-def _rank(c) -> tuple:
-    """Sort key of the assessed candidates: passing first, by predicted model error; of the
-    refused, those refused for their predicted error alone (or by the cross-check) before
-    those unstable or failing a test, whose predicted error means less."""
-    a = c.assessment
-    return not c.passed, a.unstable() or bool(a.failed_tests()), a.model_rmse
-
-
 def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress):
     """Steps 4-5 of :func:`from_images` on the cues of steps 1-3."""
     from tqdm import tqdm
@@ -400,7 +381,7 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
     for c in [c for c in all_candidates if c.passed]:
         bootstrap(c, replicates)
         c.description += f" [{replicates} replicates]"
-        if _borderline(c.assessment, max_error):  # the verdict hangs on the predicted error alone, near its limit
+        if borderline(c.assessment, max_error):  # the verdict hangs on the predicted error alone, near its limit
             bootstrap(c, BORDERLINE_FACTOR * replicates)
             c.description += f" [borderline: {BORDERLINE_FACTOR * replicates} replicates]"
         if not c.passed:
@@ -408,7 +389,7 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
     cross_check(all_candidates, cues.matches.x_i, cues.matches.x_j, cues.notes)
 
     ranked = sorted((k for k, c in enumerate(all_candidates) if c.assessment is not None),
-                    key=lambda k: _rank(all_candidates[k]))  # fmt: skip
+                    key=lambda k: rank(all_candidates[k]))  # fmt: skip
     if not ranked:
         raise DegenerateConfiguration(
             "fit: every candidate failed: " + "; ".join(c.reason for c in all_candidates)[:400]
