@@ -151,51 +151,52 @@ def test_a_point_whose_mu_no_neighbour_shares_is_left_out_and_a_depth_edge_is_ke
     assert not ok[wrong] and ok.sum() == len(ok) - 1  # both sides of the edge kept
 
 
-class _Shifted:
-    """A stand-in model whose x(t) is the fit's shifted by ``d`` px (x only)."""
-
-    def __init__(self, d):
-        self.d = d
-
-    def transfer(self, t, x_i, x_j, dtype=None):
-        return (np.asarray(x_i, np.float64) + [self.d, 0.0])[None]
-
-
 def test_a_replicate_far_out_among_the_replicates_counts_as_failed():
     """Replicates 0.1-0.3 px from the fit and one 6 px: that one has broken down (more than
     BREAKDOWN_FACTOR medians out); it goes to the failures, not into the spread."""
     from vsynth.confidence import BREAKDOWN_FACTOR, _drop_breakdowns, _model_spread
 
-    x = np.zeros((5, 2))
-    fit = _Shifted(0.0)
-    models = [_Shifted(d) for d in (0.1, 0.2, 0.15, 0.3, 0.25, 6.0, 0.2)]
-    used, failures = list(range(7)), []
-    kept, kept_used = _drop_breakdowns(fit, models, used, failures, x, x, 0.5, np.ones(5, bool))
-    assert [m.d for m in kept] == [0.1, 0.2, 0.15, 0.3, 0.25, 0.2] and kept_used == [0, 1, 2, 3, 4, 6]
+    ref = np.zeros((5, 2))
+    shifted = lambda ds: [ref + [d, 0.0] for d in ds]  # noqa: E731 (x(t) of replicates d px off in x)
+    failures = []
+    kept = _drop_breakdowns(ref, shifted((0.1, 0.2, 0.15, 0.3, 0.25, 6.0, 0.2)), failures, 0.5, np.ones(5, bool))
+    assert kept == [0, 1, 2, 3, 4, 6]
     assert len(failures) == 1 and failures[0].startswith("x(0.5) of a replicate 6 px RMS from the fit's")
-    assert np.allclose(
-        _model_spread(fit, kept, x, x, 0.5), np.sqrt(np.mean(np.square([0.1, 0.2, 0.15, 0.3, 0.25, 0.2])))
-    )
-    within = [_Shifted(d) for d in (0.1, 0.2, BREAKDOWN_FACTOR * 0.2 - 1e-9)]  # at the limit: kept
-    assert len(_drop_breakdowns(fit, within, [0, 1, 2], [], x, x, 0.5, np.ones(5, bool))[0]) == 3
+    spread = _model_spread(ref, shifted((0.1, 0.2, 0.15, 0.3, 0.25, 0.2)), 5)
+    assert np.allclose(spread, np.sqrt(np.mean(np.square([0.1, 0.2, 0.15, 0.3, 0.25, 0.2]))))
+    within = shifted((0.1, 0.2, BREAKDOWN_FACTOR * 0.2 - 1e-9))  # at the limit: kept
+    assert len(_drop_breakdowns(ref, within, [], 0.5, np.ones(5, bool))) == 3
 
 
-def test_assess_counts_a_broken_down_replicate_with_the_failures(paper, monkeypatch):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_assess_counts_a_broken_down_replicate_with_the_failures(paper, monkeypatch, workers):
+    """Replicate 1 fitted to a scene 50 px off: it breaks down, in either number of workers."""
     from vsynth import pipeline
+    from vsynth.confidence import replicate_seed
 
     obs = paper.observe(0.5, np.random.default_rng(0))
     fit, cues = _fit(obs, "pln", [[0, 1], [2, 3]])
-    real, calls = pipeline.ViewSynthesis.fit, []
+    real = pipeline.ViewSynthesis.fit
 
-    def fit_or_break(*args, **kwargs):
-        calls.append(1)
-        return _Shifted(50.0) if len(calls) == 2 else real(*args, **kwargs)
+    def fit_or_break(x_i, x_j, **kwargs):
+        off = 50.0 if kwargs["seed"] == replicate_seed(cues.get("seed", 0), 1) else 0.0
+        return real(x_i, x_j + [off, 0.0], **kwargs)
 
     monkeypatch.setattr(pipeline.ViewSynthesis, "fit", fit_or_break)
-    a = assess(fit, obs.x_i, obs.x_j, replicates=6, max_error=5.0, **cues)
+    a = assess(fit, obs.x_i, obs.x_j, replicates=6, max_error=5.0, workers=workers, **cues)
     assert a.failed == 1 and len(a.models) == 5, a.failures
     assert a.failures[0].startswith("x(0.5) of a replicate ") and "more than 8 times the median" in a.failures[0]
     assert a.accepted and a.model_rmse < 1.0
+
+
+def test_assess_is_the_same_in_any_number_of_workers(paper):
+    obs = paper.observe(0.5, np.random.default_rng(3))
+    fit, cues = _fit(obs, "pln", [[0, 1], [2, 3]])
+    one, two = (assess(fit, obs.x_i, obs.x_j, replicates=8, workers=w, **cues) for w in (1, 2))
+    assert one.model_rmse == two.model_rmse and one.failures == two.failures
+    assert all(np.array_equal(a.M, b.M) for a, b in zip(one.models, two.models))
+    with pytest.raises(InvalidInput, match="workers"):
+        assess(fit, obs.x_i, obs.x_j, replicates=8, workers=0, **cues)
 
 
 def test_implied_shift_is_small_for_a_right_fit(paper):

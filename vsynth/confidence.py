@@ -46,10 +46,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import twins
 from ._checks import MAX_SEED, check_integer, check_points, check_positive, check_real, check_seed
 from .conditions import P_VALUE, SHIFT_FRACTION, Test, implied_shift, rotation_residual, run_tests, t2_limit  # noqa: F401 (re-exported)
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
+from .estimates import CORRECTION_ITERATIONS
+from .motion import transfer_rows
 from .robust import sampson_distances
+from .workers import check_workers, ordered_map
 
 #: Default largest predicted model RMSE of x(t) (pixels) over the inliers for a fit to be
 #: accepted: a synthesised point uncertain by more than half a pixel is visibly misplaced
@@ -93,8 +97,9 @@ class Assessment:
     max_error: float = MAX_ERROR_PX
     models: list = field(default_factory=list, repr=False)  # the replicate fits
     notes: list = field(default_factory=list)  # the tests not made, and why
-    # every replicate drawn (models, used, failure messages), before the breakdown rule: for assess's extend
-    drawn: tuple = field(default=((), (), ()), repr=False)
+    # every replicate drawn (models, used, failure messages, x(t) of the models), before the
+    # breakdown rule: for assess's extend
+    drawn: tuple = field(default=((), (), (), ()), repr=False)
 
     def unstable(self) -> bool:
         """Whether more than :data:`MAX_FAILED_FRACTION` of the replicates failed or broke down."""
@@ -137,7 +142,8 @@ class Assessment:
         """Predicted model error and predicted RMSE (with the noise term σ̂) at t of other
         correspondences (N, 2) transferred by ``fit`` → two (N,) arrays, pixels."""
         x_i, x_j = np.asarray(x_i, np.float64), np.asarray(x_j, np.float64)
-        model = _model_spread(fit, self.models, x_i, x_j, self.t)
+        moved = [_transfer(m, x_i, x_j, self.t) for m in self.models]
+        model = _model_spread(_transfer(fit, x_i, x_j, self.t), moved, len(x_i))
         noise = _noise_spread(fit, x_i, x_j, self.sigma, self.t, np.random.default_rng(0))
         return model, np.sqrt(model**2 + noise**2)
 
@@ -218,15 +224,25 @@ def _replicate_arguments(rng, n, cues: dict, sigma: float, blocks=None) -> tuple
 
 
 def _transfer(fit, x_i, x_j, t) -> np.ndarray:
-    return fit.transfer([t], x_i, x_j, dtype=np.float64)[0]
+    """x(t) of ``fit`` for the correspondences ``x_i, x_j`` (N, 2) → (N, 2), by the float64
+    NumPy twins on the host, as :meth:`~vsynth.ViewSynthesis.transfer` computes it (a
+    replicate's is computed in its worker process, which may not use the device)."""
+    if fit.refine:
+        x_i, x_j = twins.sampson_correction(fit.F, x_i, x_j, CORRECTION_ITERATIONS)
+    mu = twins.relative_affine_structure(fit.A_inf, fit.epipole, x_i, x_j)
+    with np.errstate(all="ignore"):  # a non-finite result is refused below
+        x_t = twins.transfer_points(transfer_rows(fit.M, np.array([float(t)])), x_i, mu)[0]
+    bad = np.flatnonzero(~np.isfinite(x_t).all(axis=1))
+    if len(bad):
+        raise DegenerateConfiguration(f"x_i[{bad[0]}]: the point maps to infinity in the virtual view at t = {t:g}")
+    return x_t
 
 
-def _model_spread(fit, models, x_i, x_j, t) -> np.ndarray:
-    if not models:
-        return np.full(len(x_i), np.inf)
-    ref = _transfer(fit, x_i, x_j, t)
-    d2 = np.mean([np.sum((_transfer(m, x_i, x_j, t) - ref) ** 2, axis=1) for m in models], axis=0)
-    return np.sqrt(d2)
+def _model_spread(ref, moved, n: int) -> np.ndarray:
+    """Per point, the RMS distance of the replicates' x(t) (``moved``) from the fit's (``ref``)."""
+    if not moved:
+        return np.full(n, np.inf)
+    return np.sqrt(np.mean([np.sum((x - ref) ** 2, axis=1) for x in moved], axis=0))
 
 
 #: A replicate whose x(t) lies more than this many times the median replicate's distance
@@ -240,22 +256,19 @@ def _model_spread(fit, models, x_i, x_j, t) -> np.ndarray:
 BREAKDOWN_FACTOR = 8.0
 
 
-def _drop_breakdowns(fit, models, used, failures, x_i, x_j, t, valid):
-    """The replicates (models, used) that have not broken down; the others go to ``failures``."""
-    if len(models) < 3 or not valid.any():
-        return models, used
-    ref = _transfer(fit, x_i, x_j, t)[valid]
+def _drop_breakdowns(ref, moved, failures, t, valid):
+    """The indices of the replicates (``moved``: their x(t)) that have not broken down; the
+    others go to ``failures``."""
+    if len(moved) < 3 or not valid.any():
+        return list(range(len(moved)))
     with np.errstate(all="ignore"):
-        dist = np.array(
-            [np.sqrt(np.mean(np.sum((_transfer(m, x_i, x_j, t)[valid] - ref) ** 2, axis=1))) for m in models]
-        )
+        dist = np.array([np.sqrt(np.mean(np.sum((x[valid] - ref[valid]) ** 2, axis=1))) for x in moved])
     dist = np.where(np.isfinite(dist), dist, np.inf)
     limit = BREAKDOWN_FACTOR * float(np.median(dist))
-    keep = dist <= limit
-    for d in dist[~keep]:
+    for d in dist[dist > limit]:
         failures.append(f"x({t:g}) of a replicate {d:.3g} px RMS from the fit's, more than {BREAKDOWN_FACTOR:g} times "
                         f"the median replicate's {limit / BREAKDOWN_FACTOR:.3g} px")  # fmt: skip
-    return [m for m, k in zip(models, keep) if k], [u for u, k in zip(used, keep) if k]
+    return list(np.flatnonzero(dist <= limit))
 
 
 def _noise_spread(fit, x_i, x_j, sigma, t, rng, draws: int = 8) -> np.ndarray:
@@ -321,7 +334,7 @@ def replicate_seed(seed: int, b: int) -> int:
 
 def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
            resample_seed: int = 0, check_vanishing=(), vanishing_labels=None, progress=None, extend=None,
-           **cues) -> Assessment:  # fmt: skip
+           workers: int | None = None, **cues) -> Assessment:  # fmt: skip
     """Test and bootstrap a fitted ViewSynthesis (see the module docstring).
 
     Parameters
@@ -343,6 +356,8 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     extend : an Assessment of this fit by this call with fewer replicates (same seed, t and
         cues): its replicates are kept and only the further ones drawn (replicate b is the
         same draw in either).
+    workers : processes the replicates are fitted in (default: every available core; the
+        result is the same for any number, :mod:`vsynth.workers`).
     """
     from .pipeline import ViewSynthesis
 
@@ -353,6 +368,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         replicates = max(replicates, extend.replicates)
     max_error, t = check_positive(max_error, "max_error", "pixels"), check_real(t, "t")
     resample_seed = check_seed(resample_seed, "resample_seed")
+    workers = check_workers(workers)
     n = len(fit.x_i)
     x_i, x_j = check_points(x_i, "x_i"), check_points(x_j, "x_j")
     for name, x in (("x_i", x_i), ("x_j", x_j)):
@@ -363,24 +379,36 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     sigma = measured_sigma(fit, x_i, x_j)
     labels = cues.get("plane")
     blocks = spatial_blocks(x_i, np.asarray(labels), resample_seed) if labels is not None else None
-    models, used, failures = ([], [], []) if extend is None else (list(k) for k in extend.drawn)
-    for b in range(0 if extend is None else extend.replicates, int(replicates)):
+    models, used, failures, moved = ([], [], [], []) if extend is None else (list(k) for k in extend.drawn)
+
+    def replicate(b: int):  # → (idx, model, its x(t)) or (idx, the reason it gave no fit, None)
         rng = np.random.default_rng([resample_seed, b])
         idx, args = _replicate_arguments(rng, n, fit_cues, sigma, blocks)
         args["seed"] = replicate_seed(args.get("seed", 0), b)
         try:
-            models.append(ViewSynthesis.fit(x_i[idx], x_j[idx], method=fit.method, motion=fit.motion, **args))
-            used.append((idx, b))
+            model = ViewSynthesis.fit(x_i[idx], x_j[idx], method=fit.method, motion=fit.motion, **args)
+            return idx, model, _transfer(model, x_i, x_j, t)
         except VSynthError as exc:
-            failures.append(str(exc))
+            return idx, str(exc), None
         except np.linalg.LinAlgError as exc:  # a resample whose SVD does not converge
-            failures.append(f"{type(exc).__name__} in the pipeline: {exc}")
+            return idx, f"{type(exc).__name__} in the pipeline: {exc}", None
+
+    first = 0 if extend is None else extend.replicates
+    for b, (idx, out, x_t) in enumerate(ordered_map(replicate, range(first, int(replicates)), workers), first):
+        if x_t is None:
+            failures.append(out)
+        else:
+            models.append(out)
+            used.append((idx, b))
+            moved.append(x_t)
         if progress is not None:
             progress(b + 1)
     inl = structure_inliers(fit)
-    drawn = (tuple(models), tuple(used), tuple(failures))
-    models, used = _drop_breakdowns(fit, models, used, failures, x_i, x_j, t, inl)
-    model = _model_spread(fit, models, x_i, x_j, t)
+    drawn = (tuple(models), tuple(used), tuple(failures), tuple(moved))
+    ref = _transfer(fit, x_i, x_j, t)
+    keep = _drop_breakdowns(ref, moved, failures, t, inl)
+    models, used = [models[k] for k in keep], [used[k] for k in keep]
+    model = _model_spread(ref, [moved[k] for k in keep], n)
     noise = _noise_spread(fit, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
     total = np.sqrt(model**2 + noise**2)
     rms = lambda a: float(np.sqrt(np.mean(a[inl] ** 2)))  # noqa: E731

@@ -43,6 +43,7 @@ from .pipeline import ViewSynthesis
 from .reports import plot_fig6, plot_levels, pyplot, save, summary, triangulation_floor, write_csv
 from .specs import EXPERIMENTS, SPECS, Spec
 from .synthetic import paper_scene
+from .workers import sigint_ignored
 
 __all__ = ["EXPERIMENTS", "SPECS", "Config", "Spec", "Tally", "monte_carlo", "run_experiment", "spec_trials",
            "triangulation_floor"]  # fmt: skip
@@ -95,7 +96,7 @@ def monte_carlo(spec: Spec, configs, trials: int, seed: int, workers: int | None
             _worker_init(pool_worker=False)
             results = map(_chunk, tasks)
         else:
-            with _sigint_ignored():  # inherited across exec: a worker ignores Ctrl-C from its first instruction
+            with sigint_ignored():  # inherited across exec: a worker ignores Ctrl-C from its first instruction
                 pool = get_context("spawn").Pool(workers, initializer=_worker_init)
             stack.callback(pool.join)
             stack.callback(pool.terminate)  # runs first: no worker outlives the run, however it ends
@@ -105,20 +106,6 @@ def monte_carlo(spec: Spec, configs, trials: int, seed: int, workers: int | None
                 out[c][li].add(tally)
             bar.update(task[4] - task[3])
     return out
-
-
-@contextlib.contextmanager
-def _sigint_ignored():
-    """SIGINT ignored meanwhile (main thread only; elsewhere nothing changes)."""
-    try:
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def run_fig9(path: str, seed: int, refine: bool) -> str:

@@ -54,6 +54,7 @@ from .frontplanes import segment_planes
 from .planes import labels_of
 from .refine import refine_fundamental
 from .robust import fundamental_matrix_msac
+from .workers import check_workers
 
 #: Fewest matches (inliers of F) to go on with.
 MIN_MATCHES = 30
@@ -269,7 +270,7 @@ def _candidates(cues: Cues, methods, attempt: int) -> list[Candidate]:
 
 def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
                 methods=METHODS, refuse: bool = True, progress: bool = False, ratio: float = RATIO,
-                max_features: int = MAX_FEATURES):  # fmt: skip
+                max_features: int = MAX_FEATURES, workers: int | None = None):  # fmt: skip
     """View synthesis from two photographs alone → ``(ViewSynthesis, Cues)``.
 
     Parameters
@@ -287,6 +288,8 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
         says why it failed).
     progress : show progress bars (stderr).
     ratio, max_features : of the SIFT matching (:func:`vsynth.features.match_points`).
+    workers : processes the bootstrap replicates are fitted in (default: every available
+        core); the result is the same for any number.
 
     Raises
     ------
@@ -302,12 +305,13 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
     seed, max_error, replicates, methods, refuse, progress, ratio, max_features = _check_options(
         seed, max_error, replicates, methods, refuse, progress, ratio, max_features
     )
+    workers = check_workers(workers)
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1, user_api="blas"):  # small matrices: BLAS threads only cost (as the CLI)
         cues = _find_cues(image_i, image_j, seed, ratio, max_features, progress)
         try:
-            return _fit_cues(cues, seed, max_error, replicates, methods, refuse, progress)
+            return _fit_cues(cues, seed, max_error, replicates, methods, refuse, progress, workers)
         except VSynthError as exc:
             exc.cues = cues  # what was found, for a report of why not
             raise
@@ -325,7 +329,7 @@ def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio
             check_flag(progress, "progress"), *check_matching(ratio, max_features))  # fmt: skip
 
 
-def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress):
+def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress, workers: int):
     """Steps 4-5 of :func:`from_images` on the cues of steps 1-3."""
     from tqdm import tqdm
 
@@ -345,7 +349,7 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
             with tqdm(found, desc=f"fits (segmentation {attempt})", unit="fit", disable=not progress,
                       leave=False) as bar:  # fmt: skip
                 for c in bar:
-                    evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES)
+                    evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES, workers=workers)
                     c.description += f" [segmentation {attempt}]"
             spurious = spurious_vanishing(found)
             if not spurious:
@@ -376,7 +380,7 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
         done = c.assessment.replicates
         with tqdm(total=n - done, desc=f"bootstrap ({c.method})", unit="fit", disable=not progress,
                   leave=False) as bar:  # fmt: skip
-            evaluate(c, x_i, x_j, seed, max_error, n, progress=lambda _: bar.update(1), extend=True)
+            evaluate(c, x_i, x_j, seed, max_error, n, progress=lambda _: bar.update(1), extend=True, workers=workers)
 
     for c in [c for c in all_candidates if c.passed]:
         bootstrap(c, replicates)
