@@ -30,6 +30,7 @@ from vsynth.conventions import homogeneous
 from vsynth.datasets import VGGSet
 from vsynth.real import ground_truth
 from vsynth.robust import sampson_distances
+from vsynth.workers import available
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PAIRS = {  # the nine, then further pairs of the same sets
@@ -443,7 +444,13 @@ def main(data: str) -> None:
                    if r["set"] == "oxford_corridor" and r["views"] == "000-004" and r.get("measured")), "no fit")
            + "; target ≤ 0.5 px.",
            f"- Time, corridor 000-004 (512 × 512), {len(totals)} fits in one process after a warm-up: median "
-           f"{np.median(totals):.2f} s (runs {', '.join(f'{t:.2f}' for t in totals)}); target < 10 s.", "",
+           f"{np.median(totals):.2f} s (runs {', '.join(f'{t:.2f}' for t in totals)}); target < 10 s. Over the "
+           f"table's rows, with the bootstrap's replicates fitted in {available()} worker processes (`workers`, "
+           "default: every core): the 512 × 512 pairs (corridor) "
+           + ", ".join(f"{r['seconds']:.1f}" for r in rows if r["set"] == "oxford_corridor")
+           + f" s ({sum(r['seconds'] >= 10 for r in rows if r['set'] == 'oxford_corridor')} of them over 10 s); "
+           f"the slowest row {max(r['seconds'] for r in rows):.1f} s "
+           f"({max(rows, key=lambda r: r['seconds'])['set']} {max(rows, key=lambda r: r['seconds'])['views']}).", "",
            "## The refusal threshold", "",
            "The default `max_error` is 0.5 px of predicted model RMSE: the issue's own margin (an accepted result "
            "within 0.5 px of the camera floor when the floor is small), and about what makes a synthesised point "
@@ -475,7 +482,10 @@ def main(data: str) -> None:
            f"over its tolerance) at {sum(o > 0 for _, o in seed_counts.values())} of them. Time of these fits "
            "(seeds 1-" f"{SEEDS[-1]}): corridor 000-004 median "
            f"{np.median(seed_seconds['oxford_corridor 000-004']):.1f} s, slowest "
-           f"{max(seed_seconds['oxford_corridor 000-004']):.1f} s; slowest of all pairs "
+           f"{max(seed_seconds['oxford_corridor 000-004']):.1f} s; slowest 512 × 512 pair "
+           + (lambda k: f"{max(seed_seconds[k]):.1f} s ({k}); ")(
+               max((k for k in seed_seconds if k.startswith("oxford_corridor")), key=lambda k: max(seed_seconds[k])))
+           + "slowest of all pairs "
            f"{max(max(v) for v in seed_seconds.values()):.1f} s "
            f"({max(seed_seconds, key=lambda k: max(seed_seconds[k]))}).", "",
            "Each candidate that passes the screen is now bootstrapped in full before the cross-check and the "
@@ -508,7 +518,7 @@ def main(data: str) -> None:
     md += [f"| {k} | {v:.2f} |" for k, v in stages.items()]
     front = sum(v for k, v in stages.items() if "fit" not in k and "bootstrap" not in k)
     md += ["", f"The two bootstraps ({SCREEN_REPLICATES} replicates per candidate to screen, {REPLICATES} for each that passes it, each a refined "
-           f"fit) are most of it; loading, SIFT, F, LSD and the segment matching, the vanishing points and the "
+           f"fit, in {available()} worker processes) are most of it; loading, SIFT, F, LSD and the segment matching, the vanishing points and the "
            f"segmentation together take {front:.2f} s.", "",
            "## What the lens distortion costs (corridor 000-004)", ""]  # fmt: skip
     md += lens
