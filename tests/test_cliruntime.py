@@ -138,6 +138,28 @@ def test_sigterm_stops_the_experiment_pool_with_one_line(tmp_path):
     assert _gone(workers) and not out.exists() and leftovers(tmp_path) == []
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs /proc to find the bootstrap's workers")
+@pytest.mark.parametrize(("signum", "status", "line"), [(signal.SIGINT, 130, "vsynth: interrupted"),
+                                                        (signal.SIGTERM, 143, "vsynth: terminated")])  # fmt: skip
+def test_an_interrupted_fit_stops_its_bootstrap_workers_with_one_line(tmp_path, signum, status, line):
+    """``vsynth fit`` fits its replicates in forked workers, which inherit the CLI's signal
+    handlers: Ctrl-C to the process group or SIGTERM to the parent ends all with one line."""
+    import imageio.v3 as iio
+
+    from vsynth.texscene import render_room
+
+    room, images = render_room(), [str(tmp_path / "i.png"), str(tmp_path / "j.png")]
+    iio.imwrite(images[0], room.image_i), iio.imwrite(images[1], room.image_j)
+    out = tmp_path / "scene.npz"
+    proc = subprocess.Popen([VSYNTH, "fit", *images, "-o", str(out), "--workers", "2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    workers = _wait_for_workers(proc)
+    os.killpg(proc.pid, signal.SIGINT) if signum == signal.SIGINT else proc.terminate()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status and err.splitlines() == [line], err
+    assert _gone(workers) and not out.exists() and leftovers(tmp_path) == []
+
+
 def test_no_native_warp_lines_unless_cuda_is_asked_for(tmp_path, paper):
     """A fresh process (Warp not yet initialised): nothing on stderr on success; asking for
     a CUDA device that is not there is one line, Warp's reason in it."""

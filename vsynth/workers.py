@@ -49,6 +49,13 @@ def sigint_ignored():
         signal.signal(signal.SIGINT, previous)
 
 
+def _worker_init() -> None:
+    """In a worker: Ctrl-C is the parent's to handle, and SIGTERM (the parent's terminate)
+    ends it at once, whatever handler the parent had installed (the CLI's raises)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _call(item):
     return _TASK(item)
 
@@ -65,7 +72,7 @@ def ordered_map(fn, items, workers: int):
     _TASK = fn
     try:
         with sigint_ignored():
-            pool = multiprocessing.get_context("fork").Pool(workers)
+            pool = multiprocessing.get_context("fork").Pool(workers, initializer=_worker_init)
         with pool:  # terminated on leaving, however the map ends
             yield from pool.imap(_call, items)
     finally:
