@@ -37,7 +37,7 @@ import warp as wp
 import vsynth
 from bench.__main__ import card, make_problem, versions
 from bench.peers import _sampson, _stacked
-from vsynth import dense
+from vsynth import dense, staging
 from vsynth.render import TransferPlan, cpu_threads, launch_correction, launch_structure
 
 
@@ -306,7 +306,10 @@ def main(argv=None) -> None:
     parser.add_argument("--budget", type=float, default=2.0, help="seconds of round-robin repeats per row")
     parser.add_argument("--small", action="store_true", help="also the small-N and thread crossovers (CPU)")
     parser.add_argument("--out", default=None, help="JSON file (default: bench/api-<device>.json)")
+    parser.add_argument("--pageable", action="store_true",
+                        help="copy to and from a GPU as before vsynth.staging (the baseline of its pinned copies)")  # fmt: skip
     args = parser.parse_args(argv)
+    staging.ENABLED = not args.pageable
     args.argv = list(sys.argv[1:] if argv is None else argv)
     args.sizes = [int(s) for s in args.sizes]
     wp.config.log_level = wp.LOG_WARNING

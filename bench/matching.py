@@ -26,6 +26,7 @@ import time
 import numpy as np
 import warp as wp
 
+from vsynth import staging
 from vsynth.matching import SweepMatcher, SweepParameters
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "oxford_corridor")
@@ -77,7 +78,10 @@ def main(argv=None) -> None:
     )
     parser.add_argument("--max-planes", type=int, default=None, help="candidates beyond which it goes coarse-to-fine")
     parser.add_argument("--json", default=None, help="write the figures to this file")
+    parser.add_argument("--pageable", action="store_true",
+                        help="copy to and from a GPU as before vsynth.staging (the baseline of its pinned copies)")  # fmt: skip
     args = parser.parse_args(argv)
+    staging.ENABLED = not args.pageable
     wp.config.quiet = True
     device = wp.get_device(args.device)
     if args.pair == "corridor":

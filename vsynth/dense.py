@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from . import kernels, twins
+from . import kernels, staging, twins
 from ._checks import as_array, check_matrix, check_times, require_finite
 from ._layout import points, same_device, scalar_column, views
 from .errors import DegenerateConfiguration, InvalidInput
@@ -118,7 +118,7 @@ def _wrap(a: np.ndarray, device) -> wp.array:
     kernel reads and writes the NumPy buffer itself), else an upload of it."""
     if device.is_cpu:
         return wp.array(ptr=a.ctypes.data, dtype=_SCALAR[a.dtype], shape=a.shape, device=device)
-    return wp.array(a, dtype=_SCALAR[a.dtype], device=device)
+    return staging.to_device(a, _SCALAR[a.dtype], device)
 
 
 def _result(shape: tuple, storage: np.dtype, out, name: str = "out", inputs: dict | None = None) -> np.ndarray:
@@ -157,8 +157,7 @@ def _target(host: np.ndarray, device) -> wp.array:
 def _download(host: np.ndarray, target: wp.array) -> np.ndarray:
     """The result in ``host``: already there on the CPU, else copied from the device."""
     if not target.device.is_cpu:
-        wp.copy(_wrap(host, wp.get_device("cpu")), target)
-        wp.synchronize_stream(wp.get_stream(target.device))  # the copy into pageable memory is done
+        staging.download(host, target)  # through pinned memory; done when it returns
     return host
 
 

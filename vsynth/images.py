@@ -24,6 +24,7 @@ import warp as wp
 
 from vsynth.kernels import pyramid as pk
 
+from . import staging
 from ._layout import as_warp
 from .errors import InvalidInput
 
@@ -59,7 +60,7 @@ def grey_on_device(image, device) -> wp.array:
     a = np.asarray(image)
     channels = 1 if a.ndim == 2 else a.shape[2]
     flat = np.ascontiguousarray(a if a.dtype == np.uint8 else a.astype(np.float32, copy=False)).ravel()
-    src = wp.array(flat, device=device)
+    src = staging.to_device(flat, wp.dtype_from_numpy(flat.dtype), device)
     grey = wp.empty(a.shape[0] * a.shape[1], dtype=wp.float32, device=device)
     scale = 1.0 / 255.0 if a.dtype == np.uint8 else 1.0
     wp.launch(pk.grey_from_channels, dim=grey.shape[0], inputs=[src, channels, scale], outputs=[grey], device=device)

@@ -44,6 +44,7 @@ from vsynth.kernels import pyramid as pk
 from .errors import InvalidInput
 from .images import check_image_pair, grey_on_device
 from .render import check_threads
+from .staging import to_numpy
 from .sweepplan import DIRECTIONS as DIRECTIONS
 from .sweepplan import SweepParameters as SweepParameters
 from .sweepplan import _level_similarity, candidate_step, sparse_structure_j, sweep_plan, sweep_range
@@ -217,8 +218,9 @@ class SweepMatcher:
             wp.launch(mk.lr_check, dim=s.w * s.h, inputs=inputs, outputs=[errors[view]], device=dev)
         consistent = [a.conf, b.conf]
         timer.lap("lr")
-        out = [x.numpy().reshape(s.h, s.w) for s, c in zip((a, b), consistent) for x in (s.mu, c)]
-        err = [x.numpy().reshape(s.h, s.w) for s, x in zip((a, b), errors)]
+        # new arrays (the sweep's buffers serve the next match), through pinned memory from a GPU
+        out = [to_numpy(x).reshape(s.h, s.w) for s, c in zip((a, b), consistent) for x in (s.mu, c)]
+        err = [to_numpy(x).reshape(s.h, s.w) for s, x in zip((a, b), errors)]
         timer.lap("download")
         times = {k: timers[0].times.get(k, 0.0) for k in timers[0].times}
         if threads > 1 and profile:
