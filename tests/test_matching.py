@@ -493,3 +493,11 @@ def test_parameters_and_images_are_checked(scene):
         m.match(signed, scene.image_j)
     with pytest.raises(InvalidInput, match=r"image_j: expected float pixels in \[0, 1\], got values in \[0.1, 1.9\]"):
         m.match(scene.image_i, scene.image_j.astype(np.float32) * 2)
+
+
+def test_a_second_match_leaves_the_first_result_alone(scene, matched):
+    """The sweep's buffers serve every match: a result holds copies of them, not views."""
+    m, first = matched
+    kept = [a.copy() for a in (first.mu_i, first.conf_i, first.mu_j, first.conf_j)]
+    m.match(scene.image_j[:, ::-1].copy(), scene.image_i[:, ::-1].copy())  # another pair, the same shapes
+    assert all(np.array_equal(a, b) for a, b in zip(kept, (first.mu_i, first.conf_i, first.mu_j, first.conf_j)))
