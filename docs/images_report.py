@@ -279,39 +279,47 @@ def speed(set_dir: str) -> dict:
     return out
 
 
-GPU_DIR = os.path.join(ROOT, "bench", "gpu-h100")
+#: The 4K match's JSON, newest first: (folder under bench, file) — gpu_check.sh's staged run
+#: on the H200 (2026-12-24), its first run there, then the H100's of 2026-12-23.
+MATCH_RUNS = [("gpu-h200", "matching-cuda-8-staged.json"), ("gpu-h200", "matching-cuda-8.json"),
+              ("gpu-h100", "matching-cuda-8.json"), ("gpu-h100", "matching-cuda.json")]  # fmt: skip
+
+
+def _card(folder: str) -> str:
+    """The card's name in ``bench/<folder>/card.txt`` (nvidia-smi's CSV)."""
+    with open(os.path.join(ROOT, "bench", folder, "card.txt")) as f:
+        return f.read().splitlines()[1].split(",")[0]
 
 
 def gpu_rows() -> list[str]:
-    """The GPU targets' rows from the JSON of the last GPU run (``bench/gpu-h100``; this
-    machine has no GPU): the 1080p colour frame of two views, graph-captured, and the 4K match
-    (``matching-cuda-8.json`` of ``bench/gpu_check.sh`` where it exists, else that of
-    ``bench/gpu_session.sh``)."""
+    """The GPU targets' rows from the JSON of the last GPU runs (this machine has no GPU): the
+    1080p colour frame of two views, graph-captured (``bench/gpu-h100``), and the 4K match
+    (the newest of :data:`MATCH_RUNS`), each with its card."""
     import json
 
-    def read(name):
-        with open(os.path.join(GPU_DIR, name)) as f:
+    def read(folder, name):
+        with open(os.path.join(ROOT, "bench", folder, name)) as f:
             return json.load(f)
 
     try:
-        images = read("images-cuda.json")
-        match = read("matching-cuda-8.json" if os.path.exists(os.path.join(GPU_DIR, "matching-cuda-8.json"))
-                     else "matching-cuda.json")  # fmt: skip
-    except OSError:
+        images = read("gpu-h100", "images-cuda.json")
+        folder, name = next(r for r in MATCH_RUNS if os.path.exists(os.path.join(ROOT, "bench", *r)))
+        match = read(folder, name)
+    except (OSError, StopIteration):
         return ["| 1080p frames/s graph-captured, GPU | not run (bench/RESULTS.md, section GPU) | | | ≥ 1,000 frames/s |",
                 "| matching a 4K pair, GPU | not run (bench/RESULTS.md, section GPU) | | | ≤ 100 ms |"]  # fmt: skip
     r = next(r for r in images["rows"] if r["size"] == "1920x1080" and r["channels"] == 3 and r["views"] == 2
              and r["mode"] == "graph+lens")  # fmt: skip
-    card = images["name"]
     m, stages = match["median_s"], match["stages_s_threads1"]
+    rest = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in stages.items() if k != "aggregate")
     return [
-        f"| 1920 × 1080 colour uint8, two views, exposure and vignetting, CUDA graph, {card} (`bench/gpu-h100`, "
-        f"2026-12-23) | {r['ms']:.2f} ms = {r['fps']:,.0f} frames/s | {r['bytes'] / 1e6:.0f} MB a frame | "
-        f"{r['copy_ms']:.2f} ms ({r['x_copy']:.1f}×) | ≥ 1,000 frames/s {'✓' if r['fps'] >= 1000 else '✗'} |",
+        f"| 1920 × 1080 colour uint8, two views, exposure and vignetting, CUDA graph, {images['name']} "
+        f"(`bench/gpu-h100`, 2026-12-23) | {r['ms']:.2f} ms = {r['fps']:,.0f} frames/s | {r['bytes'] / 1e6:.0f} MB a "
+        f"frame | {r['copy_ms']:.2f} ms ({r['x_copy']:.1f}×) | ≥ 1,000 frames/s {'✓' if r['fps'] >= 1000 else '✗'} |",
         f"| matching a 3840 × 2160 planar pair, both views, {match['directions']} paths ({match['aggregation']}), "
-        f"{card} | {m * 1e3:.0f} ms (aggregation {stages['aggregate'] * 1e3:.0f} ms, cost {stages['cost'] * 1e3:.0f} "
-        f"ms) | {match['memory_bytes'] / 2**30:.2f} GiB of buffers | {match['copy_of_cost_volume_s'] * 1e3:.1f} ms "
-        f"(a cost volume) | ≤ 100 ms {'✓' if m <= 0.1 else '✗'} |",
+        f"{_card(folder)} (`bench/{folder}/{name}`) | {m * 1e3:.0f} ms, median of {match.get('repeats', 5)} (the stages, "
+        f"timed one at a time: aggregation {stages['aggregate'] * 1e3:.0f} ms, {rest}) | {match['memory_bytes'] / 2**30:.2f} GiB of buffers | "
+        f"{match['copy_of_cost_volume_s'] * 1e3:.1f} ms (a cost volume) | ≤ 100 ms {'✓' if m <= 0.1 else '✗'} |",
     ]
 
 

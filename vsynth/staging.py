@@ -2,7 +2,7 @@
 
 A copy between a CUDA device and pageable (ordinary NumPy) memory goes through the
 driver's own bounce buffer, one piece at a time: the matcher's six 4K fields (200 MB)
-took 202 ms to download that way on an H200 (about 1 GB/s; bench/gpu-h100). Into pinned
+took 202 ms to download that way on an H200 (about 1 GB/s; bench/gpu-h200). Into pinned
 memory the copy is a DMA at the bus's rate, and a host ``memcpy`` moves each piece between
 the pinned buffer and the NumPy array. Two buffers of :data:`STAGE_BYTES` alternate, so
 that the DMA of one piece overlaps the ``memcpy`` of the other; they are allocated once
