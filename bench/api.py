@@ -306,10 +306,12 @@ def main(argv=None) -> None:
     parser.add_argument("--budget", type=float, default=2.0, help="seconds of round-robin repeats per row")
     parser.add_argument("--small", action="store_true", help="also the small-N and thread crossovers (CPU)")
     parser.add_argument("--out", default=None, help="JSON file (default: bench/api-<device>.json)")
-    parser.add_argument("--pageable", action="store_true",
-                        help="copy to and from a GPU as before vsynth.staging (the baseline of its pinned copies)")  # fmt: skip
+    parser.add_argument("--copies", choices=("pinned", "pageable"), default=None,
+                        help="between NumPy and a GPU: through vsynth.staging's pinned buffers, or plain "
+                             "(default: vsynth.staging.ENABLED's)")  # fmt: skip
     args = parser.parse_args(argv)
-    staging.ENABLED = not args.pageable
+    if args.copies:
+        staging.ENABLED = args.copies == "pinned"
     args.argv = list(sys.argv[1:] if argv is None else argv)
     args.sizes = [int(s) for s in args.sizes]
     wp.config.log_level = wp.LOG_WARNING

@@ -78,10 +78,12 @@ def main(argv=None) -> None:
     )
     parser.add_argument("--max-planes", type=int, default=None, help="candidates beyond which it goes coarse-to-fine")
     parser.add_argument("--json", default=None, help="write the figures to this file")
-    parser.add_argument("--pageable", action="store_true",
-                        help="copy to and from a GPU as before vsynth.staging (the baseline of its pinned copies)")  # fmt: skip
+    parser.add_argument("--copies", choices=("pinned", "pageable"), default=None,
+                        help="between NumPy and a GPU: through vsynth.staging's pinned buffers, or plain "
+                             "(default: vsynth.staging.ENABLED's)")  # fmt: skip
     args = parser.parse_args(argv)
-    staging.ENABLED = not args.pageable
+    if args.copies:
+        staging.ENABLED = args.copies == "pinned"
     wp.config.quiet = True
     device = wp.get_device(args.device)
     if args.pair == "corridor":

@@ -47,6 +47,7 @@ sys.path.insert(0, ROOT)  # bench/ (a package at the repository root)
 import warp as wp  # noqa: E402
 
 from bench.splat_quality import linear_morph, psnr  # noqa: E402
+from vsynth import staging  # noqa: E402
 from vsynth.completion import CompletionParameters  # noqa: E402
 from vsynth.fields import dense_structure  # noqa: E402
 from vsynth.groundtruth import corridor_pair  # noqa: E402
@@ -279,10 +280,12 @@ def speed(set_dir: str) -> dict:
     return out
 
 
-#: The 4K match's JSON, newest first: (folder under bench, file) — gpu_check.sh's staged run
-#: on the H200 (2026-12-24), its first run there, then the H100's of 2026-12-23.
-MATCH_RUNS = [("gpu-h200", "matching-cuda-8-staged.json"), ("gpu-h200", "matching-cuda-8.json"),
-              ("gpu-h100", "matching-cuda-8.json"), ("gpu-h100", "matching-cuda.json")]  # fmt: skip
+#: The 4K match's JSON, newest first: (folder under bench, file) — gpu_check.sh's run with
+#: the copies vsynth.staging makes by default (none yet), its first run on the H200
+#: (2026-12-24), then the H100's of 2026-12-23.
+MATCH_RUNS = [("gpu-h200", f"matching-cuda-8-{'pinned' if staging.ENABLED else 'pageable'}.json"),
+              ("gpu-h200", "matching-cuda-8.json"), ("gpu-h100", "matching-cuda-8.json"),
+              ("gpu-h100", "matching-cuda.json")]  # fmt: skip
 
 
 def _card(folder: str) -> str:

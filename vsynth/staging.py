@@ -8,8 +8,11 @@ the pinned buffer and the NumPy array. Two buffers of :data:`STAGE_BYTES` altern
 that the DMA of one piece overlaps the ``memcpy`` of the other; they are allocated once
 per process, on first use, and shared under a lock (one copy at a time).
 
-:data:`ENABLED` False (the benchmarks' baseline) makes both plain ``wp.copy`` calls
-between the arrays, as before.
+Off by default (:data:`ENABLED`): these paths are tested bit-exact on the CPU backend only
+(where they fall back to plain copies) and have not yet run on a GPU — the ninth session's
+device budget ran out after the run that found the 202 ms. Until they have, the plain
+``wp.copy`` between the arrays stays the default; ``vsynth.staging.ENABLED = True`` turns
+them on, and ``bash bench/gpu_check.sh`` measures both (``--copies pinned|pageable``).
 """
 
 from __future__ import annotations
@@ -21,8 +24,9 @@ import warp as wp
 
 #: Bytes of each of the two pinned buffers (a piece of a copy).
 STAGE_BYTES = 16 << 20
-#: Through the staging buffers (True), or plain copies into pageable memory (False).
-ENABLED = True
+#: Through the staging buffers (True), or plain copies into pageable memory (False: the
+#: default until measured on a GPU, see above).
+ENABLED = False
 #: Smaller copies are plain ones: a lock, an event and a synchronisation per piece buy
 #: nothing on a few pages (a choice, not a measurement; the benchmarks copy megabytes).
 MIN_BYTES = 256 << 10
