@@ -332,6 +332,8 @@ OPTION_CASES = [
         ("fit_report_is_a_file", "argument --report: .*exists and is not a directory", "--report", "@scene.npz"),
         ("fit_out_is_a_folder", "argument -o/--out: .*is a directory", "-o", "@"),
         ("fit_seed_negative", "argument --seed: expected a non-negative", "--seed", "-1"),
+        ("fit_workers_zero", "argument --workers: expected a whole number from 1", "--workers", "0"),
+        ("fit_workers_fraction", "argument --workers", "--workers", "1.5"),
     )],
 ]  # fmt: skip
 
