@@ -22,9 +22,9 @@ run_step() {  # the steps by name, in the order $STEPS gives (default: all, in t
   case $1 in
   tests) step tests-cuda "${TESTS_S:-120}" python3 -m pytest -q -p no:cacheprovider -rs --maxfail=30 -k "cuda or not cpu" \
     tests/test_dense.py tests/test_render.py tests/test_correction.py tests/test_splatting.py \
-    tests/test_matching.py tests/test_completion.py tests/test_fields.py tests/test_raycast.py ;;
+    tests/test_matching.py tests/test_completion.py tests/test_fields.py tests/test_raycast.py tests/test_staging.py ;;
   render) step render-loop-cuda "${RENDER_S:-45}" python3 -m bench.render_loop --device cuda --sweeps 7 ;;
-  bench) step bench-cuda "${BENCH_S:-130}" python3 -m bench --device cuda --sizes ${SIZES:-1e6 16e6 64e6} \
+  bench) step bench-cuda "${BENCH_S:-130}" python3 -m bench --device cuda --sizes ${SIZES:-1e6 16e6} \
     --ks ${KS:-1 9} --budget 0.5 --out "$OUT/results-cuda.json" ;;
   api) step api-cuda "${API_S:-80}" python3 -m bench.api --device cuda --sizes ${API_SIZES:-1e6 16e6} --ks 1 9 \
     --budget 1 --out "$OUT/api-cuda.json" ;;
