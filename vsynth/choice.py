@@ -149,10 +149,10 @@ def cross_check(found: list, x_i, x_j, notes: list) -> None:
 
 
 def evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None, extend: bool = False,
-             workers: int = 1) -> None:  # fmt: skip
-    """Fit the candidate and assess it on ``replicates`` (in ``workers`` processes); ``extend``:
-    keep its fit and the replicates of its assessment (the same draws), and draw only the
-    further ones."""
+             workers: int | None = None) -> None:  # fmt: skip
+    """Fit the candidate and assess it on ``replicates`` (in ``workers`` processes, default
+    every core); ``extend``: keep its fit and the replicates of its assessment (the same
+    draws), and draw only the further ones."""
     from .pipeline import ViewSynthesis, fit_dropping_misfits
 
     if not extend:
