@@ -142,9 +142,9 @@ class Assessment:
         """Predicted model error and predicted RMSE (with the noise term σ̂) at t of other
         correspondences (N, 2) transferred by ``fit`` → two (N,) arrays, pixels."""
         x_i, x_j = np.asarray(x_i, np.float64), np.asarray(x_j, np.float64)
-        moved = [_transfer(m, x_i, x_j, self.t) for m in self.models]
-        model = _model_spread(_transfer(fit, x_i, x_j, self.t), moved, len(x_i))
-        noise = _noise_spread(fit, x_i, x_j, self.sigma, self.t, np.random.default_rng(0))
+        ref, moved = _transfer(fit, x_i, x_j, self.t), [_transfer(m, x_i, x_j, self.t) for m in self.models]
+        model = _model_spread(ref, moved, len(x_i))
+        noise = _noise_spread(fit, ref, x_i, x_j, self.sigma, self.t, np.random.default_rng(0))
         return model, np.sqrt(model**2 + noise**2)
 
     def summary(self) -> str:
@@ -271,8 +271,9 @@ def _drop_breakdowns(ref, moved, failures, t, valid):
     return list(np.flatnonzero(dist <= limit))
 
 
-def _noise_spread(fit, x_i, x_j, sigma, t, rng, draws: int = 8) -> np.ndarray:
-    ref = _transfer(fit, x_i, x_j, t)
+def _noise_spread(fit, ref, x_i, x_j, sigma, t, rng, draws: int = 8) -> np.ndarray:
+    """Per point, the RMS distance from ``ref`` (the fit's x(t) of x_i, x_j) of x(t) when the
+    correspondences are perturbed by σ̂ ``draws`` times."""
     d2 = np.mean(
         [
             np.sum((_transfer(fit, x_i + rng.normal(0, sigma, x_i.shape), x_j + rng.normal(0, sigma, x_j.shape), t) - ref) ** 2, axis=1)
@@ -409,7 +410,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     keep = _drop_breakdowns(ref, moved, failures, t, inl)
     models, used = [models[k] for k in keep], [used[k] for k in keep]
     model = _model_spread(ref, [moved[k] for k in keep], n)
-    noise = _noise_spread(fit, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
+    noise = _noise_spread(fit, ref, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
     total = np.sqrt(model**2 + noise**2)
     rms = lambda a: float(np.sqrt(np.mean(a[inl] ** 2)))  # noqa: E731
     fitted = list(zip(cues["vp_segments_i"], cues["vp_segments_j"])) if cues.get("vp_segments_i") is not None else []
