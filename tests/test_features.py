@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import true_fundamental
 
 from vsynth import DegenerateConfiguration, InvalidInput
 from vsynth.features import load_image, load_pair, match_points
@@ -98,3 +99,82 @@ def test_match_points_refuses_images_that_are_not_grey_uint8():
         match_points(grey, np.zeros((64, 64, 3), np.uint8))
     with pytest.raises(InvalidInput, match=r"ratio: expected a number in \(0, 1\], got '0.8'"):
         match_points(grey, grey, ratio="0.8")
+
+
+def _guided_by_definition(features_i, features_j, F, threshold, ratio, band):
+    """guided_matches' rule, keypoint by keypoint (the twin of its chunked tables)."""
+    from vsynth.robust import sampson_distances
+
+    (p_i, _, d_i), (p_j, _, d_j) = features_i, features_j
+    hom = lambda x: np.column_stack([x, np.ones(len(x))])  # noqa: E731
+    pairs = {}
+    for a in range(len(p_i)):
+        d = sampson_distances(F[None], hom(np.repeat(p_i[a : a + 1], len(p_j), 0)), hom(p_j))[0]
+        dist = np.linalg.norm(d_j.astype(np.float64) - d_i[a], axis=1)
+        cand = np.flatnonzero(d < threshold)
+        if len(cand) == 0:
+            continue
+        b = cand[np.argmin(dist[cand])]
+        others = np.flatnonzero((d < band) & (np.arange(len(p_j)) != b))
+        if len(others) and not dist[b] < ratio * dist[others].min():
+            continue
+        pairs[a] = b
+    kept = []
+    for a, b in pairs.items():  # mutual: a is the nearest of b's own candidates
+        d = sampson_distances(F[None], hom(p_i), hom(np.repeat(p_j[b : b + 1], len(p_i), 0)))[0]
+        cand = np.flatnonzero(d < threshold)
+        dist = np.linalg.norm(d_i[cand].astype(np.float64) - d_j[b], axis=1)
+        if cand[np.argmin(dist)] == a:
+            kept.append((a, b))
+    return kept
+
+
+def test_guided_matches_follow_their_definition(monkeypatch):
+    """Random keypoints and descriptors, a random F: the chunked tables give the matches of
+    the rule applied keypoint by keypoint (chunks of 7 rows, so chunk edges are crossed)."""
+    import vsynth.features as features
+
+    rng = np.random.default_rng(5)
+    monkeypatch.setattr(features, "_GUIDED_ROWS", 7)
+    for trial in range(3):
+        n_i, n_j = 40 + trial, 50
+        desc = lambda n: np.sqrt(rng.dirichlet(np.ones(128), n)).astype(np.float32)  # noqa: E731 (RootSIFT: unit L2)
+        f_i = (rng.uniform(0, 100, (n_i, 2)), np.ones(n_i), desc(n_i))
+        d_j = desc(n_j)
+        noise = np.geomspace(0.002, 0.06, 20)[:, None] * rng.normal(size=(20, 128))  # copies, near to far
+        d_j[:20] = f_i[2][:20] + noise.astype(np.float32)
+        d_j[20:26] = d_j[:6] + rng.normal(0, 0.01, (6, 128)).astype(np.float32)  # look-alikes of six of them
+        d_j /= np.linalg.norm(d_j, axis=1, keepdims=True)  # unit vectors, as RootSIFT's
+        F = rng.normal(size=(3, 3))
+        U, S, Vt = np.linalg.svd(F)
+        F = U @ np.diag([S[0], S[1], 0.0]) @ Vt
+        p_j = rng.uniform(0, 100, (n_j, 2))
+        for k in range(26):  # the copies on (or near) their keypoint's epipolar line
+            line = F @ np.r_[f_i[0][k % 20], 1.0]
+            u = rng.uniform(0, 100)
+            p_j[k] = u, -(line[0] * u + line[2]) / line[1] + rng.normal(0, 3)
+        f_j = (p_j, np.ones(n_j), d_j)
+        m = features.guided_matches(f_i, f_j, F, 4.0, ratio=0.9, band=12.0)
+        got = sorted(zip(np.flatnonzero(np.isin(f_i[0][:, 0], m.x_i[:, 0])).tolist(),
+                         [int(np.flatnonzero(f_j[0][:, 0] == x)[0]) for x in m.x_j[:, 0]]))  # fmt: skip
+        assert got == sorted(_guided_by_definition(f_i, f_j, F, 4.0, 0.9, 12.0)) and len(got) > 0
+
+
+def test_guided_matches_add_true_matches_under_a_known_f(room):
+    """On the textured room (tiles: look-alikes along every epipolar line) matching along the
+    true F keeps far more matches than the unguided pass has inliers, nearly all of them
+    true. Measured: 485 guided matches, 450 on the faces, 96 % of those within 1 px of the
+    truth and 2 more than 3 px off (the unguided pass: 442 matches, 327 within 0.3 px of F)."""
+    from vsynth.features import guided_matches, sift_features
+    from vsynth.robust import sampson_distances
+
+    f_i, f_j = (sift_features(load_image(im).grey) for im in (room.image_i, room.image_j))
+    F = true_fundamental(room.scene)
+    m = guided_matches(f_i, f_j, F, 0.3, n_unguided=327)
+    assert m.n_unguided == 327 and len(m) > 400 and m.n_keypoints == (len(f_i[0]), len(f_j[0]))
+    hom = lambda x: np.column_stack([x, np.ones(len(x))])  # noqa: E731
+    assert sampson_distances(F[None], hom(m.x_i), hom(m.x_j))[0].max() < 0.3
+    x_j, face = _true_match(room, m.x_i)
+    on = (face >= 0) & (face < 100)
+    err = np.linalg.norm(m.x_j[on] - x_j[on], axis=1)
+    assert (err < 1.0).mean() > 0.93 and (err > 3.0).sum() <= 0.02 * on.sum()

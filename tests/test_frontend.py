@@ -254,3 +254,17 @@ def test_a_verdict_near_the_error_limit_is_made_again_on_more_replicates():
     assert not borderline(assessment(0.5, tests=[failing]), limit)  # a test fails
     assert borderline(assessment(0.5, tests=[passing]), limit)
     assert not borderline(None, limit)
+
+
+def test_guided_matching_is_an_option_checked_first():
+    """``guided`` is a flag, checked before any work; with it the room's cues rest on more
+    matches (measured: 442 of the unguided pass, 485 guided; the fit itself is measured
+    over the VGG pairs in docs/guided-matching.md)."""
+    r = render_room()
+    with pytest.raises(InvalidInput, match="guided"):
+        vsynth.from_images(r.image_i, r.image_j, guided="yes")
+    from vsynth.frontend import find_cues
+
+    plain, guided = find_cues(r.image_i, r.image_j), find_cues(r.image_i, r.image_j, guided=True)
+    assert plain.matches.n_unguided is None and guided.matches.n_unguided == len(plain.matches)
+    assert guided.inliers.sum() > plain.inliers.sum() and guided.sigma < 0.15

@@ -5,7 +5,10 @@
   colour original for figures;
 * :func:`match_points` — SIFT keypoints of both images (``cv2.SIFT_create``), RootSIFT
   descriptors, nearest neighbours both ways by a FLANN k-d forest, kept when the nearest is
-  clearly nearer than the second (Lowe's ratio test) and the match is mutual.
+  clearly nearer than the second (Lowe's ratio test) and the match is mutual;
+* :func:`guided_matches` — the same test once F is known, among the keypoints near each
+  keypoint's epipolar line only (guided matching, Hartley & Zisserman §11.6): a match whose
+  look-alikes lie off the line is no longer ambiguous.
 
 Positions are OpenCV's: the centre of the top-left pixel is (0, 0), u to the right, v down —
 the convention of the VGG sets' corners too.
@@ -123,7 +126,8 @@ class PointMatches:
     ``x_i``, ``x_j`` (N, 2) float64 pixel positions; ``scale_i``, ``scale_j`` (N,) keypoint
     sizes (pixels); ``ratio`` (N,) nearest / second-nearest descriptor distance (lower is
     surer); ``n_keypoints`` (keypoints in image i, in image j); ``n_candidates``: matches
-    before the ratio test and mutual check."""
+    before the ratio test and mutual check; ``n_unguided``: for guided matches
+    (:func:`guided_matches`), the matches of the first, unguided pass, else None."""
 
     x_i: np.ndarray
     x_j: np.ndarray
@@ -132,6 +136,7 @@ class PointMatches:
     ratio: np.ndarray
     n_keypoints: tuple[int, int]
     n_candidates: int
+    n_unguided: int | None = None
 
     def __len__(self) -> int:
         return len(self.x_i)
@@ -183,23 +188,97 @@ def match_points(grey_i: np.ndarray, grey_j: np.ndarray, *, ratio: float = RATIO
 
 def _match_points(grey_i: np.ndarray, grey_j: np.ndarray, ratio: float, max_features: int) -> PointMatches:
     """Worker of :func:`match_points` (arguments checked)."""
-    p_i, s_i, d_i = sift_features(grey_i, max_features)
-    p_j, s_j, d_j = sift_features(grey_j, max_features)
-    for name, p in (("image_i", p_i), ("image_j", p_j)):
-        if len(p) < 8:
-            raise DegenerateConfiguration(f"{name}: only {len(p)} SIFT keypoints (a blank or textureless image?)")
+    return _match_features(_features(grey_i, "image_i", max_features), _features(grey_j, "image_j", max_features),
+                           ratio)  # fmt: skip
+
+
+def _features(grey: np.ndarray, name: str, max_features: int) -> tuple:
+    """:func:`sift_features` of an image, refused below 8 keypoints."""
+    features = sift_features(grey, max_features)
+    if len(features[0]) < 8:
+        raise DegenerateConfiguration(f"{name}: only {len(features[0])} SIFT keypoints (a blank or textureless image?)")
+    return features
+
+
+def _match_features(features_i: tuple, features_j: tuple, ratio: float) -> PointMatches:
+    """Ratio test and mutual check over all keypoints of :func:`sift_features` ×2."""
+    d_i, d_j = features_i[2], features_j[2]
     fwd, fwd_d = _nearest_two(d_i, d_j)
     bwd, _ = _nearest_two(d_j, d_i)
     r = fwd_d[:, 0] / np.maximum(fwd_d[:, 1], 1e-12)
     q = np.arange(len(d_i))
     keep = (r < ratio) & (bwd[fwd[:, 0], 0] == q)  # ratio test, mutual nearest neighbours
-    a, b = q[keep], fwd[keep, 0]
-    # SIFT gives a keypoint one descriptor per dominant orientation: keep one match per place
+    return _one_per_place(features_i, features_j, q[keep], fwd[keep, 0], r[keep], len(d_i))
+
+
+def _one_per_place(features_i, features_j, a, b, r, n_candidates: int, n_unguided=None) -> PointMatches:
+    """Matches a ↔ b of keypoint indices; SIFT gives a keypoint one descriptor per dominant
+    orientation: one match kept per place."""
+    (p_i, s_i, _), (p_j, s_j, _) = features_i, features_j
     _, first = np.unique(np.round(np.column_stack([p_i[a], p_j[b]]), 2), axis=0, return_index=True)
     first = np.sort(first)
     a, b = a[first], b[first]
-    return PointMatches(p_i[a], p_j[b], s_i[a], s_j[b], r[keep][first], (len(p_i), len(p_j)), len(d_i))
+    return PointMatches(p_i[a], p_j[b], s_i[a], s_j[b], r[first], (len(p_i), len(p_j)), n_candidates, n_unguided)
 
 
-__all__ = ["Image", "PointMatches", "check_matching", "load_image", "load_pair", "match_points",
-           "sift_features"]  # fmt: skip
+#: Rows of the keypoint-pair tables guided matching computes at once (bounds its memory:
+#: 512 × 6000 pairs in float64, 25 MB a table).
+_GUIDED_ROWS = 512
+#: Guided matching's ambiguity band (px): a candidate passes the ratio test against every
+#: keypoint within this distance of the epipolar line, not only those within the inlier
+#: threshold. On the textured room (tiles: look-alikes along every line) the second nearest
+#: within the threshold alone passed 158 matches more than 3 px off, 18 % of them (0.30 px
+#: threshold); within 3 px, 7 of 558 on the faces; within 9 px, 2 of 487.
+GUIDED_BAND = 10.0
+
+
+def guided_matches(features_i: tuple, features_j: tuple, F, threshold: float, *, ratio: float = RATIO,
+                   band: float = GUIDED_BAND, n_unguided: int | None = None) -> PointMatches:  # fmt: skip
+    """Matches of :func:`sift_features` ×2 under a known F (guided matching).
+
+    For each keypoint of image i, the keypoints of image j within ``threshold`` px (Sampson
+    distance) of its epipolar line are its candidates; the nearest descriptor among them is
+    kept when it is nearer than ``ratio`` × the second nearest within ``band`` px of the
+    line (Lowe's test, against the look-alikes near the line only: those far off it cannot
+    be confused with it under F), when no other keypoint lies in the band, and when the
+    match is mutual (the keypoint of image i is the nearest of its match's own candidates).
+
+    Every match returned lies within ``threshold`` of F (its residuals are truncated there,
+    as an inlier set's are); ``n_unguided`` is recorded on the result."""
+    (p_i, _, d_i), (p_j, _, d_j) = features_i, features_j
+    F = np.asarray(F, dtype=np.float64)
+    band = max(float(band), float(threshold))
+    q = np.column_stack([p_j, np.ones(len(p_j))])
+    Ftq = q @ F  # (J, 3): Fᵀx_j, the epipolar lines of image j's keypoints in image i
+    best, second = np.full(len(p_i), np.inf), np.full(len(p_i), np.inf)  # descriptor distances
+    near = np.zeros(len(p_i), int)
+    col_best, col_near = np.full(len(p_j), np.inf), np.full(len(p_j), -1)  # image j's nearest candidate
+    columns = np.arange(len(p_j))
+    for start in range(0, len(p_i), _GUIDED_ROWS):
+        rows = slice(start, start + _GUIDED_ROWS)
+        p = np.column_stack([p_i[rows], np.ones(len(p_i[rows]))])
+        Fp = p @ F.T  # (R, 3): epipolar lines in image j
+        c = Fp @ q.T  # (R, J): x_jᵀ F x_i
+        d2 = c * c / ((Fp[:, :1] ** 2 + Fp[:, 1:2] ** 2) + (Ftq[:, 0] ** 2 + Ftq[:, 1] ** 2)[None])  # Sampson²
+        r, k = np.nonzero(d2 < band * band)
+        dot = np.einsum("ij,ij->i", d_i[start + r], d_j[k], dtype=np.float64)
+        in_band = np.full(c.shape, np.inf)
+        in_band[r, k] = np.sqrt(np.maximum(2.0 - 2.0 * dot, 0.0))  # unit descriptors: |a - b|² = 2 - 2 a·b
+        candidate = np.where(d2 < threshold * threshold, in_band, np.inf)
+        n = np.argmin(candidate, axis=1)
+        best[rows], near[rows] = candidate[np.arange(len(n)), n], n
+        in_band[np.arange(len(n)), n] = np.inf
+        second[rows] = in_band.min(axis=1)
+        m = np.argmin(candidate, axis=0)
+        better = candidate[m, columns] < col_best
+        col_best[better], col_near[better] = candidate[m[better], columns[better]], start + m[better]
+    a = np.arange(len(p_i))
+    keep = np.isfinite(best) & (best < ratio * second)  # a lone candidate has no look-alike: kept
+    keep[keep] &= col_near[near[keep]] == a[keep]
+    r = np.zeros(len(p_i))  # ratio 0: a lone candidate
+    np.divide(best, second, out=r, where=keep & np.isfinite(second))
+    return _one_per_place(features_i, features_j, a[keep], near[keep], r[keep], len(p_i), n_unguided)
+
+
+__all__ = ["Image", "PointMatches", "check_matching", "guided_matches", "load_image", "load_pair",
+           "match_points", "sift_features"]  # fmt: skip

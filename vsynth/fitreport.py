@@ -124,8 +124,14 @@ def report_text(cues, *, command: str | None = None) -> str:
         lines += [f"Command: `{command}`", ""]
     lines += [
         f"- images: {cues.image_size[0]} × {cues.image_size[1]} px",
-        f"- SIFT: {m.n_keypoints[0]} and {m.n_keypoints[1]} keypoints, {len(m)} matches after the ratio test and the "
-        f"mutual check, {int(cues.inliers.sum())} inliers of F (σ̂ = {cues.sigma:.3f} px, threshold "
+        f"- SIFT: {m.n_keypoints[0]} and {m.n_keypoints[1]} keypoints, "
+        + (
+            f"{len(m)} matches after the ratio test and the mutual check"
+            if m.n_unguided is None
+            else f"{m.n_unguided} matches after the ratio test and the mutual check, {len(m)} along the epipolar lines "
+            "of their F (guided)"
+        )
+        + f", {int(cues.inliers.sum())} inliers of F (σ̂ = {cues.sigma:.3f} px, threshold "
         f"{cues.threshold:.2f} px); one homography explains {100 * cues.homography_fraction:.0f} % of them",
         f"- segments: {len(cues.segments_i)} and {len(cues.segments_j)} detected, {len(sm)} matched under F "
         f"({sm.n_candidates} candidate pairs scored); unmatched segments of image i: "

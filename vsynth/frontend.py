@@ -4,8 +4,9 @@
 
 1. SIFT matches with the ratio test and a mutual check (:mod:`vsynth.features`);
 2. F by MSAC and its maximum-likelihood refinement (:mod:`vsynth.robust`,
-   :mod:`vsynth.refine`), refused where one homography explains the matches as well (a
-   rotation about the centre, or a single plane: F undetermined);
+   :mod:`vsynth.refine`) — with ``guided``, the keypoints matched again along its epipolar
+   lines and F refined on those —, refused where one homography explains the matches as
+   well (a rotation about the centre, or a single plane: F undetermined);
 3. line segments (LSD) matched under F (:mod:`vsynth.segments`) and their vanishing-point
    pairs (:mod:`vsynth.directions`);
 4. planes (homographies compatible with F whose hypotheses follow the scene's orientations,
@@ -49,7 +50,16 @@ from .choice import (
 )
 from .confidence import MAX_ERROR_PX, REPLICATES, UnreliableFit
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
-from .features import MAX_FEATURES, RATIO, PointMatches, _match_points, check_matching, load_pair
+from .features import (
+    MAX_FEATURES,
+    RATIO,
+    PointMatches,
+    _features,
+    _match_features,
+    check_matching,
+    guided_matches,
+    load_pair,
+)
 from .frontplanes import segment_planes
 from .planes import labels_of
 from .refine import refine_fundamental
@@ -155,12 +165,17 @@ def _epipolar(x_i, x_j, rng) -> tuple[np.ndarray, np.ndarray, float, float]:
 
     MSAC's own threshold comes from the residuals of its first, generous pass, inflated
     where that pass's F is poor (5.3 px for σ̂ = 0.38 px on corridor 000-004); here σ̂ is
-    re-measured on the refined F (1.4826 · median Sampson distance of its inliers), the
-    inliers re-selected at 3σ̂ and F refined again."""
+    re-measured on the refined F (:func:`_refit`)."""
+    robust = fundamental_matrix_msac(x_i, x_j, rng)
+    return _refit(robust.model, robust.inliers, x_i, x_j)
+
+
+def _refit(F, inliers, x_i, x_j) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """F refined on ``inliers`` of matches (N, 2), twice: σ̂ = 1.4826 · median Sampson
+    distance of the inliers to the refined F, the inliers re-selected at 3σ̂, F refined
+    again → F, inliers, σ̂, threshold."""
     from .robust import sampson_distances
 
-    robust = fundamental_matrix_msac(x_i, x_j, rng)
-    F, inliers = robust.model, robust.inliers
     p, q = np.column_stack([x_i, np.ones(len(x_i))]), np.column_stack([x_j, np.ones(len(x_j))])
     for _ in range(2):
         F = refine_fundamental(F, x_i[inliers], x_j[inliers])
@@ -169,6 +184,15 @@ def _epipolar(x_i, x_j, rng) -> tuple[np.ndarray, np.ndarray, float, float]:
         threshold = max(3.0 * sigma, 0.3)  # 0.3 px: no sharper than the detector's quantisation
         inliers = d < threshold
     return F, inliers, sigma, threshold
+
+
+def _subset(matches: PointMatches, rng) -> PointMatches:
+    """At most MAX_MATCHES of the matches, a seeded random subset."""
+    if len(matches) <= MAX_MATCHES:
+        return matches
+    keep = np.sort(rng.choice(len(matches), MAX_MATCHES, replace=False))
+    return dataclasses.replace(matches, x_i=matches.x_i[keep], x_j=matches.x_j[keep], scale_i=matches.scale_i[keep],
+                               scale_j=matches.scale_j[keep], ratio=matches.ratio[keep])  # fmt: skip
 
 
 def _homography_fraction(x_i, x_j, threshold: float) -> float:
@@ -180,15 +204,15 @@ def _homography_fraction(x_i, x_j, threshold: float) -> float:
 
 
 def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_features: int = MAX_FEATURES,
-              progress: bool = False) -> Cues:  # fmt: skip
+              guided: bool = False, progress: bool = False) -> Cues:  # fmt: skip
     """Matches, F, segments, vanishing points of two images (no planes yet): steps 1-3 (the
     options as :func:`from_images`'s)."""
-    seed, progress = check_seed(seed), check_flag(progress, "progress")
+    seed, progress, guided = check_seed(seed), check_flag(progress, "progress"), check_flag(guided, "guided")
     ratio, max_features = check_matching(ratio, max_features)
-    return _find_cues(image_i, image_j, seed, ratio, max_features, progress)
+    return _find_cues(image_i, image_j, seed, ratio, max_features, guided, progress)
 
 
-def _find_cues(image_i, image_j, seed: int, ratio: float, max_features: int, progress: bool) -> Cues:
+def _find_cues(image_i, image_j, seed: int, ratio: float, max_features: int, guided: bool, progress: bool) -> Cues:
     """Worker of :func:`find_cues` (options checked; the images are checked as they load)."""
     from tqdm import tqdm
 
@@ -200,7 +224,8 @@ def _find_cues(image_i, image_j, seed: int, ratio: float, max_features: int, pro
         clock = _Clock(timings, bar)
         img_i, img_j = load_pair(image_i, image_j)
         clock("load")
-        matches = _match_points(img_i.grey, img_j.grey, ratio, max_features)
+        features = _features(img_i.grey, "image_i", max_features), _features(img_j.grey, "image_j", max_features)
+        matches = _match_features(*features, ratio)
         clock("SIFT matches")
         if len(matches) < MIN_MATCHES:
             raise DegenerateConfiguration(
@@ -208,12 +233,14 @@ def _find_cues(image_i, image_j, seed: int, ratio: float, max_features: int, pro
                 f"{MIN_MATCHES} are needed (different scenes, or too little texture?)"
             )
         rng = np.random.default_rng(seed)
-        if len(matches) > MAX_MATCHES:
-            keep = np.sort(rng.choice(len(matches), MAX_MATCHES, replace=False))
-            matches = dataclasses.replace(matches, x_i=matches.x_i[keep], x_j=matches.x_j[keep],
-                                          scale_i=matches.scale_i[keep], scale_j=matches.scale_j[keep],
-                                          ratio=matches.ratio[keep])  # fmt: skip
+        matches = _subset(matches, rng)
         F, inliers, sigma, threshold = _epipolar(matches.x_i, matches.x_j, rng)
+        near = matches.x_i[inliers], matches.x_j[inliers]  # bound the segments' parallax (unguided: see guided)
+        if guided and inliers.sum() >= MIN_MATCHES:  # matched again along F's epipolar lines, F refined on those
+            again = _subset(guided_matches(*features, F, threshold, ratio=ratio, n_unguided=len(matches)), rng)
+            if len(again) > inliers.sum():
+                matches = again
+                F, inliers, sigma, threshold = _refit(F, np.ones(len(again), bool), again.x_i, again.x_j)
         if inliers.sum() < MIN_MATCHES:
             raise DegenerateConfiguration(
                 f"matches: only {int(inliers.sum())} of {len(matches)} matches fit one epipolar geometry; at least "
@@ -228,7 +255,7 @@ def _find_cues(image_i, image_j, seed: int, ratio: float, max_features: int, pro
             )
         clock("F")
         seg_i, seg_j = (_detect_segments(img.grey, None, MAX_SEGMENTS) for img in (img_i, img_j))
-        sm = _match_segments(img_i.grey, img_j.grey, seg_i, seg_j, F, x_i, x_j, MIN_SCORE, MIN_MARGIN, NEIGHBOURS)
+        sm = _match_segments(img_i.grey, img_j.grey, seg_i, seg_j, F, *near, MIN_SCORE, MIN_MARGIN, NEIGHBOURS)
         clock("segments")
         vanishing = vanishing_point_pairs(sm.seg_i, sm.seg_j, F, rng)
         if len(vanishing) < 3:  # fewer than three directions: accept weaker ones (checked by every fit later)
@@ -270,7 +297,7 @@ def _candidates(cues: Cues, methods, attempt: int) -> list[Candidate]:
 
 def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
                 methods=METHODS, refuse: bool = True, progress: bool = False, ratio: float = RATIO,
-                max_features: int = MAX_FEATURES, workers: int | None = None):  # fmt: skip
+                max_features: int = MAX_FEATURES, guided: bool = False, workers: int | None = None):  # fmt: skip
     """View synthesis from two photographs alone → ``(ViewSynthesis, Cues)``.
 
     Parameters
@@ -288,6 +315,12 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
         says why it failed).
     progress : show progress bars (stderr).
     ratio, max_features : of the SIFT matching (:func:`vsynth.features.match_points`).
+    guided : match the keypoints again along the epipolar lines of the first F
+        (:func:`vsynth.features.guided_matches`) and fit everything but the segments to those
+        (the segments' parallax is bounded by the first matches). Off by default: on the VGG
+        pairs over 8 seeds it accepts more pairs within their tolerance but, unlike the
+        default, accepts some far outside it, and the noise-free room's error triples
+        (measured in ``docs/guided-matching.md``).
     workers : processes the bootstrap replicates are fitted in (default: every available
         core); the result is the same for any number.
 
@@ -302,14 +335,14 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
         its predicted error; the message gives the reason of the best.
     """
 
-    seed, max_error, replicates, methods, refuse, progress, ratio, max_features = _check_options(
-        seed, max_error, replicates, methods, refuse, progress, ratio, max_features
+    seed, max_error, replicates, methods, refuse, progress, ratio, max_features, guided = _check_options(
+        seed, max_error, replicates, methods, refuse, progress, ratio, max_features, guided
     )
     workers = check_workers(workers)
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1, user_api="blas"):  # small matrices: BLAS threads only cost (as the CLI)
-        cues = _find_cues(image_i, image_j, seed, ratio, max_features, progress)
+        cues = _find_cues(image_i, image_j, seed, ratio, max_features, guided, progress)
         try:
             return _fit_cues(cues, seed, max_error, replicates, methods, refuse, progress, workers)
         except VSynthError as exc:
@@ -317,7 +350,7 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
             raise
 
 
-def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio, max_features) -> tuple:
+def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio, max_features, guided) -> tuple:
     """The options of :func:`from_images`, checked before any work; InvalidInput names the first bad one."""
     if isinstance(methods, str) or not isinstance(methods, (list, tuple)):
         raise InvalidInput(f"methods: expected a non-empty list or tuple of {METHODS}, got {describe(methods)}")
@@ -326,7 +359,7 @@ def _check_options(seed, max_error, replicates, methods, refuse, progress, ratio
         raise InvalidInput(f"methods: expected a non-empty subset of {METHODS}, got {methods!r}")
     return (check_seed(seed), check_positive(max_error, "max_error", "pixels"),
             check_integer(replicates, "replicates", low=4), methods, check_flag(refuse, "refuse"),
-            check_flag(progress, "progress"), *check_matching(ratio, max_features))  # fmt: skip
+            check_flag(progress, "progress"), *check_matching(ratio, max_features), check_flag(guided, "guided"))  # fmt: skip
 
 
 def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress, workers: int):
