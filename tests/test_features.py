@@ -178,3 +178,23 @@ def test_guided_matches_add_true_matches_under_a_known_f(room):
     on = (face >= 0) & (face < 100)
     err = np.linalg.norm(m.x_j[on] - x_j[on], axis=1)
     assert (err < 1.0).mean() > 0.93 and (err > 3.0).sum() <= 0.02 * on.sum()
+
+
+def test_guided_matches_refuse_bad_arguments():
+    from vsynth.features import guided_matches
+
+    f = (np.zeros((5, 2)), np.ones(5), np.ones((5, 128), np.float32))
+    F = np.eye(3)
+    cases = [
+        (dict(features_i=(np.zeros((5, 3)), np.ones(5), f[2])), r"features_i: expected positions \(K, 2\)"),
+        (dict(features_j=42), "features_j: expected"),
+        (dict(F=np.ones((2, 3))), "F"),
+        (dict(threshold=-1.0), "threshold"),
+        (dict(ratio=0.0), "ratio"),
+        (dict(band=np.nan), "band"),
+    ]
+    for change, message in cases:
+        args = dict(features_i=f, features_j=f, F=F, threshold=1.0) | change
+        kw = {k: args.pop(k) for k in ("ratio", "band") if k in args}
+        with pytest.raises(InvalidInput, match=message):
+            guided_matches(args["features_i"], args["features_j"], args["F"], args["threshold"], **kw)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import check_grey, check_integer, check_real, describe
+from ._checks import check_grey, check_integer, check_matrix, check_positive, check_real, describe
 from .errors import DegenerateConfiguration, InvalidInput
 from .imagefile import read_image
 
@@ -228,7 +228,7 @@ _GUIDED_ROWS = 512
 #: keypoint within this distance of the epipolar line, not only those within the inlier
 #: threshold. On the textured room (tiles: look-alikes along every line) the second nearest
 #: within the threshold alone passed 158 matches more than 3 px off, 18 % of them (0.30 px
-#: threshold); within 3 px, 7 of 558 on the faces; within 9 px, 2 of 487.
+#: threshold); within 3 px, 7 of 558 on the faces; within 10 px, 2 of 450.
 GUIDED_BAND = 10.0
 
 
@@ -240,14 +240,36 @@ def guided_matches(features_i: tuple, features_j: tuple, F, threshold: float, *,
     distance) of its epipolar line are its candidates; the nearest descriptor among them is
     kept when it is nearer than ``ratio`` × the second nearest within ``band`` px of the
     line (Lowe's test, against the look-alikes near the line only: those far off it cannot
-    be confused with it under F), when no other keypoint lies in the band, and when the
-    match is mutual (the keypoint of image i is the nearest of its match's own candidates).
+    be confused with it under F) or no other keypoint lies in the band, and when the match
+    is mutual (the keypoint of image i is the nearest of its match's own candidates).
 
     Every match returned lies within ``threshold`` of F (its residuals are truncated there,
-    as an inlier set's are); ``n_unguided`` is recorded on the result."""
+    as an inlier set's are); ``n_unguided`` is recorded on the result. Raises InvalidInput
+    naming the argument for features not of :func:`sift_features`' layout, F not a finite
+    (3, 3), or a bad ``threshold``, ``ratio`` or ``band``."""
+    features_i, features_j = _check_features(features_i, "features_i"), _check_features(features_j, "features_j")
+    F = check_matrix(F, "F", (3, 3))
+    threshold, band = check_positive(threshold, "threshold", "pixels"), check_positive(band, "band", "pixels")
+    ratio = check_matching(ratio, 8)[0]
+    return _guided_matches(features_i, features_j, F, threshold, ratio, max(band, threshold), n_unguided)
+
+
+def _check_features(features, name: str) -> tuple:
+    """(K, 2) positions, (K,) sizes, (K, 128) unit descriptors, as :func:`sift_features` gives."""
+    try:
+        p, s, d = (np.asarray(a) for a in features)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"{name}: expected (positions, sizes, descriptors) of sift_features") from exc
+    k = len(p)
+    if p.shape != (k, 2) or s.shape != (k,) or d.ndim != 2 or len(d) != k or d.dtype.kind != "f":
+        raise InvalidInput(f"{name}: expected positions (K, 2), sizes (K,), float descriptors (K, D); got shapes "
+                           f"{p.shape}, {s.shape}, {d.shape}")  # fmt: skip
+    return p.astype(np.float64), s, d
+
+
+def _guided_matches(features_i, features_j, F, threshold: float, ratio: float, band: float, n_unguided) -> PointMatches:
+    """Worker of :func:`guided_matches` (arguments checked)."""
     (p_i, _, d_i), (p_j, _, d_j) = features_i, features_j
-    F = np.asarray(F, dtype=np.float64)
-    band = max(float(band), float(threshold))
     q = np.column_stack([p_j, np.ones(len(p_j))])
     Ftq = q @ F  # (J, 3): Fᵀx_j, the epipolar lines of image j's keypoints in image i
     best, second = np.full(len(p_i), np.inf), np.full(len(p_i), np.inf)  # descriptor distances

@@ -51,13 +51,14 @@ from .choice import (
 from .confidence import MAX_ERROR_PX, REPLICATES, UnreliableFit
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .features import (
+    GUIDED_BAND,
     MAX_FEATURES,
     RATIO,
     PointMatches,
     _features,
+    _guided_matches,
     _match_features,
     check_matching,
-    guided_matches,
     load_pair,
 )
 from .frontplanes import segment_planes
@@ -237,7 +238,7 @@ def _find_cues(image_i, image_j, seed: int, ratio: float, max_features: int, gui
         F, inliers, sigma, threshold = _epipolar(matches.x_i, matches.x_j, rng)
         near = matches.x_i[inliers], matches.x_j[inliers]  # bound the segments' parallax (unguided: see guided)
         if guided and inliers.sum() >= MIN_MATCHES:  # matched again along F's epipolar lines, F refined on those
-            again = _subset(guided_matches(*features, F, threshold, ratio=ratio, n_unguided=len(matches)), rng)
+            again = _subset(_guided_matches(*features, F, threshold, ratio, GUIDED_BAND, len(matches)), rng)
             if len(again) > inliers.sum():
                 matches = again
                 F, inliers, sigma, threshold = _refit(F, np.ones(len(again), bool), again.x_i, again.x_j)
