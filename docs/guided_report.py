@@ -9,7 +9,6 @@ noise-free textured room (exact correspondences). About 25 minutes on the 2-core
 
 from __future__ import annotations
 
-import glob
 import os
 import sys
 import time
@@ -19,12 +18,10 @@ import warp as wp
 from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from photos_only_report import ISSUE_PAIRS, PAIRS, _stats  # noqa: E402
+from photos_only_report import ISSUE_PAIRS, _stats, vgg_pairs  # noqa: E402
 
-from vsynth import ViewSynthesis, VSynthError, from_images  # noqa: E402
-from vsynth.datasets import VGGSet  # noqa: E402
+from vsynth import VSynthError, from_images  # noqa: E402
 from vsynth.features import GUIDED_BAND  # noqa: E402
-from vsynth.real import ground_truth  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SEEDS = range(8)
@@ -32,21 +29,8 @@ SEEDS = range(8)
 
 def _pairs(data: str) -> list:
     """(set, views, images, x_a, x_b, truth, tolerance) of every pair whose set has images."""
-    out = []
-    for name, pairs in PAIRS.items():
-        path = os.path.join(data, name)
-        if not os.path.isdir(os.path.join(path, "images")):
-            continue
-        s = VGGSet(path)
-        for a, b in pairs:
-            images = [glob.glob(os.path.join(path, "images", f"{s.prefix}{v}.*"))[0] for v in (a, b)]
-            corr = s.correspondences(a, b)
-            P_a, P_b = s.metric_cameras[s.index(a)], s.metric_cameras[s.index(b)]
-            truth = ground_truth(P_a, P_b, s.metric_points[corr.ids], [0.5])[0]
-            cam = ViewSynthesis.fit(corr.x_a, corr.x_b, method="ppm", P_i=P_a, P_j=P_b, refine=True)
-            floor = _stats(np.linalg.norm(cam.transfer(0.5, dtype=np.float64)[0] - truth, axis=1))[0]
-            out.append((name, f"{a}-{b}", images, corr.x_a, corr.x_b, truth, max(2 * floor, floor + 0.5)))
-    return out
+    return [(name, f"{a}-{b}", images, corr.x_a, corr.x_b, truth, max(2 * floor[0], floor[0] + 0.5))
+            for name, (a, b), images, corr, truth, floor in vgg_pairs(data)]  # fmt: skip
 
 
 def _score(images, x_a, x_b, truth, seed, guided):

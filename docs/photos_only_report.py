@@ -79,8 +79,9 @@ def _row(name, views, n, fit, cues, error, seconds, x_i, x_j, truth, floor):
     return row
 
 
-def vgg_rows(data: str) -> list[dict]:
-    rows = []
+def vgg_pairs(data: str):
+    """Each pair of PAIRS whose set has images: (set, (a, b), image paths, VGG's
+    correspondences, their Eq. 22 truth at t = 0.5, the camera floor (RMSE, median, 95th))."""
     for name, pairs in PAIRS.items():
         path = os.path.join(data, name)
         if not os.path.isdir(os.path.join(path, "images")):
@@ -93,15 +94,21 @@ def vgg_rows(data: str) -> list[dict]:
             truth = ground_truth(P_a, P_b, s.metric_points[corr.ids], [0.5])[0]
             cam = ViewSynthesis.fit(corr.x_a, corr.x_b, method="ppm", P_i=P_a, P_j=P_b, refine=True)
             floor = _stats(np.linalg.norm(cam.transfer(0.5, dtype=np.float64)[0] - truth, axis=1))
-            fit, cues, error, seconds = _fit(*images)
-            row = _row(name, f"{a}-{b}", len(corr.ids), fit, cues, error, seconds, corr.x_a, corr.x_b, truth, floor)
-            rows.append(row)
-            print(_line(row), flush=True)
-            if fit is not None and (name, a, b) == ("oxford_corridor", "000", "004"):
-                from vsynth.fitreport import write_report
+            yield name, (a, b), images, corr, truth, floor
 
-                write_report(os.path.join(HERE, "photos-only", "corridor_000-004"), *images, cues,
-                             command="vsynth fit bt.000.pgm bt.004.pgm -o scene.npz --report corridor_000-004", dpi=72)  # fmt: skip
+
+def vgg_rows(data: str) -> list[dict]:
+    rows = []
+    for name, (a, b), images, corr, truth, floor in vgg_pairs(data):
+        fit, cues, error, seconds = _fit(*images)
+        row = _row(name, f"{a}-{b}", len(corr.ids), fit, cues, error, seconds, corr.x_a, corr.x_b, truth, floor)
+        rows.append(row)
+        print(_line(row), flush=True)
+        if fit is not None and (name, a, b) == ("oxford_corridor", "000", "004"):
+            from vsynth.fitreport import write_report
+
+            write_report(os.path.join(HERE, "photos-only", "corridor_000-004"), *images, cues,
+                         command="vsynth fit bt.000.pgm bt.004.pgm -o scene.npz --report corridor_000-004", dpi=72)  # fmt: skip
     return rows
 
 
