@@ -251,7 +251,7 @@ def guided_matches(features_i: tuple, features_j: tuple, F, threshold: float, *,
     F = check_matrix(F, "F", (3, 3))
     threshold, band = check_positive(threshold, "threshold", "pixels"), check_positive(band, "band", "pixels")
     ratio = check_matching(ratio, 8)[0]
-    return _guided_matches(features_i, features_j, F, threshold, ratio, max(band, threshold), n_unguided)
+    return _guided_matches(features_i, features_j, F, threshold, ratio, band, n_unguided)
 
 
 def _check_features(features, name: str) -> tuple:
@@ -270,6 +270,7 @@ def _check_features(features, name: str) -> tuple:
 def _guided_matches(features_i, features_j, F, threshold: float, ratio: float, band: float, n_unguided) -> PointMatches:
     """Worker of :func:`guided_matches` (arguments checked)."""
     (p_i, _, d_i), (p_j, _, d_j) = features_i, features_j
+    band = max(band, threshold)  # the candidates lie within the band
     q = np.column_stack([p_j, np.ones(len(p_j))])
     Ftq = q @ F  # (J, 3): Fᵀx_j, the epipolar lines of image j's keypoints in image i
     best, second = np.full(len(p_i), np.inf), np.full(len(p_i), np.inf)  # descriptor distances

@@ -238,8 +238,7 @@ def _find_cues(image_i, image_j, seed: int, ratio: float, max_features: int, gui
         F, inliers, sigma, threshold = _epipolar(matches.x_i, matches.x_j, rng)
         near = matches.x_i[inliers], matches.x_j[inliers]  # the segments' parallax bounds, guided or not
         if guided and inliers.sum() >= MIN_MATCHES:  # matched again along F's epipolar lines, F refined on those
-            band = max(GUIDED_BAND, threshold)
-            again = _subset(_guided_matches(*features, F, threshold, ratio, band, len(matches)), rng)
+            again = _subset(_guided_matches(*features, F, threshold, ratio, GUIDED_BAND, len(matches)), rng)
             if len(again) > inliers.sum():
                 matches = again
                 F, inliers, sigma, threshold = _refit(F, np.ones(len(again), bool), again.x_i, again.x_j)
