@@ -46,10 +46,7 @@ def _score(images, x_a, x_b, truth, seed, guided):
     return ("A" if c.passed else "R"), rmse, c.assessment.model_rmse, time.perf_counter() - t0
 
 
-def _room(guided: bool) -> tuple:
-    from vsynth.texscene import render_room
-
-    room = render_room()
+def _room(room, guided: bool) -> tuple:
     sc = room.scene
     fit, cues = from_images(room.image_i, room.image_j, guided=guided)
     x_t = fit.transfer([0.5], sc.project(sc.points, sc.P_i), sc.project(sc.points, sc.P_j), dtype=np.float64)[0]
@@ -69,7 +66,10 @@ def main(data: str) -> None:
                     print(
                         f"guided={guided} seed {seed} {name} {views}: {r[0]} {r[1]} (tolerance {tol:.3f})", flush=True
                     )
-        room = {g: _room(g) for g in (False, True)}
+        from vsynth.texscene import render_room
+
+        scene = render_room()
+        room = {g: _room(scene, g) for g in (False, True)}
     elapsed = time.perf_counter() - t_start
 
     def cell(r, tol):
