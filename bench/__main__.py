@@ -174,6 +174,21 @@ def release_memory() -> None:
         pass
 
 
+def add_copies_option(parser) -> None:
+    """``--copies pinned|pageable``: how NumPy arrays reach a GPU (:func:`apply_copies`)."""
+    parser.add_argument("--copies", choices=("pinned", "pageable"), default=None,
+                        help="between NumPy and a GPU: through vsynth.staging's pinned buffers, or plain "
+                             "(default: vsynth.staging.ENABLED's)")  # fmt: skip
+
+
+def apply_copies(choice: str | None) -> None:
+    """Set :data:`vsynth.staging.ENABLED` from ``--copies`` (None: leave it)."""
+    from vsynth import staging
+
+    if choice:
+        staging.ENABLED = choice == "pinned"
+
+
 def versions() -> dict:
     out = {"python": platform.python_version(), "numpy": np.__version__, "warp": wp.config.version}
     for name in ("torch", "cupy", "cv2", "scipy"):

@@ -35,9 +35,9 @@ import numpy as np
 import warp as wp
 
 import vsynth
-from bench.__main__ import card, make_problem, versions
+from bench.__main__ import add_copies_option, apply_copies, card, make_problem, versions
 from bench.peers import _sampson, _stacked
-from vsynth import dense, staging
+from vsynth import dense
 from vsynth.render import TransferPlan, cpu_threads, launch_correction, launch_structure
 
 
@@ -306,12 +306,9 @@ def main(argv=None) -> None:
     parser.add_argument("--budget", type=float, default=2.0, help="seconds of round-robin repeats per row")
     parser.add_argument("--small", action="store_true", help="also the small-N and thread crossovers (CPU)")
     parser.add_argument("--out", default=None, help="JSON file (default: bench/api-<device>.json)")
-    parser.add_argument("--copies", choices=("pinned", "pageable"), default=None,
-                        help="between NumPy and a GPU: through vsynth.staging's pinned buffers, or plain "
-                             "(default: vsynth.staging.ENABLED's)")  # fmt: skip
+    add_copies_option(parser)
     args = parser.parse_args(argv)
-    if args.copies:
-        staging.ENABLED = args.copies == "pinned"
+    apply_copies(args.copies)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     args.sizes = [int(s) for s in args.sizes]
     wp.config.log_level = wp.LOG_WARNING

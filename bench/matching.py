@@ -26,7 +26,7 @@ import time
 import numpy as np
 import warp as wp
 
-from vsynth import staging
+from bench.__main__ import add_copies_option, apply_copies
 from vsynth.matching import SweepMatcher, SweepParameters
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "oxford_corridor")
@@ -78,12 +78,9 @@ def main(argv=None) -> None:
     )
     parser.add_argument("--max-planes", type=int, default=None, help="candidates beyond which it goes coarse-to-fine")
     parser.add_argument("--json", default=None, help="write the figures to this file")
-    parser.add_argument("--copies", choices=("pinned", "pageable"), default=None,
-                        help="between NumPy and a GPU: through vsynth.staging's pinned buffers, or plain "
-                             "(default: vsynth.staging.ENABLED's)")  # fmt: skip
+    add_copies_option(parser)
     args = parser.parse_args(argv)
-    if args.copies:
-        staging.ENABLED = args.copies == "pinned"
+    apply_copies(args.copies)
     wp.config.quiet = True
     device = wp.get_device(args.device)
     if args.pair == "corridor":
