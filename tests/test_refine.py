@@ -65,6 +65,26 @@ def test_refine_fundamental_lowers_the_sampson_cost_and_keeps_rank_two(paper, rn
     assert cost(F) <= cost(F0) and np.linalg.matrix_rank(F, tol=1e-10) == 2
 
 
+def test_ml_fundamental_jacobian_pieces_match_central_differences(rng):
+    """The analytic derivatives behind refine_fundamental's Jacobian: of the signed Sampson
+    distance by F's entries, and of Rodrigues' rotation by its vector (at zero too)."""
+    from vsynth.refine import _rotation, _rotation_derivatives, _sampson_gradient, _signed_sampson
+    from vsynth.robust import sampson_distances
+
+    F = rng.normal(size=(3, 3))
+    p, q = (np.c_[rng.normal(size=(20, 2)), np.ones(20)] for _ in range(2))
+    assert np.allclose(np.abs(_signed_sampson(F, p, q)), sampson_distances(F[None], p, q)[0], rtol=1e-13)
+    h = 1e-6
+    numeric = np.stack([(_signed_sampson(F + h * E.reshape(3, 3), p, q) - _signed_sampson(F - h * E.reshape(3, 3), p, q))
+                        / (2 * h) for E in np.eye(9)], axis=1)  # fmt: skip
+    assert np.abs(_sampson_gradient(F, p, q) - numeric).max() < 1e-7 * np.abs(numeric).max()
+    for w in (rng.normal(size=3), 1e-3 * rng.normal(size=3), np.zeros(3)):
+        R = _rotation(w)
+        assert np.abs(R @ R.T - np.eye(3)).max() < 1e-15 and abs(np.linalg.det(R) - 1) < 1e-15
+        numeric = [(_rotation(w + h * e) - _rotation(w - h * e)) / (2 * h) for e in np.eye(3)]
+        assert max(np.abs(a - b).max() for a, b in zip(_rotation_derivatives(w, R), numeric)) < 1e-8
+
+
 def test_families_and_bad_input(paper):
     assert parallel_families([(0, 1), (1, 2), (3, 4)]) == [(0, 1, 2), (3, 4)]
     obs = paper.observe(0.0)
