@@ -42,6 +42,12 @@ def as_warp(value, name: str) -> wp.array:
     )
 
 
+def host_alias(a, dtype) -> wp.array:
+    """A Warp CPU array of ``dtype`` over the C-contiguous NumPy array ``a`` itself (no copy:
+    a kernel on the CPU, or a copy from a device, writes into ``a``'s buffer)."""
+    return wp.array(ptr=a.ctypes.data, dtype=dtype, shape=a.shape, device="cpu")
+
+
 def _scalar_view(a: wp.array) -> wp.array:
     """A vec2 array seen as scalars with one more trailing axis of length 2."""
     scalar = VECTORS[a.dtype]

@@ -31,7 +31,7 @@ import warp as wp
 
 from . import kernels, staging, twins
 from ._checks import as_array, check_matrix, check_times, require_finite
-from ._layout import points, same_device, scalar_column, views
+from ._layout import host_alias, points, same_device, scalar_column, views
 from .errors import DegenerateConfiguration, InvalidInput
 from .motion import transfer_matrices
 from .render import (
@@ -117,7 +117,7 @@ def _wrap(a: np.ndarray, device) -> wp.array:
     """A C-contiguous host array as a Warp array on ``device``: aliasing it on the CPU (the
     kernel reads and writes the NumPy buffer itself), else an upload of it."""
     if device.is_cpu:
-        return wp.array(ptr=a.ctypes.data, dtype=_SCALAR[a.dtype], shape=a.shape, device=device)
+        return host_alias(a, _SCALAR[a.dtype])
     return staging.to_device(a, _SCALAR[a.dtype], device)
 
 

@@ -27,7 +27,6 @@ With ``refine`` every experiment also runs the refined pipeline on the same obse
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import time
 from multiprocessing import get_context
@@ -43,7 +42,7 @@ from .pipeline import ViewSynthesis
 from .reports import plot_fig6, plot_levels, pyplot, save, summary, triangulation_floor, write_csv
 from .specs import EXPERIMENTS, SPECS, Spec
 from .synthetic import paper_scene
-from .workers import sigint_ignored
+from .workers import available, sigint_ignored
 
 __all__ = ["EXPERIMENTS", "SPECS", "Config", "Spec", "Tally", "monte_carlo", "run_experiment", "spec_trials",
            "triangulation_floor"]  # fmt: skip
@@ -81,7 +80,7 @@ def monte_carlo(spec: Spec, configs, trials: int, seed: int, workers: int | None
 
     Interrupted (any exception, SIGINT and SIGTERM included), the worker processes are
     terminated at once."""
-    workers = workers or os.cpu_count() or 1
+    workers = workers or available()
     chunk = max(1, min(25, trials // (2 * workers) or 1))
     tasks = [
         (spec.name, tuple(configs), li, s, min(s + chunk, trials), seed)

@@ -20,7 +20,6 @@ against every triangle (Möller–Trumbore), for small inputs.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +31,7 @@ from vsynth.kernels import textures as _textures
 from ._checks import check_matrix, check_points
 from .errors import InvalidInput
 from .render import run_chunks, split_points
+from .workers import available
 
 #: Texture kinds of :class:`Material` (kernels/textures.py documents each).
 KINDS = {"noise": 0, "bricks": 1, "checker": 2, "tiles": 3, "marble": 4}
@@ -226,7 +226,7 @@ class TexturedScene:
         face = wp.empty(n, dtype=wp.int32, device=device)
         colour = wp.empty(n, dtype=wp.vec3, device=device)
         camera = [wp.vec3d(*C), wp.mat33d(*Q_inv.ravel())]
-        threads = os.cpu_count() if threads is None else threads
+        threads = available() if threads is None else threads
         corners = wp.empty((height + 1) * (width + 1) if supersample > 1 else 1, dtype=wp.int32, device=device)
 
         def corner_work(a, b):

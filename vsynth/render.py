@@ -25,7 +25,6 @@ kernels otherwise (unit-stride columns vectorise on the CPU; mixed layouts run s
 
 from __future__ import annotations
 
-import os
 import threading
 from concurrent.futures import ThreadPoolExecutor, wait
 
@@ -38,6 +37,7 @@ from ._checks import check_integer, check_matrix, check_times
 from ._layout import part, points, same_device, scalar_column, views
 from .errors import InvalidInput
 from .motion import balanced_logarithm, powers_of_logarithm
+from .workers import available
 
 #: Fewest points for which a CPU launch is split over the cores by default: a hand-off to
 #: the pool costs ~0.25 ms here, which μ and the transfer (≈1 ns a point) win back from
@@ -50,11 +50,8 @@ _LOCK = threading.RLock()  # the pools and the warmed keys, shared by the caller
 
 
 def cpu_threads() -> int:
-    """Cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+    """Cores this process may run on (:func:`vsynth.workers.available`)."""
+    return available()
 
 
 def cpu_pool(threads: int) -> ThreadPoolExecutor:

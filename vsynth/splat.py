@@ -39,7 +39,6 @@ with exact μ (``python -m bench.splat_quality``, 512×384):
 from __future__ import annotations
 
 import contextlib
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -54,6 +53,7 @@ from .exposure import vignetting as falloff
 from .images import IMAGE_DTYPES, device_of, field_input, image_input, output_array
 from .motion import balanced_logarithm, powers_of_logarithm
 from .splat_twins import pyramid_shapes
+from .workers import available
 
 Z_TOLERANCE = 0.02
 _MAX_VALUES = 2**31 - 1  # values of one output frame (Warp's arrays: int32 lengths)
@@ -216,7 +216,7 @@ class RenderPlan:
     def _allocate(self, threads):
         dev, (h, w) = self.device, self.shape
         if threads is None:
-            threads = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+            threads = min(2, available())
         if threads not in (1, 2):
             raise InvalidInput(f"threads: expected 1 or 2, got {threads!r}")
         self.lanes = 2 if dev.is_cpu and threads == 2 else 1

@@ -22,6 +22,8 @@ import threading
 import numpy as np
 import warp as wp
 
+from ._layout import host_alias
+
 #: Bytes of each of the two pinned buffers (a piece of a copy).
 STAGE_BYTES = 16 << 20
 #: Through the staging buffers (True), or plain copies into pageable memory (False: the
@@ -63,7 +65,7 @@ def download(host: np.ndarray, src: wp.array) -> np.ndarray:
     for it → ``host``."""
     if not _staged(src, host):
         if src.size:
-            wp.copy(wp.array(ptr=host.ctypes.data, dtype=src.dtype, shape=src.shape, device="cpu"), src)
+            wp.copy(host_alias(host.reshape(src.shape), src.dtype), src)
         if src.device.is_cuda:
             wp.synchronize_stream(wp.get_stream(src.device))  # the copy into pageable memory is done
         return host
