@@ -389,7 +389,9 @@ def report(set_dir: str, write: bool) -> str:
               f"instead of 0: co-visible {min(spread['covisible']):.2f}-{max(spread['covisible']):.2f} dB, off the "
               f"blank border {min(spread['content']):.2f}-{max(spread['content']):.2f} dB. The figures above carry "
               "that much chance: a change of A∞ by 2e-7 of its entries (the refinement's analytic Jacobian, "
-              "2026-12-18) moved the co-visible PSNR from 29.53 to 29.83 dB.", ""]  # fmt: skip
+              "2026-12-18) moved the co-visible PSNR from 29.53 to 29.83 dB; one of about 1e-9 of them (the analytic "
+              "Jacobian of F's refinement, 2026-12-24: F the same to 7e-11) from 29.83 to 29.72 dB, and the region "
+              "off the blank border from 27.60 to 27.96 dB.", ""]  # fmt: skip
     lines += ["Lens distortion, by radius from the image centre (px):", "",
               "| model | | 0–100 | 100–200 | 200–300 | 300–400 |", "|---|---|---|---|---|---|"]  # fmt: skip
     for method, m in rl["models"].items():
