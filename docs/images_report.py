@@ -281,8 +281,8 @@ def speed(set_dir: str) -> dict:
 
 
 #: The 4K match's JSON, newest first: (folder under bench, file) — gpu_check.sh's run with
-#: the copies vsynth.staging makes by default (none yet), its first run on the H200
-#: (2026-12-24), then the H100's of 2026-12-23.
+#: the copies vsynth.staging makes by default (H200, request 138), the first run on the H200
+#: (request 111), then the H100's of 2026-12-23.
 MATCH_RUNS = [("gpu-h200", f"matching-cuda-8-{'pinned' if staging.ENABLED else 'pageable'}.json"),
               ("gpu-h200", "matching-cuda-8.json"), ("gpu-h100", "matching-cuda-8.json"),
               ("gpu-h100", "matching-cuda.json")]  # fmt: skip

@@ -8,11 +8,12 @@ the pinned buffer and the NumPy array. Two buffers of :data:`STAGE_BYTES` altern
 that the DMA of one piece overlaps the ``memcpy`` of the other; they are allocated once
 per process, on first use, and shared under a lock (one copy at a time).
 
-Off by default (:data:`ENABLED`): these paths are tested bit-exact on the CPU backend only
-(where they fall back to plain copies) and have not yet run on a GPU — the ninth session's
-device budget ran out after the run that found the 202 ms. Until they have, the plain
-``wp.copy`` between the arrays stays the default; ``vsynth.staging.ENABLED = True`` turns
-them on, and ``bash bench/gpu_check.sh`` measures both (``--copies pinned|pageable``).
+Off by default (:data:`ENABLED`), as measured on an H200 (request 138, bench/RESULTS.md):
+the 4K match took 231 ms staged against 247 ms with plain copies (its download 60 vs 73 ms),
+but the NumPy API at 16e6 points was no faster staged (μ 10-20 % slower). The paths are
+tested bit-exact on every device (on the CPU backend they fall back to plain copies);
+``vsynth.staging.ENABLED = True`` turns them on, and ``bash bench/gpu_check.sh`` measures
+both (``--copies pinned|pageable``).
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def _host_bytes(host: np.ndarray) -> np.ndarray:
 def _staged(device_array: wp.array, host: np.ndarray) -> bool:
     """Whether this copy goes through the staging buffers (a CUDA array, both contiguous)."""
     return bool(ENABLED and device_array.device.is_cuda and device_array.is_contiguous and host.flags.c_contiguous
-                and host.nbytes >= MIN_BYTES)  # fmt: skip
+                and host.nbytes >= max(MIN_BYTES, 1))  # fmt: skip
 
 
 def download(host: np.ndarray, src: wp.array) -> np.ndarray:
@@ -94,7 +95,7 @@ def to_device(host: np.ndarray, dtype, device) -> wp.array:
     values: on the CPU and with :data:`ENABLED` False ``wp.array(host)``, else staged; it
     returns when the host memory may be reused."""
     host = np.ascontiguousarray(host)
-    if not (ENABLED and device.is_cuda and host.nbytes >= MIN_BYTES):
+    if not (ENABLED and device.is_cuda and host.nbytes >= max(MIN_BYTES, 1)):
         return wp.array(host, dtype=dtype, device=device)
     dst = wp.empty(host.shape, dtype=dtype, device=device)
     flat, data, esize = dst.reshape(-1), _host_bytes(host), wp.types.type_size_in_bytes(dtype)
