@@ -28,6 +28,7 @@ from vsynth.choice import BORDERLINE_ABOVE, BORDERLINE_BELOW, BORDERLINE_FACTOR,
 from vsynth.confidence import BREAKDOWN_FACTOR, MAX_ERROR_PX, MU_NEIGHBOUR_RATIO, MU_NEIGHBOURS, REPLICATES
 from vsynth.conventions import homogeneous
 from vsynth.datasets import VGGSet
+from vsynth.frontplanes import MAX_AXIS_RATIO
 from vsynth.real import ground_truth
 from vsynth.robust import sampson_distances
 from vsynth.workers import available
@@ -506,6 +507,14 @@ def main(data: str) -> None:
            "BORDERLINE_BELOW`; see below). This report before that rule (commit 7334ed0): 7 / 0, 6 / 0, 6 / 1, 7 / 0, "
            "6 / 0, 5 / 0, 6 / 0, 6 / 0; with it at 1.25× and 48 replicates (commit a7727e3): 7 / 0, 6 / 0, 6 / 1, "
            "7 / 0, 7 / 0, 6 / 0, 6 / 0, 6 / 0.", "",
+           "Under a weak homology every point moves little, so the parallel-pair test's sine alone "
+           "(`vsynth.parallel.MAX_AXIS_SINE`) passed vanishing points far off the axis; a pair is now also "
+           f"refused when the sine exceeds {MAX_AXIS_RATIO:g} × the homology's strength |μ − 1| "
+           "(`vsynth.frontplanes.MAX_AXIS_RATIO`, 2026-12-24: the sine over the strength is how far the point "
+           "lies off the axis, whatever the strength). Before it (commit fae05d7), the sweep above gave "
+           "within / over 6 / 0, 5 / 0, 6 / 0, 6 / 0, 7 / 0, 6 / 0, 6 / 0, 7 / 0 (mean 6.12): at seed 1 merton1 "
+           "001-002's fit (1.24 px, refused) is now one at 0.129 px, accepted; and model house 000-002 at seed 0, "
+           "refused before and after, now keeps a vp3 fit (6.56 px) before a plnvp one (2.40 px).", "",
            "## How many replicates", "",
            "Corridor 000-006 at seed 0, each candidate that passed the screen: its predicted model RMSE (px) from "
            f"{REPLICATES} replicates under {len(CONVERGENCE_SEEDS)} resampling seeds, and from "

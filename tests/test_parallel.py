@@ -90,3 +90,58 @@ def test_pln_pairs_survive_a_degenerate_infinite_homography(paper, monkeypatch):
     ]
     pairs, residual, notes = _choose_pairs(planes, decisions, e_ji, obs.x_i, obs.x_j, ref)
     assert pairs == [] and residual < 1e-6 and notes == ["pairs 0-1 and 2-3 give no A∞: A_inf: a point at the epipole"]
+
+
+def _weak_homology(obs, F, frac, strength):
+    """A homology of image i with the epipole as vertex and an axis through the cube's
+    vanishing point y and the point ``frac`` of the way from the epipole to its vanishing
+    point z, of |μ − 1| = ``strength``; and that point."""
+    from vsynth.fundamental import epipoles_from_fundamental
+
+    e, _ = epipoles_from_fundamental(F)
+    z = obs.vp_i[2] / obs.vp_i[2][2]
+    q = e / e[2] + frac * (z - e / e[2])
+    a = np.cross(obs.vp_i[1], q)
+    return np.eye(3) + strength * np.outer(e, a) / (a @ e), q
+
+
+def test_the_axis_sine_scales_with_the_homology_strength(paper):
+    """The sine by which a homology moves a point off its axis is |μ − 1| times a factor of
+    where the point lies (frontplanes.MAX_AXIS_RATIO's premise): the same factor at every
+    strength, to first order."""
+    obs, F, _ = cube_planes(paper)
+    T = normalizing_similarity(obs.x_i)
+    ratios = []
+    for strength in (0.002, 0.01, 0.03):
+        H, _ = _weak_homology(obs, F, 0.5, strength)
+        assert homology_strength(H, np.eye(3)) == pytest.approx(strength, rel=1e-9)
+        assert fixed_point_sine(obs.vp_i[1], H, np.eye(3), T) < 1e-12  # on the axis
+        ratios.append(fixed_point_sine(obs.vp_i[2], H, np.eye(3), T) / strength)
+    assert max(ratios) / min(ratios) < 1.05 and min(ratios) > 1.0  # measured 1.25, 1.23, 1.20
+
+
+def test_a_weak_homology_does_not_pass_a_vanishing_point_off_its_axis(paper):
+    """|μ − 1| = 0.012 moves the vanishing point z, which lies off the axis, by a sine of 0.015:
+    under MAX_AXIS_SINE (0.02), but 1.2 times the strength; refused. The same homology with a
+    point of its axis in z's place is accepted."""
+    from vsynth.frontplanes import MAX_AXIS_RATIO, parallel_decisions
+    from vsynth.parallel import MAX_AXIS_SINE
+    from vsynth.vanishing import VanishingPair
+
+    obs, F, _ = cube_planes(paper)
+    H, q = _weak_homology(obs, F, 0.5, 0.012)
+    none = np.zeros((0, 2, 2))
+
+    def decide(z):
+        vps = [VanishingPair(v, v, np.arange(2)) for v in (obs.vp_i[0], obs.vp_i[1], z)]
+        planes = [
+            Plane(0, np.arange(10), H, orientation=(1, 2)),
+            Plane(1, np.arange(10, 20), np.eye(3), orientation=(1, 2)),
+        ]
+        return parallel_decisions(planes, obs.x_i, F, none, none, vps)[0]
+
+    d = decide(obs.vp_i[2])
+    assert max(d.axis_sines) < MAX_AXIS_SINE and max(d.axis_sines) > MAX_AXIS_RATIO * d.strength
+    assert not d.accepted and "the homology's strength" in d.reason, d.reason
+    d = decide(q / np.linalg.norm(q))
+    assert d.accepted and max(d.axis_sines) < 1e-12, d.reason

@@ -17,7 +17,10 @@ homology ``A(b)⁻¹ A(a)`` (on its axis, the planes' vanishing line):
   on the axis for floor ∥ ceiling and off it for floor and wall, whose axis, their corner,
   runs to the corridor's vanishing point);
 * planes of no known orientation are tested on the vanishing points of their segments, as
-  there, two informative ones being needed.
+  there, two informative ones being needed;
+* a vanishing point is on the axis when the homology moves it by a sine within
+  :data:`~vsynth.parallel.MAX_AXIS_SINE` *and* within :data:`MAX_AXIS_RATIO` times the
+  homology's strength |μ − 1| (a weak homology moves every point little).
 """
 
 from __future__ import annotations
@@ -43,6 +46,15 @@ from .planes import planes_from_images
 #: A vanishing point within this sine (normalised frame) of the epipole is fixed by every
 #: compatible homography: it tests nothing (the threshold of the segmentation's own rows).
 MIN_EPIPOLE_SINE = 0.05
+#: Largest ratio of that sine to the homology's strength |μ − 1|. A homology
+#: ``H = I + (μ − 1) v aᵀ / aᵀv`` moves a point p (unit rays) by the sine
+#: |μ − 1| · (aᵀp / aᵀv) · sin∠(p, v): the sine over the strength is how far p lies off the
+#: axis, in units of the vertex's distance from it, whatever the strength. Under a weak
+#: homology every point moves little, so MAX_AXIS_SINE alone accepts a vanishing point that
+#: lies far off the axis (model house 002-004, guided, seed 3: two planes with |μ − 1| = 0.016,
+#: nearly one plane — their normals 3.6° apart by the set's cameras — and a sine of 0.014,
+#: ratio 0.88, accepted as parallel; the plnvp fit on them erred 2.50 px, tolerance 1.51).
+MAX_AXIS_RATIO = 0.5
 
 
 def _sine(p, q) -> float:
@@ -59,6 +71,7 @@ def segment_planes(x_i, x_j, F, seg_i, seg_j, vanishing, rng, *, threshold: floa
 
 
 def parallel_decisions(planes, x_i, F, seg_i, seg_j, vanishing, *, max_axis_sine: float = MAX_AXIS_SINE,
+                       max_axis_ratio: float = MAX_AXIS_RATIO,
                        min_strength: float = MIN_HOMOLOGY_STRENGTH) -> list[PairDecision]:  # fmt: skip
     """Whether every two planes are a usable parallel pair, and why (module docstring)."""
     e_ij, e_ji = epipoles_from_fundamental(F)
@@ -87,6 +100,9 @@ def parallel_decisions(planes, x_i, F, seg_i, seg_j, vanishing, *, max_axis_sine
             d.reason = f"{len(tested)} informative vanishing point(s) off the epipole from {source}; {need} needed"
         elif max(d.axis_sines) > max_axis_sine:
             d.reason = f"{source}: one is off the homology axis (sine {max(d.axis_sines):.3f} > {max_axis_sine})"
+        elif max(d.axis_sines) > max_axis_ratio * d.strength:
+            d.reason = (f"{source}: one is off the homology axis (sine {max(d.axis_sines):.4f} > {max_axis_ratio} × "
+                        f"the homology's strength {d.strength:.4f})")  # fmt: skip
         else:
             d.accepted = True
             d.reason = f"parallel: {source} are on the homology axis (sines ≤ {max(d.axis_sines):.3f})"
