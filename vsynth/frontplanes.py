@@ -55,7 +55,8 @@ MIN_EPIPOLE_SINE = 0.05
 #: nearly one plane — their normals 3.6° apart by the set's cameras — and a sine of 0.014,
 #: ratio 0.88, accepted as parallel; the plnvp fit on them erred 2.50 px, tolerance 1.51).
 #: 0.5 is a choice made before the reports were run with it, not a value fitted to them (the
-#: cube's perpendicular faces give 0.23-0.27 for their off-axis vanishing point, so the rule
+#: cube's perpendicular faces 0 and 2, their homology weakened to |μ − 1| = 0.016-0.2, give
+#: 0.23-0.27 for their off-axis vanishing point, so the rule
 #: does not separate orientations by itself: it refuses pairs too weak to be tested).
 MAX_AXIS_RATIO = 0.5
 
