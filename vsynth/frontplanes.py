@@ -46,7 +46,8 @@ from .planes import planes_from_images
 #: A vanishing point within this sine (normalised frame) of the epipole is fixed by every
 #: compatible homography: it tests nothing (the threshold of the segmentation's own rows).
 MIN_EPIPOLE_SINE = 0.05
-#: Largest ratio of that sine to the homology's strength |μ − 1|. A homology
+#: Largest ratio of the sine by which a pair's homology moves a vanishing point
+#: (:func:`~vsynth.parallel.fixed_point_sine`) to the homology's strength |μ − 1|. A homology
 #: ``H = I + (μ − 1) v aᵀ / aᵀv`` moves a point p (unit rays) by the sine
 #: |μ − 1| · (aᵀp / aᵀv) · sin∠(p, v): the sine over the strength is how far p lies off the
 #: axis, in units of the vertex's distance from it, whatever the strength. Under a weak
@@ -54,10 +55,10 @@ MIN_EPIPOLE_SINE = 0.05
 #: lies far off the axis (model house 002-004, guided, seed 3: two planes with |μ − 1| = 0.016,
 #: nearly one plane — their normals 3.6° apart by the set's cameras — and a sine of 0.014,
 #: ratio 0.88, accepted as parallel; the plnvp fit on them erred 2.50 px, tolerance 1.51).
-#: 0.5 is a choice made before the reports were run with it, not a value fitted to them (the
-#: cube's perpendicular faces 0 and 2, their homology weakened to |μ − 1| = 0.016-0.2, give
-#: 0.23-0.27 for their off-axis vanishing point, so the rule
-#: does not separate orientations by itself: it refuses pairs too weak to be tested).
+#: 0.5 is a choice made before the reports were run with it, not a value fitted to them. It
+#: does not separate orientations by itself (the cube's perpendicular faces 0 and 2, their
+#: homology weakened to |μ − 1| = 0.016-0.2, give 0.23-0.27 for their off-axis vanishing
+#: point): it refuses pairs too weak for the test.
 MAX_AXIS_RATIO = 0.5
 
 
