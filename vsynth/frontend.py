@@ -320,8 +320,8 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
         (:func:`vsynth.features.guided_matches`) and fit everything but the segments to those
         (the segments' parallax is bounded by the first matches). Off by default: on the VGG
         pairs over 8 seeds it accepts more pairs within their tolerance but, unlike the
-        default, accepts a fit far outside it (model house 002-004 at one seed), and the room's error triples
-        (measured in ``docs/guided-matching.md``).
+        default, accepts a fit far outside it (model house 002-004 at one seed), and the
+        noise-free room's error triples (measured in ``docs/guided-matching.md``).
     workers : processes the bootstrap replicates are fitted in (default: every available
         core); the result is the same for any number.
 
