@@ -9,10 +9,10 @@ from vsynth.confidence import (
     assess,
     implied_shift,
     rotation_residual,
-    spatial_blocks,
     structure_inliers,
     t2_limit,
 )
+from vsynth.resampling import spatial_blocks
 
 
 def _fit(obs, method, parallel, **extra):
@@ -172,7 +172,7 @@ def test_a_replicate_far_out_among_the_replicates_counts_as_failed():
 def test_assess_counts_a_broken_down_replicate_with_the_failures(paper, monkeypatch, workers):
     """Replicate 1 fitted to a scene 50 px off: it breaks down, in either number of workers."""
     from vsynth import pipeline
-    from vsynth.confidence import replicate_seed
+    from vsynth.resampling import replicate_seed
 
     obs = paper.observe(0.5, np.random.default_rng(0))
     fit, cues = _fit(obs, "pln", [[0, 1], [2, 3]])
@@ -252,7 +252,7 @@ def test_the_largest_seed_gives_valid_replicate_seeds(paper):
     """Seeds up to 2⁶⁴ − 1 are accepted; the replicates' fitting seeds stay within range (the
     bootstrap was 'unstable: 8 of 8 resampled data sets give no fit' above ~1.8e16)."""
     from vsynth._checks import MAX_SEED
-    from vsynth.confidence import replicate_seed
+    from vsynth.resampling import replicate_seed
 
     assert replicate_seed(0, 0) == 1 and replicate_seed(3, 5) == 3006  # unchanged for small seeds
     assert all(0 <= replicate_seed(MAX_SEED, b) <= MAX_SEED for b in range(24))

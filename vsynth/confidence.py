@@ -4,10 +4,9 @@ geometry, and its predicted error, from the data alone.
 :func:`assess` takes a fit and the data it was fitted to (the same keywords as
 ``ViewSynthesis.fit``) and
 
-1. **resamples** the data (a bootstrap of the whole estimate: each plane's
-   correspondences in spatial blocks, so that errors alike in a neighbourhood — a "plane"
-   that is two surfaces, lens distortion — are resampled together; the points off the
-   planes one by one; the segments of each vanishing point), refits each replicate with the fit's own method, and transfers the fit's
+1. **resamples** the data (a bootstrap of the whole estimate, :mod:`vsynth.resampling`:
+   each plane's correspondences in spatial blocks, the points off the planes one by one, the
+   segments of each vanishing point), refits each replicate with the fit's own method, and transfers the fit's
    correspondences with every replicate to t (default 0.5). The spread of x(t) around the
    fit's own is the **model error** of each point; the **noise term** is the spread of x(t)
    under the fitted model when the correspondences themselves are perturbed by the noise
@@ -47,11 +46,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import twins
-from ._checks import MAX_SEED, check_integer, check_points, check_positive, check_real, check_seed
+from ._checks import check_integer, check_points, check_positive, check_real, check_seed
 from .conditions import P_VALUE, SHIFT_FRACTION, Test, implied_shift, rotation_residual, run_tests, t2_limit  # noqa: F401 (re-exported)
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .estimates import CORRECTION_ITERATIONS
 from .motion import transfer_rows
+from .resampling import replicate_arguments, replicate_seed, resample_segments, spatial_blocks
 from .robust import sampson_distances
 from .workers import check_workers, ordered_map
 
@@ -154,73 +154,6 @@ class Assessment:
         return (f"predicted RMSE at t = {self.t:g}: {self.predicted_rmse:.3f} px (model {self.model_rmse:.3f}, noise "
                 f"{self.noise_rmse:.3f}; σ̂ {self.sigma:.3f} px; {self.replicates - self.failed}/{self.replicates} "
                 f"replicates); tests: {tests or 'none'}{untested}; {verdict}")  # fmt: skip
-
-
-#: Points per spatial block of the block bootstrap (and at most BLOCKS blocks per plane).
-BLOCK_POINTS, BLOCKS = 8, 8
-
-
-def spatial_blocks(x: np.ndarray, labels: np.ndarray, seed: int = 0) -> np.ndarray:
-    """(N,) block id of each point: each plane's points (label >= 0) split into compact
-    spatial blocks by k-means on their image positions (x (N, 2)); points off the planes
-    (-1) are blocks of their own. Errors that are alike in a neighbourhood — a plane that is
-    two surfaces, lens distortion — then stay together in the resampling."""
-    from scipy.cluster.vq import kmeans2
-
-    block = np.full(len(x), -1, dtype=np.int64)
-    next_id = 0
-    for lab in np.unique(labels):
-        idx = np.flatnonzero(labels == lab)
-        k = 1 if lab < 0 else int(np.clip(len(idx) // BLOCK_POINTS, 2, BLOCKS))
-        if lab < 0 or len(idx) < 2 * k:
-            ids = np.arange(len(idx)) if lab < 0 else np.zeros(len(idx), int)
-        else:
-            _, ids = kmeans2(x[idx], k, minit="++", seed=int(seed) % 2**32)  # SciPy seeds a RandomState: < 2³²
-        block[idx] = next_id + ids
-        next_id += int(ids.max()) + 1
-    return block
-
-
-def _resample(rng, labels: np.ndarray, blocks: np.ndarray | None = None) -> np.ndarray:
-    """Indices drawn with replacement within each label, each label keeping its size: whole
-    spatial ``blocks`` drawn until it is full (truncated), or single points without blocks."""
-    out = np.empty(len(labels), dtype=np.int64)
-    for lab in np.unique(labels):
-        idx = np.flatnonzero(labels == lab)
-        if blocks is None or lab < 0:
-            out[idx] = rng.choice(idx, len(idx), replace=True)
-            continue
-        groups = [idx[blocks[idx] == b] for b in np.unique(blocks[idx])]
-        drawn = []
-        while sum(len(g) for g in drawn) < len(idx):
-            drawn.append(groups[rng.integers(len(groups))])
-        out[idx] = np.concatenate(drawn)[: len(idx)]
-    return out
-
-
-#: A vanishing point's segments are resampled when it has at least this many; fewer (two
-#: edges of a box) cannot be (a repeated segment leaves one line), and their endpoints are
-#: perturbed by the measured noise instead (a parametric bootstrap).
-MIN_RESAMPLED_SEGMENTS = 8
-
-
-def _resample_segments(rng, segments, sigma: float) -> np.ndarray:
-    s = np.asarray(segments, dtype=np.float64)
-    if len(s) >= MIN_RESAMPLED_SEGMENTS:
-        return s[rng.choice(len(s), len(s), replace=True)]
-    return s + rng.normal(0.0, sigma, s.shape)
-
-
-def _replicate_arguments(rng, n, cues: dict, sigma: float, blocks=None) -> tuple[np.ndarray, dict]:
-    labels = cues.get("plane")
-    idx = _resample(rng, np.zeros(n, int) if labels is None else np.asarray(labels), blocks)
-    out = {k: v for k, v in cues.items() if k != "reference"}
-    if labels is not None:
-        out["plane"] = np.asarray(labels)[idx]
-    for key in ("vp_segments_i", "vp_segments_j"):
-        if cues.get(key) is not None:
-            out[key] = [_resample_segments(rng, s, sigma) for s in cues[key]]
-    return idx, out
 
 
 def _transfer(fit, x_i, x_j, t) -> np.ndarray:
@@ -327,12 +260,6 @@ def measured_sigma(fit, x_i, x_j) -> float:
     return float(_MAD * np.median(d))
 
 
-def replicate_seed(seed: int, b: int) -> int:
-    """The fitting seed of replicate ``b`` of a fit made with ``seed``: ``1000 seed + b + 1``,
-    modulo 2⁶⁴ (every seed up to :data:`vsynth._checks.MAX_SEED` gives valid ones)."""
-    return (int(seed) * 1000 + b + 1) % (MAX_SEED + 1)
-
-
 def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
            resample_seed: int = 0, check_vanishing=(), vanishing_labels=None, progress=None, extend=None,
            workers: int | None = None, **cues) -> Assessment:  # fmt: skip
@@ -384,7 +311,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
 
     def replicate(b: int):  # → (idx, model, its x(t)) or (idx, the reason it gave no fit, None)
         rng = np.random.default_rng([resample_seed, b])
-        idx, args = _replicate_arguments(rng, n, fit_cues, sigma, blocks)
+        idx, args = replicate_arguments(rng, n, fit_cues, sigma, blocks)
         args["seed"] = replicate_seed(args.get("seed", 0), b)
         try:
             model = ViewSynthesis.fit(x_i[idx], x_j[idx], method=fit.method, motion=fit.motion, **args)
@@ -424,7 +351,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         checks.append(tuple(c) if len(c) == 3 else (len(fitted) + k, *c))
     notes: list = []
     tests = (
-        run_tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, inl, max_error, _resample_segments, notes)
+        run_tests(fit, models, used, cues, checks, x_i, x_j, sigma, t, inl, max_error, resample_segments, notes)
         if len(models) >= 4
         else []
     )
