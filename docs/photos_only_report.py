@@ -367,7 +367,7 @@ def distortion(data: str) -> tuple[list[str], dict]:
             excess.append(float(np.sqrt(np.mean(err[sel_v] ** 2)) - np.sqrt(np.mean(err_cam[sel_v] ** 2))))
         out.append(f"| {lo}-{hi} | {int(sel_m.sum())} | {med} | {int(sel_v.sum())} | {e} | {ec} |")
     # a one-parameter division model x_u = c + (x − c) / (1 + λ r²), r in units of 256 px, fitted to the matches
-    from vsynth.frontend import _epipolar
+    from vsynth.imagecues import _epipolar
 
     out += ["", "Epipolar residuals of the front end's inliers after undistorting both images' matches by a division "
             "model `x_u = c + (x − c) / (1 + λ r²)` (c the image centre, r in units of 256 px), F refitted:", "",

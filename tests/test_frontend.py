@@ -263,7 +263,7 @@ def test_guided_matching_is_an_option_checked_first():
     r = render_room()
     with pytest.raises(InvalidInput, match="guided"):
         vsynth.from_images(r.image_i, r.image_j, guided="yes")
-    from vsynth.frontend import find_cues
+    from vsynth.imagecues import find_cues
 
     plain, guided = find_cues(r.image_i, r.image_j), find_cues(r.image_i, r.image_j, guided=True)
     assert plain.matches.n_unguided is None and guided.matches.n_unguided == len(plain.matches)

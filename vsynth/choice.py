@@ -1,7 +1,7 @@
 """The sources of A∞ the cues support, and the choice among them (steps 5 of
 :func:`vsynth.from_images`).
 
-* :func:`candidates` — every source the cues of a :class:`~vsynth.frontend.Cues` support:
+* :func:`candidates` — every source the cues of a :class:`~vsynth.imagecues.Cues` support:
   ``pln`` (two parallel pairs whose pencils meet, and the pairs consistent with them),
   ``plnvp`` (each of the two strongest pairs, with the vanishing points), ``vp3`` (the three
   best-supported vanishing points), as :class:`Candidate` fit arguments;
@@ -29,7 +29,7 @@ from .errors import VSynthError
 from .frontplanes import choose_pairs
 
 if TYPE_CHECKING:
-    from .frontend import Cues
+    from .imagecues import Cues
 
 METHODS = ("pln", "plnvp", "vp3")
 
