@@ -21,9 +21,9 @@ row-major, pixel n = r·W + c, channels interleaved (n·C + k). One frame is
 4. ``normalise``: per 2×2 block of output pixels, the normalised colour of each reached
    pixel × V at that pixel (:class:`Vignetting`), written in the output's dtype (0
    elsewhere), the block's mean (without V) into level 1 of a pyramid and a bit per pixel
-   saying which were reached; ``pull`` and ``push``: push–pull over the pyramid (Gortler et
-   al. 1996: weights min(1, Σ), filled coarse levels bilinearly interpolated into the
-   pixels of weight < 1); ``fill_holes``: the filled level 1, bilinearly, × V, into every
+   saying which were reached; ``pull`` and ``push`` (:mod:`kernels.pushpull`): push–pull over
+   the pyramid (Gortler et al. 1996: weights min(1, Σ), filled coarse levels bilinearly
+   interpolated into the pixels of weight < 1); ``fill_holes``: the filled level 1, bilinearly, × V, into every
    output pixel no contribution reached. Reached pixels keep their normalised colour
    exactly.
 
@@ -73,6 +73,7 @@ from typing import Any
 
 import warp as wp
 
+from .pushpull import pushpull_kernels
 from .transfer import mat34d
 
 wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
@@ -175,24 +176,8 @@ def colour_kernels(channels: int):
     """
     C = channels
     COLOUR = min(C, 3)  # the channels vignetting acts on (a fourth is alpha)
-    vec = wp.types.vector(length=C + 1, dtype=wp.float32)
-
-    @wp.func
-    def sample(level: wp.array(dtype=vec), w: int, h: int, x: float, y: float):
-        """Bilinear value of a level at (x, y) in its pixels, clamped to its border."""
-        x = wp.clamp(x, 0.0, float(w - 1))
-        y = wp.clamp(y, 0.0, float(h - 1))
-        x0 = wp.min(int(x), w - 2)
-        y0 = wp.min(int(y), h - 2)
-        x0 = wp.max(x0, 0)
-        y0 = wp.max(y0, 0)
-        x1 = wp.min(x0 + 1, w - 1)
-        y1 = wp.min(y0 + 1, h - 1)
-        ax = x - float(x0)
-        ay = y - float(y0)
-        top = (1.0 - ax) * level[y0 * w + x0] + ax * level[y0 * w + x1]
-        bottom = (1.0 - ax) * level[y1 * w + x0] + ax * level[y1 * w + x1]
-        return (1.0 - ay) * top + ay * bottom
+    pyramid = pushpull_kernels(C)
+    vec, sample = pyramid.vec, pyramid.sample
 
     @wp.func
     def write(out: wp.array(dtype=Any), first: int, a: vec, lens: Vignetting, x: int, y: int, offset: float,
@@ -337,54 +322,6 @@ def colour_kernels(channels: int):
         reached[n] = wp.uint8(mask)
 
     @wp.kernel(module="unique", enable_backward=False)
-    def pull(
-        fine: wp.array(dtype=vec),  # (hf·wf,) colour, weight in [0, 1]
-        wf: int,
-        hf: int,
-        wc: int,
-        first: int,  # coarse pixel of thread 0
-        coarse: wp.array(dtype=vec),  # (hc·wc,) out: weighted mean colour, min(1, Σ weight)
-    ):
-        n = first + wp.tid()
-        r = n / wc
-        c = n - r * wc
-        total = vec()
-        for dy in range(2):
-            for dx in range(2):
-                x = 2 * c + dx
-                y = 2 * r + dy
-                if x < wf and y < hf:
-                    a = fine[y * wf + x]
-                    w = a[C]
-                    a[C] = 1.0
-                    total = total + w * a
-        out = vec()
-        if total[C] > 0.0:
-            out = total / total[C]
-        out[C] = wp.min(total[C], 1.0)
-        coarse[n] = out
-
-    @wp.kernel(module="unique", enable_backward=False)
-    def push(
-        coarse: wp.array(dtype=vec),  # (hc·wc,) filled
-        wc: int,
-        hc: int,
-        wf: int,
-        first: int,  # fine pixel of thread 0
-        fine: wp.array(dtype=vec),  # (hf·wf,) in/out: w·colour + (1 − w)·coarse, weight 1
-    ):
-        n = first + wp.tid()
-        a = fine[n]
-        w = a[C]
-        if w < 1.0:  # (most pixels of level 1 and below have weight 1: nothing to do)
-            r = n / wf
-            c = n - r * wf
-            up = sample(coarse, wc, hc, 0.5 * float(c) - 0.25, 0.5 * float(r) - 0.25)
-            a = w * a + (1.0 - w) * up
-            a[C] = 1.0
-            fine[n] = a
-
-    @wp.kernel(module="unique", enable_backward=False)
     def fill_holes(
         reached: wp.array(dtype=wp.uint8),  # (h1·w1,) from normalise
         level1: wp.array(dtype=vec),  # (h1·w1,) filled by push–pull
@@ -415,5 +352,12 @@ def colour_kernels(channels: int):
     return type(
         f"ColourKernels{C}",
         (),
-        dict(vec=vec, splat_colour=splat_colour, normalise=normalise, pull=pull, push=push, fill_holes=fill_holes),
+        dict(
+            vec=vec,
+            splat_colour=splat_colour,
+            normalise=normalise,
+            pull=pyramid.pull,
+            push=pyramid.push,
+            fill_holes=fill_holes,
+        ),
     )
