@@ -55,10 +55,14 @@ def _host_bytes(host: np.ndarray) -> np.ndarray:
     return host.reshape(-1).view(np.uint8)
 
 
+def _worth_staging(device, nbytes: int) -> bool:
+    """Whether a copy of ``nbytes`` (at least one) to or from ``device`` is staged."""
+    return bool(ENABLED and device.is_cuda and nbytes >= max(MIN_BYTES, 1))
+
+
 def _staged(device_array: wp.array, host: np.ndarray) -> bool:
     """Whether this copy goes through the staging buffers (a CUDA array, both contiguous)."""
-    return bool(ENABLED and device_array.device.is_cuda and device_array.is_contiguous and host.flags.c_contiguous
-                and host.nbytes >= max(MIN_BYTES, 1))  # fmt: skip
+    return _worth_staging(device_array.device, host.nbytes) and device_array.is_contiguous and host.flags.c_contiguous
 
 
 def download(host: np.ndarray, src: wp.array) -> np.ndarray:
@@ -95,7 +99,7 @@ def to_device(host: np.ndarray, dtype, device) -> wp.array:
     values: on the CPU and with :data:`ENABLED` False ``wp.array(host)``, else staged; it
     returns when the host memory may be reused."""
     host = np.ascontiguousarray(host)
-    if not (ENABLED and device.is_cuda and host.nbytes >= max(MIN_BYTES, 1)):
+    if not _worth_staging(device, host.nbytes):
         return wp.array(host, dtype=dtype, device=device)
     dst = wp.empty(host.shape, dtype=dtype, device=device)
     flat, data, esize = dst.reshape(-1), _host_bytes(host), wp.types.type_size_in_bytes(dtype)
