@@ -52,7 +52,7 @@ from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .estimates import CORRECTION_ITERATIONS
 from .motion import transfer_rows
 from .resampling import replicate_arguments, replicate_seed, resample_segments, spatial_blocks
-from .robust import sampson_distances
+from .robust import MAD_SIGMA, sampson_distances
 from .workers import check_workers, ordered_map
 
 #: Default largest predicted model RMSE of x(t) (pixels) over the inliers for a fit to be
@@ -64,8 +64,6 @@ MAX_ERROR_PX = 0.5
 REPLICATES = 24
 #: Largest fraction of replicates that may fail to fit.
 MAX_FAILED_FRACTION = 0.2
-#: Gaussian factor of the median absolute Sampson distance (a 1-D residual).
-_MAD = 1.4826
 
 
 class UnreliableFit(DegenerateConfiguration):
@@ -257,7 +255,7 @@ def measured_sigma(fit, x_i, x_j) -> float:
     p = np.column_stack([x_i, np.ones(len(x_i))])[fit.inliers]
     q = np.column_stack([x_j, np.ones(len(x_j))])[fit.inliers]
     d = sampson_distances(fit.F[None], p, q)[0]
-    return float(_MAD * np.median(d))
+    return float(MAD_SIGMA * np.median(d))
 
 
 def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,

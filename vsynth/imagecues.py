@@ -27,7 +27,7 @@ from .features import (
     load_pair,
 )
 from .refine import refine_fundamental
-from .robust import fundamental_matrix_msac
+from .robust import MAD_SIGMA, fundamental_matrix_msac
 
 if TYPE_CHECKING:
     from .choice import Candidate
@@ -142,7 +142,7 @@ def _refit(F, inliers, x_i, x_j) -> tuple[np.ndarray, np.ndarray, float, float]:
     for _ in range(2):
         F = refine_fundamental(F, x_i[inliers], x_j[inliers])
         d = sampson_distances(F[None], p, q)[0]
-        sigma = 1.4826 * float(np.median(d[inliers]))
+        sigma = MAD_SIGMA * float(np.median(d[inliers]))
         threshold = max(3.0 * sigma, 0.3)  # 0.3 px: no sharper than the detector's quantisation
         inliers = d < threshold
     return F, inliers, sigma, threshold

@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from .images import grey
+from .robust import MAD_SIGMA
 
 
 def transfer_rate(A, e, x: np.ndarray, mu: np.ndarray) -> np.ndarray:
@@ -174,7 +175,7 @@ def _photometric_fit(v, x, g_a, g_b, gx_b, gy_b, A, e, iterations: int):
     ok = np.isfinite(r)
     if ok.sum() < 20:
         return v, np.inf, np.inf
-    scale = 2.0 * 1.4826 * float(np.median(np.abs(r[ok]))) + 1e-4  # Huber scale, fixed from the start
+    scale = 2.0 * MAD_SIGMA * float(np.median(np.abs(r[ok]))) + 1e-4  # Huber scale, fixed from the start
     before = robust_cost(r, scale)
     for _ in range(iterations):
         ok = np.isfinite(r)

@@ -124,6 +124,10 @@ def msac(
     return best_model, inliers, drawn
 
 
+#: σ of Gaussian noise from the median absolute value of a 1-D residual (the MAD's factor,
+#: 1/0.6745): σ̂ = MAD_SIGMA · median |r|.
+MAD_SIGMA = 1.4826
+
 # Gaussian noise of per-coordinate σ gives residual norms whose median is σ·m and whose
 # 99.7 % quantile is σ·q: (m, q) for a 1-D residual (half-normal) and a 2-D one (Rayleigh).
 _RESIDUAL_LAW = {1: (0.6745, 3.0), 2: (1.1774, 3.41)}
