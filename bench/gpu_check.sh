@@ -1,24 +1,24 @@
 #!/usr/bin/env bash
-# A short GPU run after a change to the matcher or the host-device copies (see
-# bench/gpu_session.sh for the full one): the CUDA-parametrised tests of the matcher, the
-# staging and the NumPy API; the 4K matcher with 8 paths and the NumPy API at 16e6 points,
-# each with the pinned staging (vsynth.staging, --copies pinned) and with the plain copies;
-# logs and JSON under $OUT.
+# A short GPU run after a change to the matcher (see bench/gpu_session.sh for the full one):
+# the CUDA-parametrised tests of the matcher, the staging and the NumPy API; the aggregation
+# kernels alone at 4K (python -m bench.aggregation); the 4K matcher with 8 paths, its fields
+# left on the device and downloaded into NumPy; logs and JSON under $OUT.
 set -uo pipefail
 OUT=${OUT:-/tmp/vsynth-gpu}
 mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1
 [ -e vsynth/kernels ] || ln -s ../kernels vsynth/kernels
 nvidia-smi --query-gpu=name,memory.total --format=csv | tee "$OUT/card.txt"
-timeout 100 python3 -m pytest -q -p no:cacheprovider -rfs -k cuda tests/test_staging.py tests/test_matching.py \
+timeout 150 python3 -m pytest -q -p no:cacheprovider -rfs -k cuda tests/test_staging.py tests/test_matching.py \
   tests/test_dense.py > "$OUT/tests-cuda.log" 2>&1
 echo "tests: exit $?"; tail -3 "$OUT/tests-cuda.log"
-for mode in pinned pageable; do
-  flag="--copies $mode"
-  timeout 60 python3 -m bench.matching --device cuda --pair planes --size 3840x2160 --repeats 5 --directions 8 $flag \
-    --json "$OUT/matching-cuda-8-$mode.json" > "$OUT/matching-cuda-8-$mode.log" 2>&1
-  echo "matching 8 paths, $mode: exit $?"; grep -v "^Module" "$OUT/matching-cuda-8-$mode.log" | tail -4
-  timeout 70 python3 -m bench.api --device cuda --sizes 16e6 --ks 1 --budget 0.5 $flag \
-    --out "$OUT/api-cuda-$mode.json" > "$OUT/api-cuda-$mode.log" 2>&1
-  echo "api, $mode: exit $?"; grep -v "^Module" "$OUT/api-cuda-$mode.log" | tail -12
+for paths in 8 4; do
+  timeout 90 python3 -m bench.aggregation --device cuda --size 3840x2160 --planes 16 --directions $paths \
+    --json "$OUT/aggregation-cuda-$paths.json" > "$OUT/aggregation-cuda-$paths.log" 2>&1
+  echo "aggregation, $paths paths: exit $?"; grep -v "^Module" "$OUT/aggregation-cuda-$paths.log" | tail -5
+done
+for output in device numpy; do
+  timeout 90 python3 -m bench.matching --device cuda --pair planes --size 3840x2160 --repeats 5 --directions 8 \
+    --output $output --json "$OUT/matching-cuda-8-$output.json" > "$OUT/matching-cuda-8-$output.log" 2>&1
+  echo "matching 8 paths, fields to $output: exit $?"; grep -v "^Module" "$OUT/matching-cuda-8-$output.log" | tail -5
 done

@@ -6,7 +6,8 @@
   the set's cameras (ppm, refine); ``planes``: the textured planar scene of
   :mod:`vsynth.planar_scene` rendered at ``--size`` (default 512×512; e.g. 3840x2160).
 * After a warm-up (compilation, allocation), ``--repeats`` matches of the pair; reported:
-  the median wall time of a whole match (both views, left–right check; on the CPU the two
+  the median wall time of a whole match (both views, left–right check, the fields into NumPy
+  or, ``--output device``, left on the device; on the CPU the two
   views run on two threads unless ``--threads 1``), then one profiled match whose stages are
   timed with a device synchronisation between them (so their sum exceeds the median a bit),
   on one thread, summed over both views, and the device bytes of the matcher's buffers
@@ -51,6 +52,10 @@ def planes_pair(width: int, height: int):
     return scene.model, scene.image_i, scene.image_j
 
 
+def _host(field) -> np.ndarray:
+    return field.numpy() if isinstance(field, wp.array) else field
+
+
 def _median_time(fn, repeats: int, device) -> float:
     times = []
     for _ in range(repeats):
@@ -77,6 +82,8 @@ def main(argv=None) -> None:
         help="fronts (CPU default) or scanlines (GPU default)",
     )
     parser.add_argument("--max-planes", type=int, default=None, help="candidates beyond which it goes coarse-to-fine")
+    parser.add_argument("--output", choices=("numpy", "device"), default="numpy",
+                        help="where the match leaves its fields (default: %(default)s)")  # fmt: skip
     parser.add_argument("--json", default=None, help="write the figures to this file")
     add_copies_option(parser)
     args = parser.parse_args(argv)
@@ -100,10 +107,11 @@ def main(argv=None) -> None:
     params = SweepParameters(**options)
     matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
     t0 = time.perf_counter()
-    matcher.match(image_i, image_j, threads=args.threads)
+    matcher.match(image_i, image_j, threads=args.threads, output=args.output)
     first = time.perf_counter() - t0
-    total = _median_time(lambda: matcher.match(image_i, image_j, threads=args.threads), args.repeats, device)
-    profiled = matcher.match(image_i, image_j, threads=1, profile=True)
+    total = _median_time(lambda: matcher.match(image_i, image_j, threads=args.threads, output=args.output),
+                         args.repeats, device)  # fmt: skip
+    profiled = matcher.match(image_i, image_j, threads=1, profile=True, output=args.output)
     volume = max(h * (w + 2 * params.radius) * d for _, sizes in matcher.plan for h, w, d in sizes)
     del profiled.info["planes"]
     src = wp.zeros(volume, dtype=wp.uint16, device=device)
@@ -118,18 +126,20 @@ def main(argv=None) -> None:
         directions=matcher.params.directions,
         aggregation=matcher.params.aggregation,
         threads=args.threads,
+        output=args.output,
         first_call_s=first,
         median_s=total,
         stages_s_threads1=res.info["times"],
         memory_bytes=matcher.memory_bytes(),
         memory_bytes_per_pixel=matcher.memory_bytes() / (image_i.shape[0] * image_i.shape[1] * 2),
         copy_of_cost_volume_s=copy,
-        lr_pass_i=float(np.mean(res.conf_i > 0)),
-        lr_pass_j=float(np.mean(res.conf_j > 0)),
+        lr_pass_i=float(np.mean(_host(res.conf_i) > 0)),
+        lr_pass_j=float(np.mean(_host(res.conf_j) > 0)),
     )
     print(f"{args.pair} {image_i.shape[1]}×{image_i.shape[0]} on {device}: plan (level, (H, W, candidates) of i, j) "
           f"{report['plan']}, {matcher.params.directions} paths by {matcher.params.aggregation}")  # fmt: skip
-    print(f"  whole match, median of {args.repeats}: {total * 1e3:.0f} ms (first call {first:.1f} s, compiling)")
+    print(f"  whole match, fields to {args.output}, median of {args.repeats}: {total * 1e3:.0f} ms (first call "
+          f"{first:.1f} s, compiling)")  # fmt: skip
     stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in res.info["times"].items())
     print(f"  stages, one thread, both views: {stages}")
     print(f"  device memory {report['memory_bytes'] / 2**20:.0f} MiB ({report['memory_bytes_per_pixel']:.0f} B per pixel "

@@ -270,6 +270,115 @@ def sgm_paths(planes: int):
     return _PATHS[planes]
 
 
+_PACKED: dict = {}
+
+#: Candidates per word of :func:`sgm_paths_packed`: 4 uint16 lanes of an int64.
+LANES = 4
+
+
+def sgm_paths_packed(planes: int, prefetch: bool = False):
+    """:func:`sgm_paths` on packed words: the cost volume and the sum over paths read as int64
+    words of 4 uint16 lanes (candidate d in bits 16·(d mod 4) of word d // 4, the uint16
+    layout on a little-endian machine), so a pixel costs Dp/4 loads and Dp/4 int64 atomic adds
+    instead of Dp of each. Exact: a lane's sum over paths fits 16 bits (the host checks), so no
+    carry crosses lanes, and integer sums do not depend on their order. The sum is the uint16
+    volume itself (zeroed before; no narrowing). Bytes per pixel and path: 2·Dp of cost and 8
+    of image read, 2·Dp read and written by the atomics. ``prefetch`` loads the next pixel's
+    words before the recursion of this one (the load then overlaps the arithmetic).
+
+    Launched over the scanlines of all paths; ``paths[k] = (dr, dc, first thread)``, in order.
+    Dp a multiple of 4, at most :data:`PATHS_MAX_PLANES`."""
+    key = (planes, bool(prefetch))
+    if key not in _PACKED:
+        vec = wp.types.vector(length=planes, dtype=wp.int32)
+        words = planes // LANES
+        block = wp.types.vector(length=words, dtype=wp.int64)
+        last = planes - 1
+
+        @wp.kernel(module="unique", module_options={"enable_backward": False, "max_unroll": planes})
+        def sgm_paths_packed_kernel(
+            cost: wp.array(dtype=wp.int64),  # (H*Wp*Dp/4,) the cost volume, 4 uint16 lanes a word
+            image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded
+            width: int,  # W
+            height: int,  # H
+            pad: int,  # R
+            paths: wp.array(dtype=wp.vec3i),  # (P,) (dr, dc, first thread) of each path
+            p1: int,
+            p2: int,
+            tau: wp.float64,
+            S: wp.array(dtype=wp.int64),  # (H*Wp*Dp/4,) in/out: the sum over paths, 4 uint16 lanes a word
+        ):
+            t = wp.tid()
+            k = wp.int32(0)
+            for j in range(1, paths.shape[0]):
+                if t >= paths[j][2]:
+                    k = j
+            dr = paths[k][0]
+            dc = paths[k][1]
+            start = scan_start(t - paths[k][2], dr, dc, width, height)
+            r = start[0]
+            c = start[1]
+            wpad = width + 2 * pad
+            mask = wp.int64(0xFFFF)
+            L = vec()
+            m = wp.int32(0)
+            first = wp.int32(1)
+            ahead = block()
+            if wp.static(prefetch):
+                for q in range(words):
+                    ahead[q] = cost[(r * wpad + c + pad) * words + q]
+            while r >= 0 and r < height and c >= 0 and c < width:
+                p = r * wpad + c + pad
+                here = block()
+                for q in range(words):
+                    if wp.static(prefetch):
+                        here[q] = ahead[q]
+                    else:
+                        here[q] = cost[p * words + q]
+                if wp.static(prefetch):
+                    r1 = r + dr
+                    c1 = c + dc
+                    if r1 >= 0 and r1 < height and c1 >= 0 and c1 < width:
+                        for q in range(words):
+                            ahead[q] = cost[(r1 * wpad + c1 + pad) * words + q]
+                jump = int(p1)
+                if first == 0:
+                    jump = scan_p2(image, p + pad * wpad, dr * wpad + dc, p1, p2, tau)
+                lowest = wp.int32(BIG)
+                left = wp.int32(BIG)  # the previous pixel's L at d − 1
+                for q in range(words):
+                    word = here[q]
+                    packed = wp.int64(0)
+                    for lane in range(LANES):
+                        d = q * LANES + lane
+                        C = wp.int32((word >> wp.int64(16 * lane)) & mask)
+                        value = int(C)
+                        old = L[d]
+                        if first == 0:
+                            right = wp.where(d < last, L[wp.min(d + 1, last)], _BIG)
+                            value = sgm_value(C, old, left, right, m, jump, p1)
+                        left = old
+                        L[d] = value
+                        lowest = wp.min(lowest, value)
+                        packed = packed | (wp.int64(value) << wp.int64(16 * lane))
+                    wp.atomic_add(S, p * words + q, packed)
+                m = lowest
+                first = wp.int32(0)
+                r = r + dr
+                c = c + dc
+
+        _PACKED[key] = sgm_paths_packed_kernel
+    return _PACKED[key]
+
+
+def as_words(a: wp.array) -> wp.array:
+    """The uint16 array ``a`` read as int64 words of 4 lanes (no copy; ``a`` must outlive it
+    and hold a multiple of 4 entries)."""
+    if a.dtype != wp.uint16 or a.size % LANES:
+        raise ValueError(f"as_words: expected uint16 entries in multiples of {LANES}, got {a.size} of {a.dtype}")
+    return wp.array(ptr=a.ptr, dtype=wp.int64, shape=(a.size // LANES,), device=a.device)
+
+
 @wp.kernel
 def narrow_sum(S: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.uint16)):
     """out ← S (the host checks that the sum over paths fits uint16)."""
@@ -277,4 +386,5 @@ def narrow_sum(S: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.uint16)):
     out[n] = wp.uint16(S[n])
 
 
-__all__ = ["BIG", "L_TYPES", "PATHS_MAX_PLANES", "narrow_sum", "sgm_front_min", "sgm_paths", "sgm_scanline", "sgm_step"]
+__all__ = ["BIG", "LANES", "L_TYPES", "PATHS_MAX_PLANES", "as_words", "narrow_sum", "sgm_front_min", "sgm_paths",
+           "sgm_paths_packed", "sgm_scanline", "sgm_step"]  # fmt: skip

@@ -29,10 +29,13 @@ import warp as wp
 
 from .aggregation import BIG as BIG
 from .aggregation import L_TYPES as L_TYPES
+from .aggregation import LANES as LANES
 from .aggregation import PATHS_MAX_PLANES as PATHS_MAX_PLANES
+from .aggregation import as_words as as_words
 from .aggregation import narrow_sum as narrow_sum
 from .aggregation import sgm_front_min as sgm_front_min
 from .aggregation import sgm_paths as sgm_paths
+from .aggregation import sgm_paths_packed as sgm_paths_packed
 from .aggregation import sgm_scanline as sgm_scanline
 from .aggregation import sgm_step as sgm_step
 from .sweepcost import BLOCK as BLOCK
@@ -181,6 +184,9 @@ __all__ = [
     "select_winner",
     "sgm_front_min",
     "sgm_paths",
+    "sgm_paths_packed",
+    "as_words",
+    "LANES",
     "sgm_scanline",
     "sgm_step",
     "sweep_origin",

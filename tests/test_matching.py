@@ -185,10 +185,12 @@ def test_scanline_kernel_matches_twin(dr, dc, D):
 
 
 @pytest.mark.parametrize("device", DEVICES)
+@pytest.mark.parametrize("kernel", ["int32", "packed", "packed-prefetch"])
 @pytest.mark.parametrize("directions, D", [(8, 16), (4, 48), (8, mk.PATHS_MAX_PLANES)])
-def test_all_paths_kernel_matches_twin(directions, D, device):
-    """Every path in one launch (L in registers, int32 atomics; the GPU's aggregation): the
-    plain sum over paths, on every device."""
+def test_all_paths_kernels_match_twin(directions, D, kernel, device):
+    """Every path in one launch (L in registers; the GPU's aggregation), summed by int32
+    atomics or by int64 atomics on packed words of 4 uint16 lanes: the plain sum over paths,
+    on every device."""
     rng = np.random.default_rng(D + directions)
     H, W, R = 6, 9, 1
     Wp = W + 2 * R
@@ -200,13 +202,28 @@ def test_all_paths_kernel_matches_twin(directions, D, device):
     for dr, dc in DIRECTIONS[:directions]:
         paths.append((dr, dc, first))
         first += H if dr == 0 else W if dc == 0 else H + W - 1
-    S = wp.zeros(H * Wp * D, dtype=wp.int32, device=device)
     grey = wp.array(np.pad(image, R, mode="edge").ravel(), dtype=wp.float32, device=device)
-    inputs = [wp.array(padded.ravel(), device=device), grey, W, H, R,
-              wp.array(np.array(paths, np.int32), dtype=wp.vec3i, device=device), 40, 400, 0.05]  # fmt: skip
-    wp.launch(mk.sgm_paths(D), dim=first, inputs=inputs, outputs=[S], device=device)
+    volume = wp.array(padded.ravel(), device=device)
+    table = wp.array(np.array(paths, np.int32), dtype=wp.vec3i, device=device)
+    if kernel == "int32":
+        S = wp.zeros(H * Wp * D, dtype=wp.int32, device=device)
+        inputs = [volume, grey, W, H, R, table, 40, 400, 0.05]
+        wp.launch(mk.sgm_paths(D), dim=first, inputs=inputs, outputs=[S], device=device)
+    else:
+        S = wp.zeros(H * Wp * D, dtype=wp.uint16, device=device)
+        inputs = [mk.as_words(volume), grey, W, H, R, table, 40, 400, 0.05]
+        wp.launch(mk.sgm_paths_packed(D, kernel == "packed-prefetch"), dim=first, inputs=inputs,
+                  outputs=[mk.as_words(S)], device=device)  # fmt: skip
     got = S.numpy().reshape(H, Wp, D)[:, R : R + W]
     np.testing.assert_array_equal(got, tw.sgm_aggregate(cost, image, DIRECTIONS[:directions], 40, 400, 0.05))
+
+
+def test_words_view_a_uint16_volume_in_place():
+    a = wp.array(np.arange(8, dtype=np.uint16), device=DEV)
+    words = mk.as_words(a).numpy()
+    assert words.dtype == np.int64 and words.tolist() == [0x0003000200010000, 0x0007000600050004]
+    with pytest.raises(ValueError, match="multiples of 4"):
+        mk.as_words(wp.zeros(6, dtype=wp.uint16, device=DEV))
 
 
 @pytest.mark.parametrize("D", [2 * mk.BLOCK, 17 * mk.BLOCK])
@@ -501,3 +518,17 @@ def test_a_second_match_leaves_the_first_result_alone(scene, matched):
     kept = [a.copy() for a in (first.mu_i, first.conf_i, first.mu_j, first.conf_j)]
     m.match(scene.image_j[:, ::-1].copy(), scene.image_i[:, ::-1].copy())  # another pair, the same shapes
     assert all(np.array_equal(a, b) for a, b in zip(kept, (first.mu_i, first.conf_i, first.mu_j, first.conf_j)))
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_a_device_result_holds_the_numpy_one(scene, device):
+    """output="device": the same six fields, as new (H, W) arrays on the matcher's device."""
+    m = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, device=device)
+    host = m.match(scene.image_i, scene.image_j)
+    kept = m.match(scene.image_i, scene.image_j, output="device")
+    for name in ("mu_i", "conf_i", "mu_j", "conf_j", "lr_error_i", "lr_error_j"):
+        field = getattr(kept, name)
+        assert isinstance(field, wp.array) and field.device == wp.get_device(device)
+        np.testing.assert_array_equal(field.numpy(), getattr(host, name))
+    with pytest.raises(InvalidInput, match=r"output: expected one of \('numpy', 'device'\), got 'torch'"):
+        m.match(scene.image_i, scene.image_j, output="torch")

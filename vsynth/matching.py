@@ -52,10 +52,14 @@ from .sweepplan import round_planes as round_planes
 from .sweepview import _ViewSweep as _ViewSweep
 from .sweepview import load_kernels as load_kernels
 
+#: Where :meth:`SweepMatcher.match` leaves its fields.
+OUTPUTS = ("numpy", "device")
+
 
 @dataclass
 class SweepResult:
-    """μ and confidence of both views, (H, W) float32 each, and what the sweep did."""
+    """μ and confidence of both views, (H, W) float32 each (NumPy, or ``wp.array`` on the
+    matcher's device with ``output="device"``), and what the sweep did."""
 
     mu_i: np.ndarray
     conf_i: np.ndarray
@@ -151,14 +155,21 @@ class SweepMatcher:
             self._sweeps[key] = _ViewSweep(*size, self.params.radius, self.device)
         return self._sweeps[key]
 
-    def match(self, image_i, image_j, *, threads: int | None = None, profile: bool = False) -> SweepResult:
+    def match(
+        self, image_i, image_j, *, threads: int | None = None, profile: bool = False, output: str = "numpy"
+    ) -> SweepResult:
         """μ and confidence of both views.
 
         image_i, image_j : (H, W) grey or (H, W, C) colour, uint8 or float in [0, 1], of the
             shapes given at construction.
         threads : on the CPU, 2 (the default there) matches the two views concurrently.
         profile : synchronise after each stage and report its time in ``info["times"]``.
+        output : ``"numpy"`` (new host arrays) or ``"device"``: the six fields stay on the
+            matcher's device as new (H, W) ``wp.array``s (a device copy, for a render loop or a
+            GPU pipeline that would otherwise download them and upload them again).
         """
+        if output not in OUTPUTS:
+            raise InvalidInput(f"output: expected one of {OUTPUTS}, got {output!r}")
         check_image_pair(image_i, image_j, self.shape_i, self.shape_j)
         check_threads(threads)  # (more than 2: as 2, one per view)
         dev, p = self.device, self.params
@@ -218,9 +229,10 @@ class SweepMatcher:
             wp.launch(mk.lr_check, dim=s.w * s.h, inputs=inputs, outputs=[errors[view]], device=dev)
         consistent = [a.conf, b.conf]
         timer.lap("lr")
-        # new arrays (the sweep's buffers serve the next match), through pinned memory from a GPU
-        out = [to_numpy(x).reshape(s.h, s.w) for s, c in zip((a, b), consistent) for x in (s.mu, c)]
-        err = [to_numpy(x).reshape(s.h, s.w) for s, x in zip((a, b), errors)]
+        # new arrays (the sweep's buffers serve the next match)
+        fetch = to_numpy if output == "numpy" else wp.clone
+        out = [fetch(x).reshape((s.h, s.w)) for s, c in zip((a, b), consistent) for x in (s.mu, c)]
+        err = [fetch(x).reshape((s.h, s.w)) for s, x in zip((a, b), errors)]
         timer.lap("download")
         times = {k: timers[0].times.get(k, 0.0) for k in timers[0].times}
         if threads > 1 and profile:
@@ -241,5 +253,5 @@ class SweepMatcher:
         return SweepResult(out[0], out[1], out[2], out[3], err[0], err[1], info)
 
 
-__all__ = ["DIRECTIONS", "SweepMatcher", "SweepParameters", "SweepResult", "candidate_step", "load_kernels",
+__all__ = ["DIRECTIONS", "OUTPUTS", "SweepMatcher", "SweepParameters", "SweepResult", "candidate_step", "load_kernels",
            "round_planes", "sweep_range"]  # fmt: skip

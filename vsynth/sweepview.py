@@ -15,6 +15,9 @@ from vsynth.kernels import sweepcost as ck
 
 from .sweepplan import DIRECTIONS, SweepParameters
 
+#: The packed aggregation loads the next pixel's costs before this one's recursion.
+PREFETCH = True
+
 
 class _ViewSweep:
     """Device buffers of one view at one level, and the launches that fill them."""
@@ -40,14 +43,14 @@ class _ViewSweep:
         self.L = [wp.zeros((K + 2) * planes, dtype=t, device=device) for t in mk.L_TYPES]  # virtual slots 0
         self.m = [wp.zeros(K + 2, dtype=wp.int64, device=device) for _ in range(2)]
         self.jumps = wp.zeros(K, dtype=wp.float64, device=device)
-        self.scratch = None  # scanline aggregation: the int32 sum over paths (Dp ≤ 64), else L of each scanline
-        self.paths = None  # (dr, dc, first thread) of each path, with the int32 sum
+        self.scratch = None  # scanline aggregation beyond 64 candidates: L of each scanline
+        self.paths = None  # scanline aggregation up to 64: (dr, dc, first thread) of each path
+        self.words = None  # and the cost and sum volumes read as int64 words
 
     @staticmethod
     def memory_bytes(height: int, width: int, planes: int, radius: int, scanlines: bool = False) -> int:
         """Device bytes of the buffers of ``__init__`` (and, ``scanlines``, of the scanline
-        aggregation's scratch: the int32 sum, 4·Dp B per pixel of the row-padded grid, for
-        Dp ≤ 64, else L per line): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
+        aggregation's scratch beyond 64 candidates: L per line): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
         of the row-padded grid 6 float32 (24 B) and the cost, aggregated and block volumes
         (uint16: 4·Dp + 32 B), per pixel 3 float32 (12 B); per line the fronts' L, m and jumps."""
         npad = (width + 2 * radius) * (height + 2 * radius)
@@ -58,7 +61,7 @@ class _ViewSweep:
         per_line += 2 * 8 * (lines + 2) + 8 * lines
         scratch = 0
         if scanlines:
-            scratch = 4 * (height + width - 1) * planes if planes > mk.PATHS_MAX_PLANES else 4 * nrow * planes + 96
+            scratch = 4 * (height + width - 1) * planes if planes > mk.PATHS_MAX_PLANES else 96
         return per_pixel + per_line + scratch
 
     def run(self, grey_a, grey_b, size_b, A, e, prior, delta_mu: float, params: SweepParameters, timer) -> None:
@@ -107,26 +110,23 @@ class _ViewSweep:
         """S = Σ over paths of L (the recursion in kernels/matching.py), front by front: front t
         reads L[t % 2] and m[t % 2], writes L[1 − t % 2]; its closing launch writes m[1 − t % 2].
         Or, ``aggregation="scanlines"``, a thread per scanline: for Dp ≤ 64 every path in one
-        launch (L in registers, an int32 sum narrowed into S), else one launch per path."""
+        launch (L in registers, S added by int64 atomics on packed words), else one launch per path."""
         dev, R, Wp, D = self.device, self.radius, self.wp_, self.planes
         if params.aggregation == "scanlines":
             directions = DIRECTIONS[: params.directions]
             lines = [self.h if dr == 0 else self.w if dc == 0 else self.h + self.w - 1 for dr, dc in directions]
             common = [self.w, self.h, R]
             rest = [int(params.p1), int(params.p2), float(params.tau)]
-            if D <= mk.PATHS_MAX_PLANES:  # every path in one launch, L in registers, S summed by int32 atomics
-                if self.scratch is None:
-                    self.scratch = wp.zeros(self.S.shape[0], dtype=wp.int32, device=dev)
+            if D <= mk.PATHS_MAX_PLANES:  # every path in one launch, L in registers, packed atomics into S
                 if self.paths is None or self.paths.shape[0] != len(directions):
                     firsts = np.concatenate([[0], np.cumsum(lines)[:-1]])
                     table = np.array([(dr, dc, f) for (dr, dc), f in zip(directions, firsts)], np.int32)
                     self.paths = wp.array(table, dtype=wp.vec3i, device=dev)
-                self.scratch.zero_()
-                inputs = [self.cost, self.grey, *common, self.paths, *rest]
-                wp.launch(mk.sgm_paths(D), dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
-                wp.launch(
-                    mk.narrow_sum, dim=self.S.shape[0], inputs=[self.scratch], outputs=[self.S], device=dev
-                )  # writes S whole (the other forms zero it and add into it)
+                    self.words = (mk.as_words(self.cost), mk.as_words(self.S))  # views: 4 uint16 lanes a word
+                self.S.zero_()
+                inputs = [self.words[0], self.grey, *common, self.paths, *rest]
+                wp.launch(mk.sgm_paths_packed(D, PREFETCH), dim=sum(lines), inputs=inputs, outputs=[self.words[1]],
+                          device=dev)  # fmt: skip
                 return
             if self.scratch is None:
                 self.scratch = wp.zeros((self.h + self.w - 1) * D, dtype=wp.int32, device=dev)
@@ -178,7 +178,8 @@ def load_kernels(radius: int, device, sizes=(), aggregation: str | None = None) 
             kernels += [mk.sgm_step(planes, rows, s) for rows in (True, False) for s in (0, 1)]
             kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)]
         if aggregation != "fronts":
-            kernels.append(mk.sgm_paths(planes) if planes <= mk.PATHS_MAX_PLANES else mk.sgm_scanline(planes))
+            kernels.append(mk.sgm_paths_packed(planes, PREFETCH) if planes <= mk.PATHS_MAX_PLANES else
+                           mk.sgm_scanline(planes))  # fmt: skip
     for kernel in kernels:
         wp.load_module(kernel.module, device=device)
 

@@ -1,0 +1,122 @@
+"""The semi-global aggregation alone: every path in one launch, three ways of summing.
+
+``python -m bench.aggregation [--device cuda] [--size 3840x2160] [--planes 16] [--directions 8]``
+
+On a random cost volume of the 4K level (uint16 costs up to ``COST_SCALE``) and a random
+grey image, after a warm-up, the median of ``--repeats`` launches (the zeroing of the sum
+and any narrowing included) of
+
+* ``int32``: :func:`kernels.aggregation.sgm_paths`, the sum by int32 atomics into a scratch
+  volume, then narrowed into the uint16 one (the matcher's aggregation until 2026-12-24);
+* ``packed``: :func:`kernels.aggregation.sgm_paths_packed`, int64 atomics on words of four
+  uint16 lanes straight into the uint16 volume;
+* ``packed-prefetch``: the same, the next pixel's cost words loaded before this one's recursion.
+
+The three sums are checked equal. Bytes per pixel and path, counted: 2·Dp of cost and 8 of
+image read, and the sum's read and write (4·Dp each in int32, 2·Dp packed); with the zeroing
+and narrowing of the whole volume once. Achieved GB/s against a ``wp.copy`` of the same
+bytes in the same process (ratios, not absolute times: the machine is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+import warp as wp
+from vsynth.kernels import aggregation as ak
+from vsynth.kernels.sweepcost import COST_SCALE
+
+from vsynth.sweepplan import DIRECTIONS
+
+VARIANTS = ("int32", "packed", "packed-prefetch")
+
+
+def _median(fn, repeats: int, device) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        wp.synchronize_device(device)
+        t = time.perf_counter()
+        fn()
+        wp.synchronize_device(device)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m bench.aggregation", description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cuda" if wp.is_cuda_available() else "cpu")
+    parser.add_argument("--size", default="3840x2160", help="WxH (default: %(default)s)")
+    parser.add_argument("--planes", type=int, default=16, help="candidates per pixel, a multiple of 4 up to 64")
+    parser.add_argument("--directions", type=int, choices=(4, 8), default=8)
+    parser.add_argument("--radius", type=int, default=2, help="the padding of the row-padded grid")
+    parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args(argv)
+    wp.config.quiet = True
+    device = wp.get_device(args.device)
+    W, H = (int(s) for s in args.size.lower().split("x"))
+    D, R = args.planes, args.radius
+    Wp = W + 2 * R
+    rng = np.random.default_rng(0)
+    cost = np.zeros((H, Wp, D), np.uint16)
+    cost[:, R : R + W] = rng.integers(0, COST_SCALE + 1, (H, W, D), dtype=np.uint16)
+    image = rng.random((H + 2 * R) * Wp, dtype=np.float32)
+    directions = DIRECTIONS[: args.directions]
+    lines = [H if dr == 0 else W if dc == 0 else H + W - 1 for dr, dc in directions]
+    firsts = np.concatenate([[0], np.cumsum(lines)[:-1]])
+    table = wp.array(np.array([(dr, dc, f) for (dr, dc), f in zip(directions, firsts)], np.int32), dtype=wp.vec3i,
+                     device=device)  # fmt: skip
+    volume = wp.array(cost.ravel(), device=device)
+    grey = wp.array(image, device=device)
+    S = wp.zeros(volume.size, dtype=wp.uint16, device=device)
+    scratch = wp.zeros(volume.size, dtype=wp.int32, device=device)
+    words, S_words = ak.as_words(volume), ak.as_words(S)
+    common = [W, H, R, table, 40, 400, 0.05]
+
+    def run(variant: str) -> None:
+        if variant == "int32":
+            scratch.zero_()
+            wp.launch(ak.sgm_paths(D), dim=sum(lines), inputs=[volume, grey, *common], outputs=[scratch], device=device)
+            wp.launch(ak.narrow_sum, dim=S.size, inputs=[scratch], outputs=[S], device=device)
+        else:
+            S.zero_()
+            kernel = ak.sgm_paths_packed(D, variant == "packed-prefetch")
+            wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[S_words], device=device)
+
+    sums, report = {}, dict(device=str(device), size=[W, H], planes=D, directions=args.directions, variants={})
+    pixels, P = H * Wp, args.directions
+    for variant in VARIANTS:
+        wp.load_module(ak.sgm_paths(D).module if variant == "int32" else
+                       ak.sgm_paths_packed(D, variant == "packed-prefetch").module, device=device)  # fmt: skip
+        seconds = _median(lambda v=variant: run(v), args.repeats, device)
+        sums[variant] = S.numpy().copy()
+        width = 4 if variant == "int32" else 2
+        per_pixel = P * (2 * D + 8 + 2 * width * D) + width * D + (6 * D if variant == "int32" else 0)
+        report["variants"][variant] = dict(seconds=seconds, bytes_per_pixel=per_pixel)
+    for variant in VARIANTS[1:]:
+        if not np.array_equal(sums[variant], sums["int32"]):
+            raise SystemExit(f"{variant}: its sum over paths differs from the int32 one")
+    for variant, row in report["variants"].items():
+        nbytes = row["bytes_per_pixel"] * pixels
+        src = wp.empty(nbytes // 2, dtype=wp.uint8, device=device)  # a copy reads and writes: half the bytes each
+        dst = wp.empty_like(src)
+        copy = _median(lambda a=dst, b=src: wp.copy(a, b), args.repeats, device)
+        row.update(copy_seconds=copy, gb_s=nbytes / row["seconds"] / 1e9, copy_gb_s=nbytes / copy / 1e9,
+                   time_over_copy=row["seconds"] / copy)  # fmt: skip
+        print(
+            f"{variant:16s} {row['seconds'] * 1e3:8.2f} ms  {row['bytes_per_pixel']:5d} B/px  "
+            f"{row['gb_s']:7.1f} GB/s  copy of the same bytes {copy * 1e3:6.2f} ms ({row['time_over_copy']:.1f}×)"
+        )
+    print(f"sums equal; {W}×{H}, {D} candidates, {P} paths on {device}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
