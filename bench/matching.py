@@ -6,8 +6,9 @@
   the set's cameras (ppm, refine); ``planes``: the textured planar scene of
   :mod:`vsynth.planar_scene` rendered at ``--size`` (default 512×512; e.g. 3840x2160).
 * After a warm-up (compilation, allocation), ``--repeats`` matches of the pair; reported:
-  the median wall time of a whole match (both views, left–right check, the fields into NumPy
-  or, ``--output device``, left on the device; on the CPU the two
+  the median wall time of a whole match (both views, left–right check, the fields into new
+  NumPy arrays, or ``--output device`` left on the device, or ``--output reused`` into the
+  page-locked arrays of one ``empty_result()``; on the CPU the two
   views run on two threads unless ``--threads 1``), then one profiled match whose stages are
   timed with a device synchronisation between them (so their sum exceeds the median a bit),
   on one thread, summed over both views, and the device bytes of the matcher's buffers
@@ -82,8 +83,9 @@ def main(argv=None) -> None:
         help="fronts (CPU default) or scanlines (GPU default)",
     )
     parser.add_argument("--max-planes", type=int, default=None, help="candidates beyond which it goes coarse-to-fine")
-    parser.add_argument("--output", choices=("numpy", "device"), default="numpy",
-                        help="where the match leaves its fields (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--output", choices=("numpy", "device", "reused"), default="numpy",
+                        help="where the match leaves its fields: new NumPy arrays, new device arrays, or the "
+                             "NumPy arrays of one empty_result() reused by every match (default: %(default)s)")  # fmt: skip
     parser.add_argument("--json", default=None, help="write the figures to this file")
     add_copies_option(parser)
     args = parser.parse_args(argv)
@@ -107,11 +109,14 @@ def main(argv=None) -> None:
     params = SweepParameters(**options)
     matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
     t0 = time.perf_counter()
-    matcher.match(image_i, image_j, threads=args.threads, output=args.output)
+    where = dict(output="device") if args.output == "device" else {}
+    if args.output == "reused":
+        where["out"] = matcher.empty_result()
+    matcher.match(image_i, image_j, threads=args.threads, **where)
     first = time.perf_counter() - t0
-    total = _median_time(lambda: matcher.match(image_i, image_j, threads=args.threads, output=args.output),
-                         args.repeats, device)  # fmt: skip
-    profiled = matcher.match(image_i, image_j, threads=1, profile=True, output=args.output)
+    total = _median_time(lambda: matcher.match(image_i, image_j, threads=args.threads, **where), args.repeats,
+                         device)  # fmt: skip
+    profiled = matcher.match(image_i, image_j, threads=1, profile=True, **where)
     volume = max(h * (w + 2 * params.radius) * d for _, sizes in matcher.plan for h, w, d in sizes)
     del profiled.info["planes"]
     src = wp.zeros(volume, dtype=wp.uint16, device=device)

@@ -532,3 +532,23 @@ def test_a_device_result_holds_the_numpy_one(scene, device):
         np.testing.assert_array_equal(field.numpy(), getattr(host, name))
     with pytest.raises(InvalidInput, match=r"output: expected one of \('numpy', 'device'\), got 'torch'"):
         m.match(scene.image_i, scene.image_j, output="torch")
+
+
+def test_a_match_into_a_given_result_writes_its_arrays(scene, matched):
+    """out=: the fields land in the given arrays (no allocation), the same as a new result."""
+    m, _ = matched
+    fresh = m.match(scene.image_i, scene.image_j)
+    out = m.empty_result()
+    arrays = [out.mu_i, out.conf_i, out.mu_j, out.conf_j, out.lr_error_i, out.lr_error_j]
+    got = m.match(scene.image_i, scene.image_j, out=out)
+    assert got is out and got.info["levels"] == fresh.info["levels"]
+    for a, name in zip(arrays, ("mu_i", "conf_i", "mu_j", "conf_j", "lr_error_i", "lr_error_j")):
+        assert getattr(out, name) is a
+        np.testing.assert_array_equal(a, getattr(fresh, name))
+    out.conf_j = out.conf_j[:, :-1]
+    with pytest.raises(InvalidInput, match=r"out: conf_j must be a writeable C-contiguous float32 array of shape"):
+        m.match(scene.image_i, scene.image_j, out=out)
+    with pytest.raises(InvalidInput, match='out: given with output "device"'):
+        m.match(scene.image_i, scene.image_j, output="device", out=m.empty_result())
+    with pytest.raises(InvalidInput, match="out: expected a SweepResult"):
+        m.match(scene.image_i, scene.image_j, out={})

@@ -44,7 +44,7 @@ from vsynth.kernels import pyramid as pk
 from .errors import InvalidInput
 from .images import check_image_pair, grey_on_device
 from .render import check_threads
-from .staging import to_numpy
+from .staging import download, to_numpy
 from .sweepplan import DIRECTIONS as DIRECTIONS
 from .sweepplan import SweepParameters as SweepParameters
 from .sweepplan import _level_similarity, candidate_step, sparse_structure_j, sweep_plan, sweep_range
@@ -54,6 +54,8 @@ from .sweepview import load_kernels as load_kernels
 
 #: Where :meth:`SweepMatcher.match` leaves its fields.
 OUTPUTS = ("numpy", "device")
+#: The fields of a :class:`SweepResult`, in order.
+FIELDS = ("mu_i", "conf_i", "mu_j", "conf_j", "lr_error_i", "lr_error_j")
 
 
 @dataclass
@@ -155,8 +157,44 @@ class SweepMatcher:
             self._sweeps[key] = _ViewSweep(*size, self.params.radius, self.device)
         return self._sweeps[key]
 
+    def empty_result(self) -> SweepResult:
+        """A result to pass as ``out`` to :meth:`match`: six (H, W) float32 NumPy arrays, in
+        page-locked host memory where the matcher runs on CUDA (a download into them is a
+        DMA, not a copy through the driver's staging into fresh pages), plain ones on the CPU."""
+        pinned = self.device.is_cuda
+
+        def field(shape):
+            return wp.empty(shape, dtype=wp.float32, device="cpu", pinned=pinned).numpy()
+
+        return SweepResult(*(field(shape) for shape in self._field_shapes()))
+
+    def _field_shapes(self) -> tuple:
+        """(H, W) of each of :data:`FIELDS`."""
+        i, j = self.shape_i, self.shape_j
+        return i, i, j, j, i, j
+
+    def _check_out(self, out, output: str) -> None:
+        if output != "numpy":
+            raise InvalidInput(f'out: given with output "{output}"; it receives NumPy fields (output "numpy")')
+        if not isinstance(out, SweepResult):
+            raise InvalidInput(f"out: expected a SweepResult (e.g. empty_result()), got {type(out).__name__}")
+        for name, shape in zip(FIELDS, self._field_shapes()):
+            a = getattr(out, name)
+            if not (isinstance(a, np.ndarray) and a.dtype == np.float32 and a.shape == shape and a.flags.c_contiguous
+                    and a.flags.writeable):  # fmt: skip
+                got = f"{a.dtype} {a.shape}" if isinstance(a, np.ndarray) else type(a).__name__
+                raise InvalidInput(f"out: {name} must be a writeable C-contiguous float32 array of shape {shape}, "
+                                   f"got {got}")  # fmt: skip
+
     def match(
-        self, image_i, image_j, *, threads: int | None = None, profile: bool = False, output: str = "numpy"
+        self,
+        image_i,
+        image_j,
+        *,
+        threads: int | None = None,
+        profile: bool = False,
+        output: str = "numpy",
+        out: SweepResult | None = None,
     ) -> SweepResult:
         """μ and confidence of both views.
 
@@ -167,9 +205,13 @@ class SweepMatcher:
         output : ``"numpy"`` (new host arrays) or ``"device"``: the six fields stay on the
             matcher's device as new (H, W) ``wp.array``s (a device copy, for a render loop or a
             GPU pipeline that would otherwise download them and upload them again).
+        out : output ``"numpy"``: a result whose arrays receive the fields (e.g. one of
+            :meth:`empty_result`, reused from match to match: no allocation) → ``out``.
         """
         if output not in OUTPUTS:
             raise InvalidInput(f"output: expected one of {OUTPUTS}, got {output!r}")
+        if out is not None:
+            self._check_out(out, output)
         check_image_pair(image_i, image_j, self.shape_i, self.shape_j)
         check_threads(threads)  # (more than 2: as 2, one per view)
         dev, p = self.device, self.params
@@ -227,12 +269,14 @@ class SweepMatcher:
             inputs = [s.mu, s.w, wp.mat33d(*g.A.ravel()), wp.vec3d(*g.e), o.mu, o.w, o.h, wp.mat33d(*back.A.ravel()),
                       wp.vec3d(*back.e), float(p.lr_tolerance), s.conf]  # fmt: skip
             wp.launch(mk.lr_check, dim=s.w * s.h, inputs=inputs, outputs=[errors[view]], device=dev)
-        consistent = [a.conf, b.conf]
         timer.lap("lr")
-        # new arrays (the sweep's buffers serve the next match)
-        fetch = to_numpy if output == "numpy" else wp.clone
-        out = [fetch(x).reshape((s.h, s.w)) for s, c in zip((a, b), consistent) for x in (s.mu, c)]
-        err = [fetch(x).reshape((s.h, s.w)) for s, x in zip((a, b), errors)]
+        # new arrays, or out's (the sweep's buffers serve the next match)
+        sources = [(a, a.mu), (a, a.conf), (b, b.mu), (b, b.conf), (a, errors[0]), (b, errors[1])]
+        if out is not None:
+            fields = [download(getattr(out, name), x.reshape((s.h, s.w))) for name, (s, x) in zip(FIELDS, sources)]
+        else:
+            fetch = to_numpy if output == "numpy" else wp.clone
+            fields = [fetch(x).reshape((s.h, s.w)) for s, x in sources]
         timer.lap("download")
         times = {k: timers[0].times.get(k, 0.0) for k in timers[0].times}
         if threads > 1 and profile:
@@ -250,7 +294,10 @@ class SweepMatcher:
             memory_bytes=self.memory_bytes(),
             times=times,
         )
-        return SweepResult(out[0], out[1], out[2], out[3], err[0], err[1], info)
+        if out is not None:
+            out.info = info
+            return out
+        return SweepResult(*fields, info)
 
 
 __all__ = ["DIRECTIONS", "OUTPUTS", "SweepMatcher", "SweepParameters", "SweepResult", "candidate_step", "load_kernels",
