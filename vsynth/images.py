@@ -41,9 +41,9 @@ def check_image(image, name: str, shape: tuple[int, int] | None = None) -> np.nd
     if min(a.shape[:2]) < 2:
         raise InvalidInput(f"{name}: expected at least 2 × 2 pixels, got {a.shape[:2]}")
     if a.dtype.kind == "f":
-        if not np.isfinite(a).all():
+        lo, hi = float(a.min()), float(a.max())  # (NaN propagates into both; two passes, no mask)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
             raise InvalidInput(f"{name}: contains NaN or inf")
-        lo, hi = float(a.min()), float(a.max())
         if lo < 0.0 or hi > 1.0:  # (a negative grey is the sweep's "outside view b" marker)
             raise InvalidInput(f"{name}: expected float pixels in [0, 1], got values in [{lo:g}, {hi:g}]")
     if shape is not None and a.shape[:2] != tuple(shape):
