@@ -10,11 +10,14 @@ and any narrowing included) of
   volume, then narrowed into the uint16 one (the matcher's aggregation until 2026-12-24);
 * ``packed``: :func:`kernels.aggregation.sgm_paths_packed`, int64 atomics on words of four
   uint16 lanes straight into the uint16 volume;
-* ``packed-prefetch``: the same, the next pixel's cost words loaded before this one's recursion.
+* ``packed-prefetch``: the same, the next pixel's cost words loaded before this one's recursion;
+* ``separate`` (and ``-prefetch``): each path stores its packed L in its own volume (plain
+  stores, no atomics; P volumes more memory), then :func:`kernels.aggregation.sum_paths` adds them.
 
 The three sums are checked equal. Bytes per pixel and path, counted: 2·Dp of cost and 8 of
 image read, and the sum's read and write (4·Dp each in int32, 2·Dp packed); with the zeroing
-and narrowing of the whole volume once. Achieved GB/s against a ``wp.copy`` of the same
+and narrowing of the whole volume once (separate: P volumes written, read back and one
+written instead of the atomics). Achieved GB/s against a ``wp.copy`` of the same
 bytes in the same process (ratios, not absolute times: the machine is shared).
 """
 
@@ -32,7 +35,7 @@ from vsynth.kernels.sweepcost import COST_SCALE
 
 from vsynth.sweepplan import DIRECTIONS
 
-VARIANTS = ("int32", "packed", "packed-prefetch")
+VARIANTS = ("int32", "packed", "packed-prefetch", "separate", "separate-prefetch")
 
 
 def _median(fn, repeats: int, device) -> float:
@@ -76,6 +79,7 @@ def main(argv=None) -> None:
     S = wp.zeros(volume.size, dtype=wp.uint16, device=device)
     scratch = wp.zeros(volume.size, dtype=wp.int32, device=device)
     words, S_words = ak.as_words(volume), ak.as_words(S)
+    per_path = wp.empty(args.directions * words.size, dtype=wp.int64, device=device)
     common = [W, H, R, table, 40, 400, 0.05]
 
     def run(variant: str) -> None:
@@ -83,20 +87,28 @@ def main(argv=None) -> None:
             scratch.zero_()
             wp.launch(ak.sgm_paths(D), dim=sum(lines), inputs=[volume, grey, *common], outputs=[scratch], device=device)
             wp.launch(ak.narrow_sum, dim=S.size, inputs=[scratch], outputs=[S], device=device)
-        else:
+        elif variant.startswith("packed"):
             S.zero_()
-            kernel = ak.sgm_paths_packed(D, variant == "packed-prefetch")
+            kernel = ak.sgm_paths_packed(D, variant.endswith("prefetch"))
             wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[S_words], device=device)
+        else:
+            kernel = ak.sgm_paths_packed(D, variant.endswith("prefetch"), separate=True)
+            wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[per_path], device=device)
+            wp.launch(ak.sum_paths, dim=S_words.size, inputs=[per_path, args.directions], outputs=[S_words],
+                      device=device)  # fmt: skip
 
     sums, report = {}, dict(device=str(device), size=[W, H], planes=D, directions=args.directions, variants={})
     pixels, P = H * Wp, args.directions
     for variant in VARIANTS:
-        wp.load_module(ak.sgm_paths(D).module if variant == "int32" else
-                       ak.sgm_paths_packed(D, variant == "packed-prefetch").module, device=device)  # fmt: skip
+        kernel = ak.sgm_paths(D) if variant == "int32" else ak.sgm_paths_packed(D, variant.endswith("prefetch"),
+                                                                               variant.startswith("separate"))  # fmt: skip
+        wp.load_module(kernel.module, device=device)
         seconds = _median(lambda v=variant: run(v), args.repeats, device)
         sums[variant] = S.numpy().copy()
         width = 4 if variant == "int32" else 2
         per_pixel = P * (2 * D + 8 + 2 * width * D) + width * D + (6 * D if variant == "int32" else 0)
+        if variant.startswith("separate"):  # P volumes written, read back, the sum written
+            per_pixel = P * (2 * D + 8 + 2 * D) + P * 2 * D + 2 * D
         report["variants"][variant] = dict(seconds=seconds, bytes_per_pixel=per_pixel)
     for variant in VARIANTS[1:]:
         if not np.array_equal(sums[variant], sums["int32"]):

@@ -276,7 +276,7 @@ _PACKED: dict = {}
 LANES = 4
 
 
-def sgm_paths_packed(planes: int, prefetch: bool = False):
+def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False):
     """:func:`sgm_paths` on packed words: the cost volume and the sum over paths read as int64
     words of 4 uint16 lanes (candidate d in bits 16·(d mod 4) of word d // 4, the uint16
     layout on a little-endian machine), so a pixel costs Dp/4 loads and Dp/4 int64 atomic adds
@@ -285,10 +285,12 @@ def sgm_paths_packed(planes: int, prefetch: bool = False):
     volume itself (zeroed before; no narrowing). Bytes per pixel and path: 2·Dp of cost and 8
     of image read, 2·Dp read and written by the atomics. ``prefetch`` loads the next pixel's
     words before the recursion of this one (the load then overlaps the arithmetic).
+    ``separate``: each path stores its L in its own slice of S (P volumes, plain stores, no
+    atomics; :func:`sum_paths` then adds them) instead of adding into one.
 
     Launched over the scanlines of all paths; ``paths[k] = (dr, dc, first thread)``, in order.
     Dp a multiple of 4, at most :data:`PATHS_MAX_PLANES`."""
-    key = (planes, bool(prefetch))
+    key = (planes, bool(prefetch), bool(separate))
     if key not in _PACKED:
         vec = wp.types.vector(length=planes, dtype=wp.int32)
         words = planes // LANES
@@ -307,6 +309,7 @@ def sgm_paths_packed(planes: int, prefetch: bool = False):
             p2: int,
             tau: wp.float64,
             S: wp.array(dtype=wp.int64),  # (H*Wp*Dp/4,) in/out: the sum over paths, 4 uint16 lanes a word
+            # (separate: (P*H*Wp*Dp/4,) out, path k's L in slice k)
         ):
             t = wp.tid()
             k = wp.int32(0)
@@ -319,6 +322,7 @@ def sgm_paths_packed(planes: int, prefetch: bool = False):
             r = start[0]
             c = start[1]
             wpad = width + 2 * pad
+            slice = k * cost.shape[0]  # (separate)
             mask = wp.int64(0xFFFF)
             L = vec()
             m = wp.int32(0)
@@ -361,7 +365,10 @@ def sgm_paths_packed(planes: int, prefetch: bool = False):
                         L[d] = value
                         lowest = wp.min(lowest, value)
                         packed = packed | (wp.int64(value) << wp.int64(16 * lane))
-                    wp.atomic_add(S, p * words + q, packed)
+                    if wp.static(separate):
+                        S[slice + p * words + q] = packed
+                    else:
+                        wp.atomic_add(S, p * words + q, packed)
                 m = lowest
                 first = wp.int32(0)
                 r = r + dr
@@ -369,6 +376,20 @@ def sgm_paths_packed(planes: int, prefetch: bool = False):
 
         _PACKED[key] = sgm_paths_packed_kernel
     return _PACKED[key]
+
+
+@wp.kernel
+def sum_paths(
+    separate: wp.array(dtype=wp.int64),  # (P*N,) packed L of each path (sgm_paths_packed, separate)
+    paths: int,  # P
+    S: wp.array(dtype=wp.int64),  # (N,) out: their sum, packed
+):
+    """S ← Σ_k separate[k·N + n] on packed words (lanes do not carry: the host checks)."""
+    n = wp.tid()
+    total = wp.int64(0)
+    for k in range(paths):
+        total += separate[k * S.shape[0] + n]
+    S[n] = total
 
 
 def as_words(a: wp.array) -> wp.array:
@@ -387,4 +408,4 @@ def narrow_sum(S: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.uint16)):
 
 
 __all__ = ["BIG", "LANES", "L_TYPES", "PATHS_MAX_PLANES", "as_words", "narrow_sum", "sgm_front_min", "sgm_paths",
-           "sgm_paths_packed", "sgm_scanline", "sgm_step"]  # fmt: skip
+           "sgm_paths_packed", "sgm_scanline", "sgm_step", "sum_paths"]  # fmt: skip

@@ -38,6 +38,7 @@ from .aggregation import sgm_paths as sgm_paths
 from .aggregation import sgm_paths_packed as sgm_paths_packed
 from .aggregation import sgm_scanline as sgm_scanline
 from .aggregation import sgm_step as sgm_step
+from .aggregation import sum_paths as sum_paths
 from .sweepcost import BLOCK as BLOCK
 from .sweepcost import COST_SCALE as COST_SCALE
 from .sweepcost import bilinear as bilinear
@@ -189,6 +190,7 @@ __all__ = [
     "LANES",
     "sgm_scanline",
     "sgm_step",
+    "sum_paths",
     "sweep_origin",
     "sweep_sample",
     "window_stats",

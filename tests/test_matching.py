@@ -185,7 +185,7 @@ def test_scanline_kernel_matches_twin(dr, dc, D):
 
 
 @pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("kernel", ["int32", "packed", "packed-prefetch"])
+@pytest.mark.parametrize("kernel", ["int32", "packed", "packed-prefetch", "separate"])
 @pytest.mark.parametrize("directions, D", [(8, 16), (4, 48), (8, mk.PATHS_MAX_PLANES)])
 def test_all_paths_kernels_match_twin(directions, D, kernel, device):
     """Every path in one launch (L in registers; the GPU's aggregation), summed by int32
@@ -212,8 +212,15 @@ def test_all_paths_kernels_match_twin(directions, D, kernel, device):
     else:
         S = wp.zeros(H * Wp * D, dtype=wp.uint16, device=device)
         inputs = [mk.as_words(volume), grey, W, H, R, table, 40, 400, 0.05]
-        wp.launch(mk.sgm_paths_packed(D, kernel == "packed-prefetch"), dim=first, inputs=inputs,
-                  outputs=[mk.as_words(S)], device=device)  # fmt: skip
+        if kernel == "separate":  # each path its own volume, then their sum
+            per_path = wp.zeros(len(paths) * S.size // 4, dtype=wp.int64, device=device)
+            wp.launch(mk.sgm_paths_packed(D, True, separate=True), dim=first, inputs=inputs, outputs=[per_path],
+                      device=device)  # fmt: skip
+            wp.launch(mk.sum_paths, dim=S.size // 4, inputs=[per_path, len(paths)], outputs=[mk.as_words(S)],
+                      device=device)  # fmt: skip
+        else:
+            wp.launch(mk.sgm_paths_packed(D, kernel == "packed-prefetch"), dim=first, inputs=inputs,
+                      outputs=[mk.as_words(S)], device=device)  # fmt: skip
     got = S.numpy().reshape(H, Wp, D)[:, R : R + W]
     np.testing.assert_array_equal(got, tw.sgm_aggregate(cost, image, DIRECTIONS[:directions], 40, 400, 0.05))
 
