@@ -2,7 +2,8 @@
 # A short GPU run after a change to the matcher (see bench/gpu_session.sh for the full one):
 # the CUDA-parametrised tests of the matcher, the staging and the NumPy API; the aggregation
 # kernels alone at 4K (python -m bench.aggregation); the 4K matcher with 8 paths, its fields
-# left on the device, downloaded into reused page-locked NumPy arrays and into new ones; logs
+# left on the device (the paths summed by atomics, and apart), downloaded into reused
+# page-locked NumPy arrays and into new ones; logs
 # and JSON under $OUT.
 set -uo pipefail
 OUT=${OUT:-/tmp/vsynth-gpu}
@@ -18,8 +19,9 @@ for paths in 8 4; do
     --json "$OUT/aggregation-cuda-$paths.json" > "$OUT/aggregation-cuda-$paths.log" 2>&1
   echo "aggregation, $paths paths: exit $?"; grep -v "^Module" "$OUT/aggregation-cuda-$paths.log" | tail -5
 done
-for output in device reused numpy; do
+for run in "device" "device --separate" "reused" "numpy"; do
+  name=$(echo "$run" | sed 's/ --/-/')
   timeout 90 python3 -m bench.matching --device cuda --pair planes --size 3840x2160 --repeats 5 --directions 8 \
-    --output $output --json "$OUT/matching-cuda-8-$output.json" > "$OUT/matching-cuda-8-$output.log" 2>&1
-  echo "matching 8 paths, fields to $output: exit $?"; grep -v "^Module" "$OUT/matching-cuda-8-$output.log" | tail -5
+    --output $run --json "$OUT/matching-cuda-8-$name.json" > "$OUT/matching-cuda-8-$name.log" 2>&1
+  echo "matching 8 paths, $run: exit $?"; grep -v "^Module" "$OUT/matching-cuda-8-$name.log" | tail -5
 done

@@ -86,6 +86,8 @@ def main(argv=None) -> None:
     parser.add_argument("--output", choices=("numpy", "device", "reused"), default="numpy",
                         help="where the match leaves its fields: new NumPy arrays, new device arrays, or the "
                              "NumPy arrays of one empty_result() reused by every match (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--separate", action="store_true",
+                        help="the packed aggregation stores each path's L apart and adds them after (sweepview.SEPARATE)")  # fmt: skip
     parser.add_argument("--json", default=None, help="write the figures to this file")
     add_copies_option(parser)
     args = parser.parse_args(argv)
@@ -107,6 +109,10 @@ def main(argv=None) -> None:
     if args.max_planes:
         options["max_planes"] = args.max_planes
     params = SweepParameters(**options)
+    if args.separate:
+        from vsynth import sweepview
+
+        sweepview.SEPARATE = True
     matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
     t0 = time.perf_counter()
     where = dict(output="device") if args.output == "device" else {}
@@ -132,6 +138,7 @@ def main(argv=None) -> None:
         aggregation=matcher.params.aggregation,
         threads=args.threads,
         output=args.output,
+        separate=args.separate,
         first_call_s=first,
         median_s=total,
         stages_s_threads1=res.info["times"],

@@ -10,7 +10,7 @@ from conftest import DEVICES
 from vsynth.kernels import matching as mk
 from vsynth.kernels import pyramid as pk
 
-from vsynth import InvalidInput
+from vsynth import InvalidInput, sweepview
 from vsynth import matching_twins as tw
 from vsynth.matching import DIRECTIONS, SweepMatcher, SweepParameters, _ViewSweep, candidate_step, load_kernels
 from vsynth.planar_scene import planar_pair
@@ -146,9 +146,12 @@ def test_sgm_step_and_front_min_match_twins():
 
 @pytest.mark.parametrize(
     "directions, aggregation, D",
-    [(4, "fronts", 16), (8, "fronts", 16), (8, "scanlines", 16), (4, "scanlines", 80)],  # 80: a launch per path
-)
-def test_aggregation_matches_plain_sgm(directions, aggregation, D):
+    [(4, "fronts", 16), (8, "fronts", 16), (8, "scanlines", 16), (8, "separate", 16), (4, "scanlines", 80)],
+)  # 80: a launch per path; separate: the packed paths each in its own volume (sweepview.SEPARATE)
+def test_aggregation_matches_plain_sgm(directions, aggregation, D, monkeypatch):
+    if aggregation == "separate":
+        monkeypatch.setattr(sweepview, "SEPARATE", True)
+        aggregation = "scanlines"
     rng = np.random.default_rng(4 + directions)
     H, W, R = 7, 11, 2
     load_kernels(R, DEV, [(H, W, D)], aggregation)
@@ -470,9 +473,15 @@ def _allocated_bytes(matcher) -> int:
     return total
 
 
-def test_memory_bytes_counts_every_buffer_of_every_level(scene, matched):
+def test_memory_bytes_counts_every_buffer_of_every_level(scene, matched, monkeypatch):
     m, res = matched
     assert m.memory_bytes() == _allocated_bytes(m) == res.info["memory_bytes"]
+    monkeypatch.setattr(sweepview, "SEPARATE", True)
+    apart = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, SweepParameters(aggregation="scanlines"),
+                         DEV)  # fmt: skip
+    got = apart.match(scene.image_i, scene.image_j)
+    assert apart.memory_bytes() == _allocated_bytes(apart)
+    np.testing.assert_array_equal(got.mu_i, m.match(scene.image_i, scene.image_j).mu_i)
     fine = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, SweepParameters(levels=1), DEV)
     fine.match(scene.image_i, scene.image_j)
     assert len(fine._sweeps) == 4  # two views × two levels, all kept

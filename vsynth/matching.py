@@ -148,7 +148,7 @@ class SweepMatcher:
         allocated from the first match on, for the next); the images' grey copies and
         pyramids, made per match, not counted."""
         scanlines = self.params.aggregation == "scanlines"
-        return sum(_ViewSweep.memory_bytes(h, w, d, self.params.radius, scanlines)
+        return sum(_ViewSweep.memory_bytes(h, w, d, self.params.radius, scanlines, self.params.directions)
                    for _, sizes in self.plan for h, w, d in sizes)  # fmt: skip
 
     def _sweep(self, view: int, level: int, size) -> _ViewSweep:

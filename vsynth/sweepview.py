@@ -17,6 +17,9 @@ from .sweepplan import DIRECTIONS, SweepParameters
 
 #: The packed aggregation loads the next pixel's costs before this one's recursion.
 PREFETCH = True
+#: The packed aggregation stores each path's L in its own volume and adds them after (plain
+#: stores; P volumes of 2·Dp B per pixel more memory) instead of adding by atomics.
+SEPARATE = False
 
 
 class _ViewSweep:
@@ -43,14 +46,15 @@ class _ViewSweep:
         self.L = [wp.zeros((K + 2) * planes, dtype=t, device=device) for t in mk.L_TYPES]  # virtual slots 0
         self.m = [wp.zeros(K + 2, dtype=wp.int64, device=device) for _ in range(2)]
         self.jumps = wp.zeros(K, dtype=wp.float64, device=device)
-        self.scratch = None  # scanline aggregation beyond 64 candidates: L of each scanline
+        self.scratch = None  # scanline aggregation beyond 64 candidates: L of each scanline (SEPARATE: the paths' L)
         self.paths = None  # scanline aggregation up to 64: (dr, dc, first thread) of each path
         self.words = None  # and the cost and sum volumes read as int64 words
 
     @staticmethod
-    def memory_bytes(height: int, width: int, planes: int, radius: int, scanlines: bool = False) -> int:
+    def memory_bytes(height: int, width: int, planes: int, radius: int, scanlines: bool = False, paths: int = 8) -> int:
         """Device bytes of the buffers of ``__init__`` (and, ``scanlines``, of the scanline
-        aggregation's scratch beyond 64 candidates: L per line): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
+        aggregation's scratch beyond 64 candidates: L per line; with :data:`SEPARATE`, each of
+        the ``paths``' L): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
         of the row-padded grid 6 float32 (24 B) and the cost, aggregated and block volumes
         (uint16: 4·Dp + 32 B), per pixel 3 float32 (12 B); per line the fronts' L, m and jumps."""
         npad = (width + 2 * radius) * (height + 2 * radius)
@@ -61,7 +65,9 @@ class _ViewSweep:
         per_line += 2 * 8 * (lines + 2) + 8 * lines
         scratch = 0
         if scanlines:
-            scratch = 4 * (height + width - 1) * planes if planes > mk.PATHS_MAX_PLANES else 96
+            scratch = 4 * (height + width - 1) * planes if planes > mk.PATHS_MAX_PLANES else 12 * paths  # (dr, dc, first)
+            if SEPARATE and planes <= mk.PATHS_MAX_PLANES:
+                scratch += 2 * nrow * planes * paths
         return per_pixel + per_line + scratch
 
     def run(self, grey_a, grey_b, size_b, A, e, prior, delta_mu: float, params: SweepParameters, timer) -> None:
@@ -123,8 +129,16 @@ class _ViewSweep:
                     table = np.array([(dr, dc, f) for (dr, dc), f in zip(directions, firsts)], np.int32)
                     self.paths = wp.array(table, dtype=wp.vec3i, device=dev)
                     self.words = (mk.as_words(self.cost), mk.as_words(self.S))  # views: 4 uint16 lanes a word
-                self.S.zero_()
                 inputs = [self.words[0], self.grey, *common, self.paths, *rest]
+                if SEPARATE:
+                    if self.scratch is None or self.scratch.size != len(directions) * self.words[1].size:
+                        self.scratch = wp.empty(len(directions) * self.words[1].size, dtype=wp.int64, device=dev)
+                    kernel = mk.sgm_paths_packed(D, PREFETCH, separate=True)
+                    wp.launch(kernel, dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
+                    wp.launch(mk.sum_paths, dim=self.words[1].size, inputs=[self.scratch, len(directions)],
+                              outputs=[self.words[1]], device=dev)  # fmt: skip
+                    return
+                self.S.zero_()
                 wp.launch(mk.sgm_paths_packed(D, PREFETCH), dim=sum(lines), inputs=inputs, outputs=[self.words[1]],
                           device=dev)  # fmt: skip
                 return
