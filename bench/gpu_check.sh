@@ -11,17 +11,17 @@ mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1
 [ -e vsynth/kernels ] || ln -s ../kernels vsynth/kernels
 nvidia-smi --query-gpu=name,memory.total --format=csv | tee "$OUT/card.txt"
-timeout 150 python3 -m pytest -q -p no:cacheprovider -rfs -k cuda tests/test_staging.py tests/test_matching.py \
+timeout 120 python3 -m pytest -q -p no:cacheprovider -rfs -k cuda tests/test_staging.py tests/test_matching.py \
   tests/test_dense.py > "$OUT/tests-cuda.log" 2>&1
 echo "tests: exit $?"; tail -3 "$OUT/tests-cuda.log"
 for paths in 8 4; do
-  timeout 90 python3 -m bench.aggregation --device cuda --size 3840x2160 --planes 16 --directions $paths \
+  timeout 60 python3 -m bench.aggregation --device cuda --size 3840x2160 --planes 16 --directions $paths \
     --json "$OUT/aggregation-cuda-$paths.json" > "$OUT/aggregation-cuda-$paths.log" 2>&1
   echo "aggregation, $paths paths: exit $?"; grep -v "^Module" "$OUT/aggregation-cuda-$paths.log" | tail -5
 done
 for run in "device" "device --separate" "reused" "numpy"; do
   name=$(echo "$run" | sed 's/ --/-/')
-  timeout 90 python3 -m bench.matching --device cuda --pair planes --size 3840x2160 --repeats 5 --directions 8 \
+  timeout 75 python3 -m bench.matching --device cuda --pair planes --size 3840x2160 --repeats 5 --directions 8 \
     --output $run --json "$OUT/matching-cuda-8-$name.json" > "$OUT/matching-cuda-8-$name.log" 2>&1
   echo "matching 8 paths, $run: exit $?"; grep -v "^Module" "$OUT/matching-cuda-8-$name.log" | tail -5
 done
