@@ -133,7 +133,7 @@ class _ViewSweep:
                 if SEPARATE:
                     if self.scratch is None or self.scratch.size != len(directions) * self.words[1].size:
                         self.scratch = wp.empty(len(directions) * self.words[1].size, dtype=wp.int64, device=dev)
-                    kernel = mk.sgm_paths_packed(D, PREFETCH, separate=True)
+                    kernel = mk.sgm_paths_packed(D, PREFETCH, SEPARATE)
                     wp.launch(kernel, dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
                     wp.launch(mk.sum_paths, dim=self.words[1].size, inputs=[self.scratch, len(directions)],
                               outputs=[self.words[1]], device=dev)  # fmt: skip
@@ -192,7 +192,7 @@ def load_kernels(radius: int, device, sizes=(), aggregation: str | None = None) 
             kernels += [mk.sgm_step(planes, rows, s) for rows in (True, False) for s in (0, 1)]
             kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)]
         if aggregation != "fronts":
-            kernels.append(mk.sgm_paths_packed(planes, PREFETCH) if planes <= mk.PATHS_MAX_PLANES else
+            kernels.append(mk.sgm_paths_packed(planes, PREFETCH, SEPARATE) if planes <= mk.PATHS_MAX_PLANES else
                            mk.sgm_scanline(planes))  # fmt: skip
     for kernel in kernels:
         wp.load_module(kernel.module, device=device)
