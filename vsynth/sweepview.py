@@ -65,7 +65,9 @@ class _ViewSweep:
         per_line += 2 * 8 * (lines + 2) + 8 * lines
         scratch = 0
         if scanlines:
-            scratch = 4 * (height + width - 1) * planes if planes > mk.PATHS_MAX_PLANES else 12 * paths  # (dr, dc, first)
+            scratch = (
+                4 * (height + width - 1) * planes if planes > mk.PATHS_MAX_PLANES else 12 * paths
+            )  # (dr, dc, first)
             if SEPARATE and planes <= mk.PATHS_MAX_PLANES:
                 scratch += 2 * nrow * planes * paths
         return per_pixel + per_line + scratch
