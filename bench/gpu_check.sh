@@ -19,7 +19,13 @@ for paths in 8 4; do
     --json "$OUT/aggregation-cuda-$paths.json" > "$OUT/aggregation-cuda-$paths.log" 2>&1
   echo "aggregation, $paths paths: exit $?"; grep -v "^Module" "$OUT/aggregation-cuda-$paths.log" | tail -5
 done
-for run in "device" "device --separate" "reused" "numpy"; do
+runs=("device" "reused" "numpy")
+if python3 -c "import json, sys; v = json.load(open(sys.argv[1]))['variants']
+sys.exit(0 if min(v['separate']['seconds'], v['separate-prefetch']['seconds']) < v['packed-prefetch']['seconds'] else 1)" \
+  "$OUT/aggregation-cuda-8.json" 2>/dev/null; then
+  runs+=("device --separate")  # the matcher with the paths apart only where the kernels say it may pay
+fi
+for run in "${runs[@]}"; do
   name=$(echo "$run" | sed 's/ --/-/')
   timeout 75 python3 -m bench.matching --device cuda --pair planes --size 3840x2160 --repeats 5 --directions 8 \
     --output $run --json "$OUT/matching-cuda-8-$name.json" > "$OUT/matching-cuda-8-$name.log" 2>&1
