@@ -14,7 +14,7 @@ nvidia-smi --query-gpu=name,memory.total --format=csv | tee "$OUT/card.txt"
 timeout 120 python3 -m pytest -q -p no:cacheprovider -rfs -k cuda tests/test_staging.py tests/test_matching.py \
   tests/test_dense.py > "$OUT/tests-cuda.log" 2>&1
 echo "tests: exit $?"; tail -3 "$OUT/tests-cuda.log"
-for paths in 8 4; do
+for paths in 8; do
   timeout 60 python3 -m bench.aggregation --device cuda --size 3840x2160 --planes 16 --directions $paths \
     --json "$OUT/aggregation-cuda-$paths.json" > "$OUT/aggregation-cuda-$paths.log" 2>&1
   echo "aggregation, $paths paths: exit $?"; grep -v "^Module" "$OUT/aggregation-cuda-$paths.log" | tail -5
