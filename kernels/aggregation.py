@@ -322,7 +322,7 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
             r = start[0]
             c = start[1]
             wpad = width + 2 * pad
-            slice = k * cost.shape[0]  # (separate)
+            own = k * cost.shape[0]  # (separate) the first word of path k's slice
             mask = wp.int64(0xFFFF)
             L = vec()
             m = wp.int32(0)
@@ -366,7 +366,7 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
                         lowest = wp.min(lowest, value)
                         packed = packed | (wp.int64(value) << wp.int64(16 * lane))
                     if wp.static(separate):
-                        S[slice + p * words + q] = packed
+                        S[own + p * words + q] = packed
                     else:
                         wp.atomic_add(S, p * words + q, packed)
                 m = lowest
