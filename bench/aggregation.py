@@ -12,9 +12,12 @@ and any narrowing included) of
   uint16 lanes straight into the uint16 volume;
 * ``packed-prefetch``: the same, the next pixel's cost words loaded before this one's recursion;
 * ``separate`` (and ``-prefetch``): each path stores its packed L in its own volume (plain
-  stores, no atomics; P volumes more memory), then :func:`kernels.aggregation.sum_paths` adds them.
+  stores, no atomics; P volumes more memory), then :func:`kernels.aggregation.sum_paths` adds them;
+* ``group-G``: :func:`kernels.aggregation.sgm_paths_group`, G threads of a warp on each
+  scanline (CUDA; warp shuffles; left out on the CPU, and where Dp/4 is not a multiple of G).
 
-The three sums are checked equal. Bytes per pixel and path, counted: 2·Dp of cost and 8 of
+The sums are checked equal to the int32 one (a variant that differs is flagged, and the
+exit status is 1). Bytes per pixel and path, counted: 2·Dp of cost and 8 of
 image read, and the sum's read and write (4·Dp each in int32, 2·Dp packed); with the zeroing
 and narrowing of the whole volume once (separate: P volumes written, read back and one
 written instead of the atomics). Achieved GB/s against a ``wp.copy`` of the same
@@ -35,7 +38,7 @@ from vsynth.kernels.sweepcost import COST_SCALE
 
 from vsynth.sweepplan import DIRECTIONS
 
-VARIANTS = ("int32", "packed", "packed-prefetch", "separate", "separate-prefetch")
+VARIANTS = ("int32", "packed", "packed-prefetch", "separate", "separate-prefetch", "group-2", "group-4")
 
 
 def _median(fn, repeats: int, device) -> float:
@@ -91,6 +94,11 @@ def main(argv=None) -> None:
             S.zero_()
             kernel = ak.sgm_paths_packed(D, variant.endswith("prefetch"))
             wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[S_words], device=device)
+        elif variant.startswith("group"):
+            S.zero_()
+            group = int(variant.split("-")[1])
+            wp.launch(ak.sgm_paths_group(D, group), dim=group * sum(lines), inputs=[words, grey, *common],
+                      outputs=[S_words], device=device)  # fmt: skip
         else:
             kernel = ak.sgm_paths_packed(D, variant.endswith("prefetch"), separate=True)
             wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[per_path], device=device)
@@ -99,9 +107,14 @@ def main(argv=None) -> None:
 
     sums, report = {}, dict(device=str(device), size=[W, H], planes=D, directions=args.directions, variants={})
     pixels, P = H * Wp, args.directions
-    for variant in VARIANTS:
-        kernel = ak.sgm_paths(D) if variant == "int32" else ak.sgm_paths_packed(D, variant.endswith("prefetch"),
-                                                                               variant.startswith("separate"))  # fmt: skip
+    variants = [v for v in VARIANTS if not v.startswith("group") or (device.is_cuda and (D // 4) % int(v[6:]) == 0)]
+    for variant in variants:
+        if variant.startswith("group"):
+            kernel = ak.sgm_paths_group(D, int(variant[6:]))
+        elif variant == "int32":
+            kernel = ak.sgm_paths(D)
+        else:
+            kernel = ak.sgm_paths_packed(D, variant.endswith("prefetch"), variant.startswith("separate"))
         wp.load_module(kernel.module, device=device)
         seconds = _median(lambda v=variant: run(v), args.repeats, device)
         sums[variant] = S.numpy().copy()
@@ -110,9 +123,8 @@ def main(argv=None) -> None:
         if variant.startswith("separate"):  # P volumes written, read back, the sum written
             per_pixel = P * (2 * D + 8 + 2 * D) + P * 2 * D + 2 * D
         report["variants"][variant] = dict(seconds=seconds, bytes_per_pixel=per_pixel)
-    for variant in VARIANTS[1:]:
-        if not np.array_equal(sums[variant], sums["int32"]):
-            raise SystemExit(f"{variant}: its sum over paths differs from the int32 one")
+    for variant in variants:
+        report["variants"][variant]["equal"] = bool(np.array_equal(sums[variant], sums["int32"]))
     for variant, row in report["variants"].items():
         nbytes = row["bytes_per_pixel"] * pixels
         src = wp.empty(nbytes // 2, dtype=wp.uint8, device=device)  # a copy reads and writes: half the bytes each
@@ -120,14 +132,20 @@ def main(argv=None) -> None:
         copy = _median(lambda a=dst, b=src: wp.copy(a, b), args.repeats, device)
         row.update(copy_seconds=copy, gb_s=nbytes / row["seconds"] / 1e9, copy_gb_s=nbytes / copy / 1e9,
                    time_over_copy=row["seconds"] / copy)  # fmt: skip
+        flag = "" if row["equal"] else "  WRONG: its sum differs from the int32 one"
         print(
-            f"{variant:16s} {row['seconds'] * 1e3:8.2f} ms  {row['bytes_per_pixel']:5d} B/px  "
-            f"{row['gb_s']:7.1f} GB/s  copy of the same bytes {copy * 1e3:6.2f} ms ({row['time_over_copy']:.1f}×)"
+            f"{variant:17s} {row['seconds'] * 1e3:8.2f} ms  {row['bytes_per_pixel']:5d} B/px  "
+            f"{row['gb_s']:7.1f} GB/s  copy of the same bytes {copy * 1e3:6.2f} ms ({row['time_over_copy']:.1f}×){flag}"
         )
-    print(f"sums equal; {W}×{H}, {D} candidates, {P} paths on {device}")
+    wrong = [v for v, row in report["variants"].items() if not row["equal"]]
+    print(
+        f"sums {'equal' if not wrong else 'DIFFER: ' + ', '.join(wrong)}; {W}×{H}, {D} candidates, {P} paths on {device}"
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=1)
+    if wrong:
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":

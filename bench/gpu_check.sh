@@ -20,13 +20,17 @@ for paths in 8; do
   echo "aggregation, $paths paths: exit $?"; grep -v "^Module" "$OUT/aggregation-cuda-$paths.log" | tail -5
 done
 runs=("device" "reused" "numpy")
-if python3 -c "import json, sys; v = json.load(open(sys.argv[1]))['variants']
-sys.exit(0 if min(v['separate']['seconds'], v['separate-prefetch']['seconds']) < v['packed-prefetch']['seconds'] else 1)" \
-  "$OUT/aggregation-cuda-8.json" 2>/dev/null; then
-  runs+=("device --separate")  # the matcher with the paths apart only where the kernels say it may pay
-fi
+# the matcher with another aggregation only where the kernels alone say it is faster than the default
+more=$(python3 -c "import json, sys; v = {k: r for k, r in json.load(open(sys.argv[1]))['variants'].items() if r['equal']}
+base = v['packed-prefetch']['seconds']
+if min(v['separate']['seconds'], v['separate-prefetch']['seconds']) < base: print('separate')
+groups = [(v[k]['seconds'], k[6:]) for k in v if k.startswith('group-')]
+if groups and min(groups)[0] < base: print('group-' + min(groups)[1])" "$OUT/aggregation-cuda-8.json" 2>/dev/null)
+for m in $more; do
+  case $m in separate) runs+=("device --separate");; group-*) runs+=("device --group ${m#group-}" "reused --group ${m#group-}");; esac
+done
 for run in "${runs[@]}"; do
-  name=$(echo "$run" | sed 's/ --/-/')
+  name=$(echo "$run" | sed 's/ --/-/; s/ /-/g')
   timeout 75 python3 -m bench.matching --device cuda --pair planes --size 3840x2160 --repeats 5 --directions 8 \
     --output $run --json "$OUT/matching-cuda-8-$name.json" > "$OUT/matching-cuda-8-$name.log" 2>&1
   echo "matching 8 paths, $run: exit $?"; grep -v "^Module" "$OUT/matching-cuda-8-$name.log" | tail -5

@@ -88,6 +88,8 @@ def main(argv=None) -> None:
                              "NumPy arrays of one empty_result() reused by every match (default: %(default)s)")  # fmt: skip
     parser.add_argument("--separate", action="store_true",
                         help="the packed aggregation stores each path's L apart and adds them after (sweepview.SEPARATE)")  # fmt: skip
+    parser.add_argument("--group", type=int, default=1,
+                        help="CUDA: threads of a warp on each scanline of the aggregation (sweepview.GROUP)")  # fmt: skip
     parser.add_argument("--json", default=None, help="write the figures to this file")
     add_copies_option(parser)
     args = parser.parse_args(argv)
@@ -109,10 +111,9 @@ def main(argv=None) -> None:
     if args.max_planes:
         options["max_planes"] = args.max_planes
     params = SweepParameters(**options)
-    if args.separate:
-        from vsynth import sweepview
+    from vsynth import sweepview
 
-        sweepview.SEPARATE = True
+    sweepview.SEPARATE, sweepview.GROUP = bool(args.separate), int(args.group)
     matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
     t0 = time.perf_counter()
     where = dict(output="device") if args.output == "device" else {}
@@ -139,6 +140,7 @@ def main(argv=None) -> None:
         threads=args.threads,
         output=args.output,
         separate=args.separate,
+        group=args.group,
         first_call_s=first,
         median_s=total,
         stages_s_threads1=res.info["times"],

@@ -379,6 +379,131 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
     return _PACKED[key]
 
 
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return __shfl_up_sync(mask, v, 1, width);
+#else
+return v;
+#endif
+""")
+def _from_lane_before(v: wp.int32, mask: wp.uint32, width: wp.int32) -> wp.int32: ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return __shfl_down_sync(mask, v, 1, width);
+#else
+return v;
+#endif
+""")
+def _from_lane_after(v: wp.int32, mask: wp.uint32, width: wp.int32) -> wp.int32: ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+for (int offset = 1; offset < width; offset <<= 1)
+    v = min(v, __shfl_xor_sync(mask, v, offset, width));
+#endif
+return v;
+""")
+def _group_min(v: wp.int32, mask: wp.uint32, width: wp.int32) -> wp.int32: ...
+
+
+_GROUP: dict = {}
+
+
+def sgm_paths_group(planes: int, group: int):
+    """:func:`sgm_paths_packed` with ``group`` consecutive threads of a warp on one scanline,
+    each on Dp/group candidates (a whole number of packed words): the L(d ± 1) across a
+    thread's range and the minimum over d come from the group's other threads by warp
+    shuffles (CUDA; ``group`` a power of two ≤ 16). ``group`` times the threads and a
+    ``group``-th of the serial chain per pixel of the one-thread form; the group's loads and
+    atomic adds of a pixel fall in one 2·Dp-byte run. On the CPU only ``group = 1`` (a
+    shuffle there returns the thread's own value). Bytes as :func:`sgm_paths_packed`.
+
+    Launched over ``group`` × the scanlines of all paths (thread t: scanline t // group, its
+    part t mod group); ``paths[k] = (dr, dc, first scanline)``, in order."""
+    key = (planes, group)
+    words = planes // LANES
+    if group < 1 or group > 16 or group & (group - 1) or words % group:
+        raise ValueError(f"sgm_paths_group: group {group} must be a power of two ≤ 16 dividing {words} words")
+    if key not in _GROUP:
+        own = words // group  # words of one thread
+        span = own * LANES  # candidates of one thread
+        vec = wp.types.vector(length=span, dtype=wp.int32)
+        lanes_mask = (1 << group) - 1
+
+        @wp.kernel(module="unique", module_options={"enable_backward": False, "max_unroll": planes})
+        def sgm_paths_group_kernel(
+            cost: wp.array(dtype=wp.int64),  # (H*Wp*Dp/4,) the cost volume, 4 uint16 lanes a word
+            image: wp.array(dtype=wp.float32),  # (Hp*Wp,) grey view a, padded
+            width: int,  # W
+            height: int,  # H
+            pad: int,  # R
+            paths: wp.array(dtype=wp.vec3i),  # (P,) (dr, dc, first scanline) of each path
+            p1: int,
+            p2: int,
+            tau: wp.float64,
+            S: wp.array(dtype=wp.int64),  # (H*Wp*Dp/4,) in/out: the sum over paths, 4 uint16 lanes a word
+        ):
+            n = wp.tid()
+            t = n / group  # the scanline
+            part = n - t * group  # this thread's range: candidates part·span …
+            base = (n % 32) - part  # the group's first lane in its warp
+            mask = wp.uint32(lanes_mask) << wp.uint32(base)
+            k = wp.int32(0)
+            for j in range(1, paths.shape[0]):
+                if t >= paths[j][2]:
+                    k = j
+            dr = paths[k][0]
+            dc = paths[k][1]
+            start = scan_start(t - paths[k][2], dr, dc, width, height)
+            r = start[0]
+            c = start[1]
+            wpad = width + 2 * pad
+            word0 = part * own
+            bits = wp.int64(0xFFFF)
+            L = vec()
+            m = wp.int32(0)
+            first = wp.int32(1)
+            while r >= 0 and r < height and c >= 0 and c < width:
+                p = r * wpad + c + pad
+                jump = int(p1)
+                if first == 0:
+                    jump = scan_p2(image, p + pad * wpad, dr * wpad + dc, p1, p2, tau)
+                # the previous pixel's L just outside this thread's range (BIG beyond the candidates)
+                left = _from_lane_before(L[span - 1], mask, group)
+                right_edge = _from_lane_after(L[0], mask, group)
+                left = wp.where(part == 0, _BIG, left)
+                right_edge = wp.where(part == group - 1, _BIG, right_edge)
+                lowest = wp.int32(BIG)
+                for q in range(own):
+                    word = cost[p * words + word0 + q]
+                    packed = wp.int64(0)
+                    for lane in range(LANES):
+                        d = q * LANES + lane
+                        C = wp.int32((word >> wp.int64(16 * lane)) & bits)
+                        value = int(C)
+                        old = L[d]
+                        if first == 0:
+                            right = right_edge
+                            if d < span - 1:
+                                right = L[wp.min(d + 1, span - 1)]
+                            value = sgm_value(C, old, left, right, m, jump, p1)
+                        left = old
+                        L[d] = value
+                        lowest = wp.min(lowest, value)
+                        packed = packed | (wp.int64(value) << wp.int64(16 * lane))
+                    wp.atomic_add(S, p * words + word0 + q, packed)
+                m = _group_min(lowest, mask, group)
+                first = wp.int32(0)
+                r = r + dr
+                c = c + dc
+
+        _GROUP[key] = sgm_paths_group_kernel
+    return _GROUP[key]
+
+
 @wp.kernel
 def sum_paths(
     separate: wp.array(dtype=wp.int64),  # (P*N,) packed L of each path (sgm_paths_packed, separate)
@@ -409,4 +534,4 @@ def narrow_sum(S: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.uint16)):
 
 
 __all__ = ["BIG", "LANES", "L_TYPES", "PATHS_MAX_PLANES", "as_words", "narrow_sum", "sgm_front_min", "sgm_paths",
-           "sgm_paths_packed", "sgm_scanline", "sgm_step", "sum_paths"]  # fmt: skip
+           "sgm_paths_group", "sgm_paths_packed", "sgm_scanline", "sgm_step", "sum_paths"]  # fmt: skip

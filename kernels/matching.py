@@ -35,6 +35,7 @@ from .aggregation import as_words as as_words
 from .aggregation import narrow_sum as narrow_sum
 from .aggregation import sgm_front_min as sgm_front_min
 from .aggregation import sgm_paths as sgm_paths
+from .aggregation import sgm_paths_group as sgm_paths_group
 from .aggregation import sgm_paths_packed as sgm_paths_packed
 from .aggregation import sgm_scanline as sgm_scanline
 from .aggregation import sgm_step as sgm_step
@@ -185,6 +186,7 @@ __all__ = [
     "select_winner",
     "sgm_front_min",
     "sgm_paths",
+    "sgm_paths_group",
     "sgm_paths_packed",
     "as_words",
     "LANES",

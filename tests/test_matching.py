@@ -188,7 +188,7 @@ def test_scanline_kernel_matches_twin(dr, dc, D):
 
 
 @pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("kernel", ["int32", "packed", "packed-prefetch", "separate"])
+@pytest.mark.parametrize("kernel", ["int32", "packed", "packed-prefetch", "separate", "group-1", "group-4"])
 @pytest.mark.parametrize("directions, D", [(8, 16), (4, 48), (8, mk.PATHS_MAX_PLANES)])
 def test_all_paths_kernels_match_twin(directions, D, kernel, device):
     """Every path in one launch (L in registers; the GPU's aggregation), summed by int32
@@ -215,7 +215,13 @@ def test_all_paths_kernels_match_twin(directions, D, kernel, device):
     else:
         S = wp.zeros(H * Wp * D, dtype=wp.uint16, device=device)
         inputs = [mk.as_words(volume), grey, W, H, R, table, 40, 400, 0.05]
-        if kernel == "separate":  # each path its own volume, then their sum
+        if kernel.startswith("group"):  # threads of a warp on one scanline (warp shuffles: CUDA beyond 1)
+            group = int(kernel[6:])
+            if group > 1 and device == "cpu":
+                pytest.skip("a group of threads on one scanline shares values by CUDA warp shuffles")
+            wp.launch(mk.sgm_paths_group(D, group), dim=group * first, inputs=inputs, outputs=[mk.as_words(S)],
+                      device=device)  # fmt: skip
+        elif kernel == "separate":  # each path its own volume, then their sum
             per_path = wp.zeros(len(paths) * S.size // 4, dtype=wp.int64, device=device)
             wp.launch(mk.sgm_paths_packed(D, True, separate=True), dim=first, inputs=inputs, outputs=[per_path],
                       device=device)  # fmt: skip
@@ -226,6 +232,15 @@ def test_all_paths_kernels_match_twin(directions, D, kernel, device):
                       outputs=[mk.as_words(S)], device=device)  # fmt: skip
     got = S.numpy().reshape(H, Wp, D)[:, R : R + W]
     np.testing.assert_array_equal(got, tw.sgm_aggregate(cost, image, DIRECTIONS[:directions], 40, 400, 0.05))
+
+
+def test_a_group_of_threads_divides_the_words(monkeypatch):
+    monkeypatch.setattr(sweepview, "GROUP", 8)
+    assert sweepview._group(48, "cpu") == 1  # the CPU has no warp shuffles
+    with pytest.raises(ValueError, match="group 8 must be a power of two ≤ 16 dividing 12 words"):
+        mk.sgm_paths_group(48, 8)
+    with pytest.raises(ValueError, match="group 3"):
+        mk.sgm_paths_group(48, 3)
 
 
 def test_words_view_a_uint16_volume_in_place():

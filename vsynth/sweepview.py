@@ -20,6 +20,9 @@ PREFETCH = True
 #: The packed aggregation stores each path's L in its own volume and adds them after (plain
 #: stores; P volumes of 2·Dp B per pixel more memory) instead of adding by atomics.
 SEPARATE = False
+#: On CUDA, threads of a warp on each scanline of the packed aggregation (1: one thread; a
+#: power of two up to 16; see :func:`vsynth.kernels.aggregation.sgm_paths_group`).
+GROUP = 1
 
 
 class _ViewSweep:
@@ -141,8 +144,9 @@ class _ViewSweep:
                               outputs=[self.words[1]], device=dev)  # fmt: skip
                     return
                 self.S.zero_()
-                wp.launch(mk.sgm_paths_packed(D, PREFETCH), dim=sum(lines), inputs=inputs, outputs=[self.words[1]],
-                          device=dev)  # fmt: skip
+                group = _group(D, dev)
+                kernel = mk.sgm_paths_group(D, group) if group > 1 else mk.sgm_paths_packed(D, PREFETCH)
+                wp.launch(kernel, dim=group * sum(lines), inputs=inputs, outputs=[self.words[1]], device=dev)
                 return
             if self.scratch is None:
                 self.scratch = wp.zeros((self.h + self.w - 1) * D, dtype=wp.int32, device=dev)
@@ -180,6 +184,15 @@ class _ViewSweep:
                 close[s].launch()
 
 
+def _group(planes: int, device) -> int:
+    """Threads per scanline of the packed aggregation: on CUDA the largest power of two up to
+    :data:`GROUP` that divides the Dp/4 words, else 1."""
+    group = GROUP if wp.get_device(device).is_cuda else 1
+    while group > 1 and (planes // mk.LANES) % group:
+        group //= 2
+    return group
+
+
 def load_kernels(radius: int, device, sizes=(), aggregation: str | None = None) -> None:
     """Compile and load every kernel the sweep launches for these (H, W, Dp) (before any
     thread launches them: two threads loading one module at once race in Warp), with the
@@ -194,8 +207,12 @@ def load_kernels(radius: int, device, sizes=(), aggregation: str | None = None) 
             kernels += [mk.sgm_step(planes, rows, s) for rows in (True, False) for s in (0, 1)]
             kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)]
         if aggregation != "fronts":
-            kernels.append(mk.sgm_paths_packed(planes, PREFETCH, SEPARATE) if planes <= mk.PATHS_MAX_PLANES else
-                           mk.sgm_scanline(planes))  # fmt: skip
+            if planes > mk.PATHS_MAX_PLANES:
+                kernels.append(mk.sgm_scanline(planes))
+            elif _group(planes, device) > 1 and not SEPARATE:
+                kernels.append(mk.sgm_paths_group(planes, _group(planes, device)))
+            else:
+                kernels.append(mk.sgm_paths_packed(planes, PREFETCH, SEPARATE))
     for kernel in kernels:
         wp.load_module(kernel.module, device=device)
 
