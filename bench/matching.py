@@ -83,13 +83,14 @@ def main(argv=None) -> None:
         help="fronts (CPU default) or scanlines (GPU default)",
     )
     parser.add_argument("--max-planes", type=int, default=None, help="candidates beyond which it goes coarse-to-fine")
-    parser.add_argument("--output", choices=("numpy", "device", "reused"), default="numpy",
+    parser.add_argument("--output", choices=("numpy", "device", "reused"), nargs="+", default=["numpy"],
                         help="where the match leaves its fields: new NumPy arrays, new device arrays, or the "
                              "NumPy arrays of one empty_result() reused by every match (default: %(default)s)")  # fmt: skip
     parser.add_argument("--separate", action="store_true",
                         help="the packed aggregation stores each path's L apart and adds them after (sweepview.SEPARATE)")  # fmt: skip
-    parser.add_argument("--group", type=int, default=1,
-                        help="CUDA: threads of a warp on each scanline of the aggregation (sweepview.GROUP)")  # fmt: skip
+    parser.add_argument("--group", type=int, nargs="+", default=[1],
+                        help="CUDA: threads of a warp on each scanline of the aggregation (sweepview.GROUP); "
+                             "several: each with each --output, in one process (one rendering of the pair)")  # fmt: skip
     parser.add_argument("--json", default=None, help="write the figures to this file")
     add_copies_option(parser)
     args = parser.parse_args(argv)
@@ -113,17 +114,27 @@ def main(argv=None) -> None:
     params = SweepParameters(**options)
     from vsynth import sweepview
 
-    sweepview.SEPARATE, sweepview.GROUP = bool(args.separate), int(args.group)
+    sweepview.SEPARATE = bool(args.separate)
     matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
-    t0 = time.perf_counter()
-    where = dict(output="device") if args.output == "device" else {}
-    if args.output == "reused":
-        where["out"] = matcher.empty_result()
-    matcher.match(image_i, image_j, threads=args.threads, **where)
-    first = time.perf_counter() - t0
-    total = _median_time(lambda: matcher.match(image_i, image_j, threads=args.threads, **where), args.repeats,
-                         device)  # fmt: skip
-    profiled = matcher.match(image_i, image_j, threads=1, profile=True, **where)
+    runs = []
+    for group in args.group:
+        sweepview.GROUP = int(group)
+        for output in args.output:
+            where = dict(output="device") if output == "device" else {}
+            if output == "reused":
+                where["out"] = matcher.empty_result()
+            t0 = time.perf_counter()
+            matcher.match(image_i, image_j, threads=args.threads, **where)
+            first = time.perf_counter() - t0
+            total = _median_time(lambda w=where: matcher.match(image_i, image_j, threads=args.threads, **w),
+                                 args.repeats, device)  # fmt: skip
+            profiled = matcher.match(image_i, image_j, threads=1, profile=True, **where)
+            runs.append(dict(group=group, output=output, first_call_s=first, median_s=total,
+                             stages_s_threads1=profiled.info["times"]))  # fmt: skip
+            stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in profiled.info["times"].items())
+            print(f"  group {group}, fields to {output}: whole match, median of {args.repeats}: {total * 1e3:.0f} ms "
+                  f"(first call {first:.1f} s); stages, one thread, both views: {stages}", flush=True)  # fmt: skip
+    first, total = runs[0]["first_call_s"], runs[0]["median_s"]
     volume = max(h * (w + 2 * params.radius) * d for _, sizes in matcher.plan for h, w, d in sizes)
     del profiled.info["planes"]
     src = wp.zeros(volume, dtype=wp.uint16, device=device)
@@ -138,12 +149,13 @@ def main(argv=None) -> None:
         directions=matcher.params.directions,
         aggregation=matcher.params.aggregation,
         threads=args.threads,
-        output=args.output,
+        output=args.output[0],
         separate=args.separate,
-        group=args.group,
+        group=args.group[0],
+        runs=runs,
         first_call_s=first,
         median_s=total,
-        stages_s_threads1=res.info["times"],
+        stages_s_threads1=runs[0]["stages_s_threads1"],
         memory_bytes=matcher.memory_bytes(),
         memory_bytes_per_pixel=matcher.memory_bytes() / (image_i.shape[0] * image_i.shape[1] * 2),
         copy_of_cost_volume_s=copy,
@@ -152,10 +164,7 @@ def main(argv=None) -> None:
     )
     print(f"{args.pair} {image_i.shape[1]}×{image_i.shape[0]} on {device}: plan (level, (H, W, candidates) of i, j) "
           f"{report['plan']}, {matcher.params.directions} paths by {matcher.params.aggregation}")  # fmt: skip
-    print(f"  whole match, fields to {args.output}, median of {args.repeats}: {total * 1e3:.0f} ms (first call "
-          f"{first:.1f} s, compiling)")  # fmt: skip
-    stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in res.info["times"].items())
-    print(f"  stages, one thread, both views: {stages}")
+    print(f"  the first of those: group {args.group[0]}, fields to {args.output[0]}, {total * 1e3:.0f} ms")
     print(f"  device memory {report['memory_bytes'] / 2**20:.0f} MiB ({report['memory_bytes_per_pixel']:.0f} B per pixel "
           f"of each view); copy of one cost volume ({volume * 2 / 2**20:.0f} MiB): {copy * 1e3:.1f} ms")  # fmt: skip
     print(
