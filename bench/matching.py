@@ -86,10 +86,11 @@ def main(argv=None) -> None:
     parser.add_argument("--output", choices=("numpy", "device", "reused"), nargs="+", default=["numpy"],
                         help="where the match leaves its fields: new NumPy arrays, new device arrays, or the "
                              "NumPy arrays of one empty_result() reused by every match (default: %(default)s)")  # fmt: skip
-    parser.add_argument("--separate", action="store_true",
-                        help="the packed aggregation stores each path's L apart and adds them after (sweepview.SEPARATE)")  # fmt: skip
+    parser.add_argument("--sums", choices=("int32", "packed", "separate"), nargs="+", default=["int32"],
+                        help="how the one-launch aggregation sums its paths (sweepview.SUMS; several: each, in one "
+                             "process)")  # fmt: skip
     parser.add_argument("--group", type=int, nargs="+", default=[1],
-                        help="CUDA: threads of a warp on each scanline of the aggregation (sweepview.GROUP); "
+                        help="CUDA: threads of a warp on each scanline of the packed aggregation (sweepview.GROUP); "
                              "several: each with each --output, in one process (one rendering of the pair)")  # fmt: skip
     parser.add_argument("--json", default=None, help="write the figures to this file")
     add_copies_option(parser)
@@ -114,11 +115,11 @@ def main(argv=None) -> None:
     params = SweepParameters(**options)
     from vsynth import sweepview
 
-    sweepview.SEPARATE = bool(args.separate)
     matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
     runs = []
-    for group in args.group:
-        sweepview.GROUP = int(group)
+    combos = [(sums, group) for sums in args.sums for group in (args.group if sums == "packed" else [1])]
+    for sums, group in combos:
+        sweepview.SUMS, sweepview.GROUP = sums, int(group)
         for output in args.output:
             where = dict(output="device") if output == "device" else {}
             if output == "reused":
@@ -129,10 +130,10 @@ def main(argv=None) -> None:
             total = _median_time(lambda w=where: matcher.match(image_i, image_j, threads=args.threads, **w),
                                  args.repeats, device)  # fmt: skip
             profiled = matcher.match(image_i, image_j, threads=1, profile=True, **where)
-            runs.append(dict(group=group, output=output, first_call_s=first, median_s=total,
+            runs.append(dict(sums=sums, group=group, output=output, first_call_s=first, median_s=total,
                              stages_s_threads1=profiled.info["times"]))  # fmt: skip
             stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in profiled.info["times"].items())
-            print(f"  group {group}, fields to {output}: whole match, median of {args.repeats}: {total * 1e3:.0f} ms "
+            print(f"  sums {sums}, group {group}, fields to {output}: whole match, median of {args.repeats}: {total * 1e3:.0f} ms "
                   f"(first call {first:.1f} s); stages, one thread, both views: {stages}", flush=True)  # fmt: skip
     first, total = runs[0]["first_call_s"], runs[0]["median_s"]
     volume = max(h * (w + 2 * params.radius) * d for _, sizes in matcher.plan for h, w, d in sizes)
@@ -150,8 +151,8 @@ def main(argv=None) -> None:
         aggregation=matcher.params.aggregation,
         threads=args.threads,
         output=args.output[0],
-        separate=args.separate,
-        group=args.group[0],
+        sums=combos[0][0],
+        group=combos[0][1],
         runs=runs,
         first_call_s=first,
         median_s=total,
@@ -164,7 +165,8 @@ def main(argv=None) -> None:
     )
     print(f"{args.pair} {image_i.shape[1]}×{image_i.shape[0]} on {device}: plan (level, (H, W, candidates) of i, j) "
           f"{report['plan']}, {matcher.params.directions} paths by {matcher.params.aggregation}")  # fmt: skip
-    print(f"  the first of those: group {args.group[0]}, fields to {args.output[0]}, {total * 1e3:.0f} ms")
+    print(f"  the first of those: sums {combos[0][0]}, group {combos[0][1]}, fields to {args.output[0]}, "
+          f"{total * 1e3:.0f} ms")  # fmt: skip
     print(f"  device memory {report['memory_bytes'] / 2**20:.0f} MiB ({report['memory_bytes_per_pixel']:.0f} B per pixel "
           f"of each view); copy of one cost volume ({volume * 2 / 2**20:.0f} MiB): {copy * 1e3:.1f} ms")  # fmt: skip
     print(

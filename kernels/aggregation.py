@@ -3,10 +3,11 @@
 A path visits the pixels front by front (a row, or a column for horizontal paths); each
 front is one launch of :func:`sgm_step` over (front pixel, d) and one of
 :func:`sgm_front_min` over the front pixels (it adds the front into S, takes its minima and
-the next front's P2) — the CPU form; :func:`sgm_paths_packed` runs every path at once, a
-thread per scanline, L in registers, the costs and sums as packed words — the GPU form (Dp ≤
-64; beyond, :func:`sgm_scanline`, a launch per path; :func:`sgm_paths`, its int32 form, is
-kept as the benchmark's reference, ``python -m bench.aggregation``). L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1 are
+the next front's P2) — the CPU form; :func:`sgm_paths` runs every path at once, a thread per
+scanline, L in registers — the GPU form (Dp ≤ 64; beyond, :func:`sgm_scanline`, a launch per
+path); :func:`sgm_paths_packed` and :func:`sgm_paths_group` are the same on packed words of
+four candidates, by one thread or a group of a warp's threads per scanline, exact but not yet
+timed on a GPU (``vsynth.sweepview.SUMS``, ``python -m bench.aggregation``). L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1 are
 virtual pixels beyond the image (L = 0, so the path restarts with L = C).
 ``L(p, d) = C(p, d) + min(L(p', d), L(p', d ± 1) + P1, m(p') + P2(p)) − m(p')``,
 ``m(p') = min_d L(p', d)``, ``P2(p) = P1 + (P2 − P1) / (1 + |I(p) − I(p')| / τ)``.

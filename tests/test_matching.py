@@ -146,11 +146,19 @@ def test_sgm_step_and_front_min_match_twins():
 
 @pytest.mark.parametrize(
     "directions, aggregation, D",
-    [(4, "fronts", 16), (8, "fronts", 16), (8, "scanlines", 16), (8, "separate", 16), (4, "scanlines", 80)],
-)  # 80: a launch per path; separate: the packed paths each in its own volume (sweepview.SEPARATE)
+    [
+        (4, "fronts", 16),
+        (8, "fronts", 16),
+        (8, "int32", 16),
+        (8, "packed", 16),
+        (8, "separate", 16),
+        (4, "packed", 48),
+        (4, "scanlines", 80),
+    ],
+)  # scanlines up to 64 candidates sum their paths as sweepview.SUMS says; 80: a launch per path
 def test_aggregation_matches_plain_sgm(directions, aggregation, D, monkeypatch):
-    if aggregation == "separate":
-        monkeypatch.setattr(sweepview, "SEPARATE", True)
+    if aggregation in sweepview.SUM_FORMS:
+        monkeypatch.setattr(sweepview, "SUMS", aggregation)
         aggregation = "scanlines"
     rng = np.random.default_rng(4 + directions)
     H, W, R = 7, 11, 2
@@ -491,7 +499,7 @@ def _allocated_bytes(matcher) -> int:
 def test_memory_bytes_counts_every_buffer_of_every_level(scene, matched, monkeypatch):
     m, res = matched
     assert m.memory_bytes() == _allocated_bytes(m) == res.info["memory_bytes"]
-    monkeypatch.setattr(sweepview, "SEPARATE", True)
+    monkeypatch.setattr(sweepview, "SUMS", "separate")
     apart = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, SweepParameters(aggregation="scanlines"),
                          DEV)  # fmt: skip
     got = apart.match(scene.image_i, scene.image_j)

@@ -15,14 +15,21 @@ from vsynth.kernels import sweepcost as ck
 
 from .sweepplan import DIRECTIONS, SweepParameters
 
-#: The packed aggregation loads the next pixel's costs before this one's recursion.
+#: How the one-launch scanline aggregation (Dp ≤ 64, the GPU's) sums its paths: ``"int32"``
+#: (:func:`~vsynth.kernels.aggregation.sgm_paths`: int32 atomics into a scratch volume, 4·Dp B
+#: per pixel, narrowed into S; the form measured on a GPU, bench/RESULTS.md), ``"packed"``
+#: (:func:`~vsynth.kernels.aggregation.sgm_paths_packed`: int64 atomics on words of four uint16
+#: candidates straight into S, no scratch) or ``"separate"`` (each path's packed L in its own
+#: volume, 2·Dp B per pixel and path, plain stores, then added). The packed forms are exact
+#: (tested against the twin) but not yet timed on a GPU: ``bash bench/gpu_check.sh`` does.
+SUMS = "int32"
+#: The packed forms load the next pixel's costs before this one's recursion.
 PREFETCH = True
-#: The packed aggregation stores each path's L in its own volume and adds them after (plain
-#: stores; P volumes of 2·Dp B per pixel more memory) instead of adding by atomics.
-SEPARATE = False
-#: On CUDA, threads of a warp on each scanline of the packed aggregation (1: one thread; a
+#: On CUDA, threads of a warp on each scanline of the ``"packed"`` form (1: one thread; a
 #: power of two up to 16; see :func:`vsynth.kernels.aggregation.sgm_paths_group`).
 GROUP = 1
+#: The forms of :data:`SUMS`.
+SUM_FORMS = ("int32", "packed", "separate")
 
 
 class _ViewSweep:
@@ -49,15 +56,15 @@ class _ViewSweep:
         self.L = [wp.zeros((K + 2) * planes, dtype=t, device=device) for t in mk.L_TYPES]  # virtual slots 0
         self.m = [wp.zeros(K + 2, dtype=wp.int64, device=device) for _ in range(2)]
         self.jumps = wp.zeros(K, dtype=wp.float64, device=device)
-        self.scratch = None  # scanline aggregation beyond 64 candidates: L of each scanline (SEPARATE: the paths' L)
+        self.scratch = None  # scanline aggregation: L of each scanline beyond 64 candidates, else by SUMS
         self.paths = None  # scanline aggregation up to 64: (dr, dc, first thread) of each path
         self.words = None  # and the cost and sum volumes read as int64 words
 
     @staticmethod
     def memory_bytes(height: int, width: int, planes: int, radius: int, scanlines: bool = False, paths: int = 8) -> int:
         """Device bytes of the buffers of ``__init__`` (and, ``scanlines``, of the scanline
-        aggregation's scratch beyond 64 candidates: L per line; with :data:`SEPARATE`, each of
-        the ``paths``' L): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
+        aggregation's scratch: beyond 64 candidates L per line, else by :data:`SUMS` the int32
+        sum (4·Dp B per pixel of the row-padded grid), nothing, or each of the ``paths``' L): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
         of the row-padded grid 6 float32 (24 B) and the cost, aggregated and block volumes
         (uint16: 4·Dp + 32 B), per pixel 3 float32 (12 B); per line the fronts' L, m and jumps."""
         npad = (width + 2 * radius) * (height + 2 * radius)
@@ -68,11 +75,10 @@ class _ViewSweep:
         per_line += 2 * 8 * (lines + 2) + 8 * lines
         scratch = 0
         if scanlines:
-            scratch = (
-                4 * (height + width - 1) * planes if planes > mk.PATHS_MAX_PLANES else 12 * paths
-            )  # (dr, dc, first)
-            if SEPARATE and planes <= mk.PATHS_MAX_PLANES:
-                scratch += 2 * nrow * planes * paths
+            if planes > mk.PATHS_MAX_PLANES:
+                scratch = 4 * (height + width - 1) * planes
+            else:  # the (dr, dc, first) table, and the sum's scratch by SUMS
+                scratch = 12 * paths + {"int32": 4 * nrow * planes, "separate": 2 * nrow * planes * paths}.get(SUMS, 0)
         return per_pixel + per_line + scratch
 
     def run(self, grey_a, grey_b, size_b, A, e, prior, delta_mu: float, params: SweepParameters, timer) -> None:
@@ -121,31 +127,37 @@ class _ViewSweep:
         """S = Σ over paths of L (the recursion in kernels/matching.py), front by front: front t
         reads L[t % 2] and m[t % 2], writes L[1 − t % 2]; its closing launch writes m[1 − t % 2].
         Or, ``aggregation="scanlines"``, a thread per scanline: for Dp ≤ 64 every path in one
-        launch (L in registers, S added by int64 atomics on packed words), else one launch per path."""
+        launch (L in registers; the paths summed as :data:`SUMS` says), else one launch per path."""
         dev, R, Wp, D = self.device, self.radius, self.wp_, self.planes
         if params.aggregation == "scanlines":
             directions = DIRECTIONS[: params.directions]
             lines = [self.h if dr == 0 else self.w if dc == 0 else self.h + self.w - 1 for dr, dc in directions]
             common = [self.w, self.h, R]
             rest = [int(params.p1), int(params.p2), float(params.tau)]
-            if D <= mk.PATHS_MAX_PLANES:  # every path in one launch, L in registers, packed atomics into S
+            if D <= mk.PATHS_MAX_PLANES:  # every path in one launch, L in registers
                 if self.paths is None or self.paths.shape[0] != len(directions):
                     firsts = np.concatenate([[0], np.cumsum(lines)[:-1]])
                     table = np.array([(dr, dc, f) for (dr, dc), f in zip(directions, firsts)], np.int32)
                     self.paths = wp.array(table, dtype=wp.vec3i, device=dev)
                     self.words = (mk.as_words(self.cost), mk.as_words(self.S))  # views: 4 uint16 lanes a word
+                kernel, group = _paths_kernel(D, dev)
+                size = {"int32": self.S.size, "separate": len(directions) * self.words[1].size}.get(SUMS)
+                dtype = wp.int32 if SUMS == "int32" else wp.int64
+                if size and (self.scratch is None or self.scratch.size != size or self.scratch.dtype != dtype):
+                    self.scratch = wp.zeros(size, dtype=dtype, device=dev)
+                if SUMS == "int32":  # int32 atomics into the scratch, then narrowed into S
+                    self.scratch.zero_()
+                    inputs = [self.cost, self.grey, *common, self.paths, *rest]
+                    wp.launch(kernel, dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
+                    wp.launch(mk.narrow_sum, dim=self.S.size, inputs=[self.scratch], outputs=[self.S], device=dev)
+                    return
                 inputs = [self.words[0], self.grey, *common, self.paths, *rest]
-                if SEPARATE:
-                    if self.scratch is None or self.scratch.size != len(directions) * self.words[1].size:
-                        self.scratch = wp.empty(len(directions) * self.words[1].size, dtype=wp.int64, device=dev)
-                    kernel = mk.sgm_paths_packed(D, PREFETCH, SEPARATE)
+                if SUMS == "separate":  # each path's L apart, then their sum
                     wp.launch(kernel, dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
                     wp.launch(mk.sum_paths, dim=self.words[1].size, inputs=[self.scratch, len(directions)],
                               outputs=[self.words[1]], device=dev)  # fmt: skip
                     return
-                self.S.zero_()
-                group = _group(D, dev)
-                kernel = mk.sgm_paths_group(D, group) if group > 1 else mk.sgm_paths_packed(D, PREFETCH)
+                self.S.zero_()  # packed: int64 atomics straight into S
                 wp.launch(kernel, dim=group * sum(lines), inputs=inputs, outputs=[self.words[1]], device=dev)
                 return
             if self.scratch is None:
@@ -184,6 +196,18 @@ class _ViewSweep:
                 close[s].launch()
 
 
+def _paths_kernel(planes: int, device):
+    """The one-launch aggregation kernel of :data:`SUMS` for Dp ≤ 64, and its threads per scanline."""
+    if SUMS not in SUM_FORMS:
+        raise ValueError(f"sweepview.SUMS: expected one of {SUM_FORMS}, got {SUMS!r}")
+    if SUMS == "int32":
+        return mk.sgm_paths(planes), 1
+    group = _group(planes, device) if SUMS == "packed" else 1
+    if group > 1:
+        return mk.sgm_paths_group(planes, group), group
+    return mk.sgm_paths_packed(planes, PREFETCH, SUMS == "separate"), 1
+
+
 def _group(planes: int, device) -> int:
     """Threads per scanline of the packed aggregation: on CUDA the largest power of two up to
     :data:`GROUP` that divides the Dp/4 words, else 1."""
@@ -207,12 +231,9 @@ def load_kernels(radius: int, device, sizes=(), aggregation: str | None = None) 
             kernels += [mk.sgm_step(planes, rows, s) for rows in (True, False) for s in (0, 1)]
             kernels += [mk.sgm_front_min(planes, s) for s in (0, 1)]
         if aggregation != "fronts":
-            if planes > mk.PATHS_MAX_PLANES:
-                kernels.append(mk.sgm_scanline(planes))
-            elif _group(planes, device) > 1 and not SEPARATE:
-                kernels.append(mk.sgm_paths_group(planes, _group(planes, device)))
-            else:
-                kernels.append(mk.sgm_paths_packed(planes, PREFETCH, SEPARATE))
+            kernels.append(
+                mk.sgm_scanline(planes) if planes > mk.PATHS_MAX_PLANES else _paths_kernel(planes, device)[0]
+            )
     for kernel in kernels:
         wp.load_module(kernel.module, device=device)
 
