@@ -28,29 +28,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
 
 import numpy as np
 import warp as wp
 from vsynth.kernels import aggregation as ak
 from vsynth.kernels.sweepcost import COST_SCALE
 
+from bench.matching import _median_time
 from vsynth.sweepplan import DIRECTIONS
 
 VARIANTS = ("int32", "packed", "packed-prefetch", "separate", "separate-prefetch", "group-2", "group-4")
 
 
 def _median(fn, repeats: int, device) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        wp.synchronize_device(device)
-        t = time.perf_counter()
-        fn()
-        wp.synchronize_device(device)
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    fn()  # warm-up
+    return _median_time(fn, repeats, device)
 
 
 def main(argv=None) -> None:

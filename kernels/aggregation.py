@@ -51,6 +51,21 @@ def scan_p2(image: wp.array(dtype=wp.float32), q: int, back: int, p1: int, p2: i
     return p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))
 
 
+_vec5i = wp.types.vector(length=5, dtype=wp.int32)
+
+
+@wp.func
+def path_scanline(t: int, paths: wp.array(dtype=wp.vec3i), width: int, height: int):
+    """(k, dr, dc, r, c): the path k of scanline t of the one-launch aggregation
+    (``paths[k] = (dr, dc, first scanline)``, in order) and the scanline's first pixel (r, c)."""
+    k = wp.int32(0)
+    for j in range(1, paths.shape[0]):
+        if t >= paths[j][2]:
+            k = j
+    start = scan_start(t - paths[k][2], paths[k][0], paths[k][1], width, height)
+    return _vec5i(k, paths[k][0], paths[k][1], start[0], start[1])
+
+
 @wp.func
 def sgm_value(C: wp.int32, old: wp.int32, left: wp.int32, right: wp.int32, m: wp.int32, jump: wp.int32, p1: int):
     """The recursion at one candidate: C + min(L(d), L(d ± 1) + P1, m + P2) − m."""
@@ -232,15 +247,11 @@ def sgm_paths(planes: int):
             S: wp.array(dtype=wp.int32),  # (H*Wp*Dp,) in/out: the sum over paths
         ):
             t = wp.tid()
-            k = wp.int32(0)
-            for j in range(1, paths.shape[0]):
-                if t >= paths[j][2]:
-                    k = j
-            dr = paths[k][0]
-            dc = paths[k][1]
-            start = scan_start(t - paths[k][2], dr, dc, width, height)
-            r = start[0]
-            c = start[1]
+            line = path_scanline(t, paths, width, height)
+            dr = line[1]
+            dc = line[2]
+            r = line[3]
+            c = line[4]
             wpad = width + 2 * pad
             L = vec()
             m = wp.int32(0)
@@ -314,17 +325,13 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
             # (separate: (P*H*Wp*Dp/4,) out, path k's L in slice k)
         ):
             t = wp.tid()
-            k = wp.int32(0)
-            for j in range(1, paths.shape[0]):
-                if t >= paths[j][2]:
-                    k = j
-            dr = paths[k][0]
-            dc = paths[k][1]
-            start = scan_start(t - paths[k][2], dr, dc, width, height)
-            r = start[0]
-            c = start[1]
+            line = path_scanline(t, paths, width, height)
+            dr = line[1]
+            dc = line[2]
+            r = line[3]
+            c = line[4]
             wpad = width + 2 * pad
-            own = k * cost.shape[0]  # (separate) the first word of path k's slice
+            own = line[0] * cost.shape[0]  # (separate) the first word of this path's slice
             mask = wp.int64(0xFFFF)
             L = vec()
             m = wp.int32(0)
@@ -452,15 +459,11 @@ def sgm_paths_group(planes: int, group: int):
             part = n - t * group  # this thread's range: candidates part·span …
             base = (n % 32) - part  # the group's first lane in its warp
             mask = wp.uint32(lanes_mask) << wp.uint32(base)
-            k = wp.int32(0)
-            for j in range(1, paths.shape[0]):
-                if t >= paths[j][2]:
-                    k = j
-            dr = paths[k][0]
-            dc = paths[k][1]
-            start = scan_start(t - paths[k][2], dr, dc, width, height)
-            r = start[0]
-            c = start[1]
+            line = path_scanline(t, paths, width, height)
+            dr = line[1]
+            dc = line[2]
+            r = line[3]
+            c = line[4]
             wpad = width + 2 * pad
             word0 = part * own
             bits = wp.int64(0xFFFF)
