@@ -8,12 +8,12 @@ and any narrowing included) of
 
 * ``int32``: :func:`kernels.aggregation.sgm_paths`, the sum by int32 atomics into a scratch
   volume, then narrowed into the uint16 one (the matcher's aggregation until 2026-12-24);
-* ``packed``: :func:`kernels.aggregation.sgm_paths_packed`, int64 atomics on words of four
+* ``packed``: :func:`kernels.packedpaths.sgm_paths_packed`, int64 atomics on words of four
   uint16 lanes straight into the uint16 volume;
 * ``packed-prefetch``: the same, the next pixel's cost words loaded before this one's recursion;
 * ``separate`` (and ``-prefetch``): each path stores its packed L in its own volume (plain
-  stores, no atomics; P volumes more memory), then :func:`kernels.aggregation.sum_paths` adds them;
-* ``group-G``: :func:`kernels.aggregation.sgm_paths_group`, G threads of a warp on each
+  stores, no atomics; P volumes more memory), then :func:`kernels.packedpaths.sum_paths` adds them;
+* ``group-G``: the same with ``group=G``, G threads of a warp on each
   scanline (CUDA; warp shuffles; left out on the CPU, and where Dp/4 is not a multiple of G).
 
 The sums are checked equal to the int32 one (a variant that differs is flagged, and the
@@ -32,6 +32,7 @@ import json
 import numpy as np
 import warp as wp
 from vsynth.kernels import aggregation as ak
+from vsynth.kernels import packedpaths as kp
 from vsynth.kernels.sweepcost import COST_SCALE
 
 from bench.matching import _median_time
@@ -73,7 +74,7 @@ def main(argv=None) -> None:
     grey = wp.array(image, device=device)
     S = wp.zeros(volume.size, dtype=wp.uint16, device=device)
     scratch = wp.zeros(volume.size, dtype=wp.int32, device=device)
-    words, S_words = ak.as_words(volume), ak.as_words(S)
+    words, S_words = kp.as_words(volume), kp.as_words(S)
     per_path = wp.empty(args.directions * words.size, dtype=wp.int64, device=device)
     common = [W, H, R, table, 40, 400, 0.05]
 
@@ -84,17 +85,17 @@ def main(argv=None) -> None:
             wp.launch(ak.narrow_sum, dim=S.size, inputs=[scratch], outputs=[S], device=device)
         elif variant.startswith("packed"):
             S.zero_()
-            kernel = ak.sgm_paths_packed(D, variant.endswith("prefetch"))
+            kernel = kp.sgm_paths_packed(D, variant.endswith("prefetch"))
             wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[S_words], device=device)
         elif variant.startswith("group"):
             S.zero_()
             group = int(variant.split("-")[1])
-            wp.launch(ak.sgm_paths_group(D, group), dim=group * sum(lines), inputs=[words, grey, *common],
+            wp.launch(kp.sgm_paths_packed(D, group=group), dim=group * sum(lines), inputs=[words, grey, *common],
                       outputs=[S_words], device=device)  # fmt: skip
         else:
-            kernel = ak.sgm_paths_packed(D, variant.endswith("prefetch"), separate=True)
+            kernel = kp.sgm_paths_packed(D, variant.endswith("prefetch"), separate=True)
             wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[per_path], device=device)
-            wp.launch(ak.sum_paths, dim=S_words.size, inputs=[per_path, args.directions], outputs=[S_words],
+            wp.launch(kp.sum_paths, dim=S_words.size, inputs=[per_path, args.directions], outputs=[S_words],
                       device=device)  # fmt: skip
 
     sums, report = {}, dict(device=str(device), size=[W, H], planes=D, directions=args.directions, variants={})
@@ -102,11 +103,11 @@ def main(argv=None) -> None:
     variants = [v for v in VARIANTS if not v.startswith("group") or (device.is_cuda and (D // 4) % int(v[6:]) == 0)]
     for variant in variants:
         if variant.startswith("group"):
-            kernel = ak.sgm_paths_group(D, int(variant[6:]))
+            kernel = kp.sgm_paths_packed(D, group=int(variant[6:]))
         elif variant == "int32":
             kernel = ak.sgm_paths(D)
         else:
-            kernel = ak.sgm_paths_packed(D, variant.endswith("prefetch"), variant.startswith("separate"))
+            kernel = kp.sgm_paths_packed(D, variant.endswith("prefetch"), variant.startswith("separate"))
         wp.load_module(kernel.module, device=device)
         seconds = _median(lambda v=variant: run(v), args.repeats, device)
         sums[variant] = S.numpy().copy()

@@ -29,17 +29,16 @@ import warp as wp
 
 from .aggregation import BIG as BIG
 from .aggregation import L_TYPES as L_TYPES
-from .aggregation import LANES as LANES
 from .aggregation import PATHS_MAX_PLANES as PATHS_MAX_PLANES
-from .aggregation import as_words as as_words
 from .aggregation import narrow_sum as narrow_sum
 from .aggregation import sgm_front_min as sgm_front_min
 from .aggregation import sgm_paths as sgm_paths
-from .aggregation import sgm_paths_group as sgm_paths_group
-from .aggregation import sgm_paths_packed as sgm_paths_packed
 from .aggregation import sgm_scanline as sgm_scanline
 from .aggregation import sgm_step as sgm_step
-from .aggregation import sum_paths as sum_paths
+from .packedpaths import LANES as LANES
+from .packedpaths import as_words as as_words
+from .packedpaths import sgm_paths_packed as sgm_paths_packed
+from .packedpaths import sum_paths as sum_paths
 from .sweepcost import BLOCK as BLOCK
 from .sweepcost import COST_SCALE as COST_SCALE
 from .sweepcost import bilinear as bilinear
@@ -186,7 +185,6 @@ __all__ = [
     "select_winner",
     "sgm_front_min",
     "sgm_paths",
-    "sgm_paths_group",
     "sgm_paths_packed",
     "as_words",
     "LANES",

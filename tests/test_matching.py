@@ -227,7 +227,7 @@ def test_all_paths_kernels_match_twin(directions, D, kernel, device):
             group = int(kernel[6:])
             if group > 1 and device == "cpu":
                 pytest.skip("a group of threads on one scanline shares values by CUDA warp shuffles")
-            wp.launch(mk.sgm_paths_group(D, group), dim=group * first, inputs=inputs, outputs=[mk.as_words(S)],
+            wp.launch(mk.sgm_paths_packed(D, group=group), dim=group * first, inputs=inputs, outputs=[mk.as_words(S)],
                       device=device)  # fmt: skip
         elif kernel == "separate":  # each path its own volume, then their sum
             per_path = wp.zeros(len(paths) * S.size // 4, dtype=wp.int64, device=device)
@@ -246,9 +246,9 @@ def test_a_group_of_threads_divides_the_words(monkeypatch):
     monkeypatch.setattr(sweepview, "GROUP", 8)
     assert sweepview._group(48, "cpu") == 1  # the CPU has no warp shuffles
     with pytest.raises(ValueError, match="group 8 must be a power of two ≤ 16 dividing 12 words"):
-        mk.sgm_paths_group(48, 8)
+        mk.sgm_paths_packed(48, group=8)
     with pytest.raises(ValueError, match="group 3"):
-        mk.sgm_paths_group(48, 3)
+        mk.sgm_paths_packed(48, group=3)
 
 
 def test_words_view_a_uint16_volume_in_place():

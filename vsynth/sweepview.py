@@ -10,6 +10,7 @@ import warp as wp
 
 from vsynth.kernels import aggregation as ak
 from vsynth.kernels import matching as mk
+from vsynth.kernels import packedpaths as kp
 from vsynth.kernels import pyramid as pk
 from vsynth.kernels import sweepcost as ck
 
@@ -18,15 +19,16 @@ from .sweepplan import DIRECTIONS, SweepParameters
 #: How the one-launch scanline aggregation (Dp ≤ 64, the GPU's) sums its paths: ``"int32"``
 #: (:func:`~vsynth.kernels.aggregation.sgm_paths`: int32 atomics into a scratch volume, 4·Dp B
 #: per pixel, narrowed into S; the form measured on a GPU, bench/RESULTS.md), ``"packed"``
-#: (:func:`~vsynth.kernels.aggregation.sgm_paths_packed`: int64 atomics on words of four uint16
+#: (:func:`~vsynth.kernels.packedpaths.sgm_paths_packed`: int64 atomics on words of four uint16
 #: candidates straight into S, no scratch) or ``"separate"`` (each path's packed L in its own
 #: volume, 2·Dp B per pixel and path, plain stores, then added). The packed forms are exact
 #: (tested against the twin) but not yet timed on a GPU: ``bash bench/gpu_check.sh`` does.
 SUMS = "int32"
-#: The packed forms load the next pixel's costs before this one's recursion.
+#: The packed forms with one thread per scanline load the next pixel's costs before this one's
+#: recursion.
 PREFETCH = True
 #: On CUDA, threads of a warp on each scanline of the ``"packed"`` form (1: one thread; a
-#: power of two up to 16; see :func:`vsynth.kernels.aggregation.sgm_paths_group`).
+#: power of two up to 16; see :func:`vsynth.kernels.packedpaths.sgm_paths_packed`).
 GROUP = 1
 #: The forms of :data:`SUMS`.
 SUM_FORMS = ("int32", "packed", "separate")
@@ -203,9 +205,7 @@ def _paths_kernel(planes: int, device):
     if SUMS == "int32":
         return mk.sgm_paths(planes), 1
     group = _group(planes, device) if SUMS == "packed" else 1
-    if group > 1:
-        return mk.sgm_paths_group(planes, group), group
-    return mk.sgm_paths_packed(planes, PREFETCH, SUMS == "separate"), 1
+    return mk.sgm_paths_packed(planes, PREFETCH and group == 1, SUMS == "separate", group), group
 
 
 def _group(planes: int, device) -> int:
@@ -221,7 +221,7 @@ def load_kernels(radius: int, device, sizes=(), aggregation: str | None = None) 
     """Compile and load every kernel the sweep launches for these (H, W, Dp) (before any
     thread launches them: two threads loading one module at once race in Warp), with the
     aggregation's of ``aggregation`` ("fronts" or "scanlines"; None: both)."""
-    for module in (ck, ak, mk, pk):
+    for module in (ck, ak, kp, mk, pk):
         wp.load_module(module, device=device)
     kernels = [mk.box_rows(radius)]
     for _, w, planes in sizes:
