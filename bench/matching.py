@@ -8,7 +8,8 @@
 * After a warm-up (compilation, allocation), ``--repeats`` matches of the pair; reported:
   the median wall time of a whole match (both views, left–right check, the fields into new
   NumPy arrays, or ``--output device`` left on the device, or ``--output reused`` into the
-  page-locked arrays of one ``empty_result()``; on the CPU the two
+  page-locked arrays of one ``empty_result()``; the images given as NumPy arrays, or with
+  ``--input device`` uploaded once before as Warp arrays on the device; on the CPU the two
   views run on two threads unless ``--threads 1``), then one profiled match whose stages are
   timed with a device synchronisation between them (so their sum exceeds the median a bit),
   on one thread, summed over both views, and the device bytes of the matcher's buffers
@@ -86,6 +87,9 @@ def main(argv=None) -> None:
     parser.add_argument("--output", choices=("numpy", "device", "reused"), nargs="+", default=["numpy"],
                         help="where the match leaves its fields: new NumPy arrays, new device arrays, or the "
                              "NumPy arrays of one empty_result() reused by every match (default: %(default)s)")  # fmt: skip
+    parser.add_argument("--input", choices=("numpy", "device"), nargs="+", default=["numpy"],
+                        help="what the match is given: the NumPy images, or the same uploaded once to the "
+                             "matcher's device as Warp arrays (read in place); several: each with each --output")  # fmt: skip
     parser.add_argument("--sums", choices=("int32", "packed", "separate"), nargs="+", default=["int32"],
                         help="how the one-launch aggregation sums its paths (sweepview.SUMS; several: each, in one "
                              "process)")  # fmt: skip
@@ -116,25 +120,28 @@ def main(argv=None) -> None:
     from vsynth import sweepview
 
     matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
+    inputs_on_device = [wp.array(np.ascontiguousarray(im), device=device) for im in (image_i, image_j)]
     runs = []
     combos = [(sums, group) for sums in args.sums for group in (args.group if sums == "packed" else [1])]
     for sums, group in combos:
         sweepview.SUMS, sweepview.GROUP = sums, int(group)
-        for output in args.output:
+        for given, output in [(given, output) for given in args.input for output in args.output]:
+            images = (image_i, image_j) if given == "numpy" else inputs_on_device
             where = dict(output="device") if output == "device" else {}
             if output == "reused":
                 where["out"] = matcher.empty_result()
             t0 = time.perf_counter()
-            matcher.match(image_i, image_j, threads=args.threads, **where)
+            matcher.match(*images, threads=args.threads, **where)
             first = time.perf_counter() - t0
-            total = _median_time(lambda w=where: matcher.match(image_i, image_j, threads=args.threads, **w),
+            total = _median_time(lambda w=where, im=images: matcher.match(*im, threads=args.threads, **w),
                                  args.repeats, device)  # fmt: skip
-            profiled = matcher.match(image_i, image_j, threads=1, profile=True, **where)
-            runs.append(dict(sums=sums, group=group, output=output, first_call_s=first, median_s=total,
+            profiled = matcher.match(*images, threads=1, profile=True, **where)
+            runs.append(dict(sums=sums, group=group, input=given, output=output, first_call_s=first, median_s=total,
                              stages_s_threads1=profiled.info["times"]))  # fmt: skip
             stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in profiled.info["times"].items())
-            print(f"  sums {sums}, group {group}, fields to {output}: whole match, median of {args.repeats}: {total * 1e3:.0f} ms "
-                  f"(first call {first:.1f} s); stages, one thread, both views: {stages}", flush=True)  # fmt: skip
+            print(f"  sums {sums}, group {group}, images from {given}, fields to {output}: whole match, median of "
+                  f"{args.repeats}: {total * 1e3:.0f} ms (first call {first:.1f} s); stages, one thread, both views: "
+                  f"{stages}", flush=True)  # fmt: skip
     first, total = runs[0]["first_call_s"], runs[0]["median_s"]
     volume = max(h * (w + 2 * params.radius) * d for _, sizes in matcher.plan for h, w, d in sizes)
     del profiled.info["planes"]
@@ -150,6 +157,7 @@ def main(argv=None) -> None:
         directions=matcher.params.directions,
         aggregation=matcher.params.aggregation,
         threads=args.threads,
+        input=args.input[0],
         output=args.output[0],
         sums=combos[0][0],
         group=combos[0][1],
@@ -165,7 +173,8 @@ def main(argv=None) -> None:
     )
     print(f"{args.pair} {image_i.shape[1]}×{image_i.shape[0]} on {device}: plan (level, (H, W, candidates) of i, j) "
           f"{report['plan']}, {matcher.params.directions} paths by {matcher.params.aggregation}")  # fmt: skip
-    print(f"  the first of those: sums {combos[0][0]}, group {combos[0][1]}, fields to {args.output[0]}, "
+    print(f"  the first of those: sums {combos[0][0]}, group {combos[0][1]}, images from {args.input[0]}, "
+          f"fields to {args.output[0]}, "
           f"{total * 1e3:.0f} ms")  # fmt: skip
     print(f"  device memory {report['memory_bytes'] / 2**20:.0f} MiB ({report['memory_bytes_per_pixel']:.0f} B per pixel "
           f"of each view); copy of one cost volume ({volume * 2 / 2**20:.0f} MiB): {copy * 1e3:.1f} ms")  # fmt: skip

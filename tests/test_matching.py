@@ -573,6 +573,39 @@ def test_a_device_result_holds_the_numpy_one(scene, device):
         m.match(scene.image_i, scene.image_j, output="torch")
 
 
+@pytest.mark.parametrize("device", DEVICES)
+def test_device_images_match_as_numpy_ones(scene, device):
+    """Images already on the matcher's device (Warp arrays, uint8 or float32, grey or colour)
+    are read in place and give the fields of the same pixels given as NumPy arrays."""
+    m = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, device=device)
+    grey = [
+        np.asarray(im, np.float32) / (255.0 if im.dtype == np.uint8 else 1.0) for im in (scene.image_i, scene.image_j)
+    ]
+    levels = [np.round(g * 255).astype(np.uint8) for g in grey]
+    for pair in (grey, [np.repeat(g[..., None], 3, axis=2) for g in grey], levels):
+        host = m.match(*pair)
+        got = m.match(*(wp.array(g, device=device) for g in pair))
+        for name in ("mu_i", "conf_i", "mu_j", "conf_j", "lr_error_i", "lr_error_j"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(host, name))
+
+
+def test_device_images_of_the_wrong_kind_are_refused(scene):
+    m = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, device=DEV)
+    g = np.asarray(scene.image_i, np.float32) / (255.0 if scene.image_i.dtype == np.uint8 else 1.0)
+    good = wp.array(g, dtype=wp.float32, device=DEV)
+    with pytest.raises(InvalidInput, match=r"image_j: expected uint8 or float32 pixels on the device, got float64"):
+        m.match(good, wp.array(g.astype(np.float64), dtype=wp.float64, device=DEV))
+    with pytest.raises(InvalidInput, match=r"image_i: expected \(\d+, \d+\) pixels \(H, W\), got"):
+        m.match(wp.array(g[:-1], dtype=wp.float32, device=DEV), good)
+    with pytest.raises(InvalidInput, match="image_i: expected an \\(H, W\\) or \\(H, W, C\\) image with C in 1, 3, 4"):
+        m.match(wp.array(np.zeros((*g.shape, 2), np.float32), dtype=wp.float32, device=DEV), good)
+    with pytest.raises(InvalidInput, match="image_i: expected a contiguous array"):
+        m.match(wp.array(np.zeros((g.shape[0], 2 * g.shape[1]), np.float32), dtype=wp.float32, device=DEV)[:, ::2],
+                good)  # fmt: skip
+    with pytest.raises(InvalidInput, match="image_i: expected a Warp array, a PyTorch tensor or a DLPack exporter"):
+        m.match(object(), good)
+
+
 def test_a_match_into_a_given_result_writes_its_arrays(scene, matched):
     """out=: the fields land in the given arrays (no allocation), the same as a new result."""
     m, _ = matched

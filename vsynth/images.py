@@ -6,7 +6,8 @@ pixel (row r, column c) has its centre at the point (u, v) = (c, r) (see
 
 * **the matcher and the completion** (host NumPy): :func:`check_image` — C = 1, 3 or 4 (R, G,
   B[, A]), uint8 or float in [0, 1], at least 2 × 2 — then :func:`grey_on_device` (the grey
-  float32 copy on a Warp device) or :func:`grey` (the same on the host);
+  float32 copy on a Warp device) or :func:`grey` (the same on the host); the matcher also
+  takes device images (:func:`check_matcher_image`: aliased, shape and dtype checked);
 * **the renderer** (:mod:`vsynth.splat`, any array type): :func:`image_input` — C ≤ 16,
   uint8 or float32 — and :func:`field_input` for a field (μ, confidence: (H, W) float32).
   Host NumPy arrays are checked value by value (finite; μ ≥ 0; confidence in [0, 1]) and
@@ -55,14 +56,37 @@ def check_image_pair(image_i, image_j, shape_i=None, shape_j=None) -> tuple[np.n
     return check_image(image_i, "image_i", shape_i), check_image(image_j, "image_j", shape_j)
 
 
+def check_matcher_image(value, name: str, shape: tuple[int, int], device):
+    """The matcher's image: a host array checked by :func:`check_image` (→ the array), or a
+    Warp array, PyTorch tensor or DLPack exporter on ``device`` — (H, W) or (H, W, C), C in
+    1, 3, 4, uint8 or float32, contiguous — its shape and dtype checked, its values not
+    (that would synchronise the host: float pixels must lie in [0, 1]) → ``(flat view, C)``."""
+    host = _host(value)
+    if host is not None:
+        return check_image(host, name, shape)
+    a = as_warp(value, name)
+    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (1, 3, 4)):
+        raise InvalidInput(f"{name}: expected an (H, W) or (H, W, C) image with C in 1, 3, 4; got shape {a.shape}")
+    if a.dtype not in (wp.uint8, wp.float32):
+        raise InvalidInput(f"{name}: expected uint8 or float32 pixels on the device, got {a.dtype.__name__}")
+    if tuple(a.shape[:2]) != tuple(shape):
+        raise InvalidInput(f"{name}: expected {tuple(shape)} pixels (H, W), got {tuple(a.shape[:2])}")
+    return _flat(a, name, device), 1 if a.ndim == 2 else int(a.shape[2])
+
+
 def grey_on_device(image, device) -> wp.array:
-    """The grey float32 (H*W,) copy of a checked image on ``device`` (luma of R, G, B; uint8 / 255)."""
-    a = np.asarray(image)
-    channels = 1 if a.ndim == 2 else a.shape[2]
-    flat = np.ascontiguousarray(a if a.dtype == np.uint8 else a.astype(np.float32, copy=False)).ravel()
-    src = staging.to_device(flat, wp.dtype_from_numpy(flat.dtype), device)
-    grey = wp.empty(a.shape[0] * a.shape[1], dtype=wp.float32, device=device)
-    scale = 1.0 / 255.0 if a.dtype == np.uint8 else 1.0
+    """The grey float32 (H*W,) copy on ``device`` of an image :func:`check_matcher_image` (or
+    :func:`check_image`) returned (luma of R, G, B; uint8 / 255): a host array is uploaded
+    first, a device one read where it is."""
+    if isinstance(image, tuple):
+        src, channels = image
+    else:
+        a = np.asarray(image)
+        channels = 1 if a.ndim == 2 else a.shape[2]
+        flat = np.ascontiguousarray(a if a.dtype == np.uint8 else a.astype(np.float32, copy=False)).ravel()
+        src = staging.to_device(flat, wp.dtype_from_numpy(flat.dtype), device)
+    grey = wp.empty(src.shape[0] // channels, dtype=wp.float32, device=device)
+    scale = 1.0 / 255.0 if src.dtype == wp.uint8 else 1.0
     wp.launch(pk.grey_from_channels, dim=grey.shape[0], inputs=[src, channels, scale], outputs=[grey], device=device)
     return grey
 

@@ -42,7 +42,7 @@ from vsynth.kernels import matching as mk
 from vsynth.kernels import pyramid as pk
 
 from .errors import InvalidInput
-from .images import check_image_pair, grey_on_device
+from .images import check_matcher_image, grey_on_device
 from .render import check_threads
 from .staging import download, to_numpy
 from .sweepplan import DIRECTIONS as DIRECTIONS
@@ -198,8 +198,11 @@ class SweepMatcher:
     ) -> SweepResult:
         """μ and confidence of both views.
 
-        image_i, image_j : (H, W) grey or (H, W, C) colour, uint8 or float in [0, 1], of the
-            shapes given at construction.
+        image_i, image_j : (H, W) grey or (H, W, C) colour (C = 1, 3, 4), uint8 or float in
+            [0, 1], of the shapes given at construction: NumPy arrays (checked value by value),
+            or Warp arrays, PyTorch tensors or DLPack exporters on the matcher's device, uint8
+            or float32 (read in place, no upload; their values are not inspected, which would
+            synchronise the host).
         threads : on the CPU, 2 (the default there) matches the two views concurrently.
         profile : synchronise after each stage and report its time in ``info["times"]``.
         output : ``"numpy"`` (new host arrays) or ``"device"``: the six fields stay on the
@@ -212,12 +215,13 @@ class SweepMatcher:
             raise InvalidInput(f"output: expected one of {OUTPUTS}, got {output!r}")
         if out is not None:
             self._check_out(out, output)
-        check_image_pair(image_i, image_j, self.shape_i, self.shape_j)
-        check_threads(threads)  # (more than 2: as 2, one per view)
         dev, p = self.device, self.params
+        images = [check_matcher_image(image_i, "image_i", self.shape_i, dev),
+                  check_matcher_image(image_j, "image_j", self.shape_j, dev)]  # fmt: skip
+        check_threads(threads)  # (more than 2: as 2, one per view)
         load_kernels(p.radius, dev, [size for _, sizes in self.plan for size in sizes], p.aggregation)
         timer = _Timer(profile, dev)
-        grey = [grey_on_device(image_i, dev), grey_on_device(image_j, dev)]
+        grey = [grey_on_device(image, dev) for image in images]
         pyramids = [[g] for g in grey]
         for level in range(1, self.levels + 1):
             for view, pyr in enumerate(pyramids):
