@@ -2,8 +2,8 @@
 # A short GPU run after a change to the matcher (see bench/gpu_session.sh for the full one),
 # the figures first (what a run cut short leaves under $OUT still comes back): the aggregation
 # kernels alone at 4K (python -m bench.aggregation); the 4K matcher with 8 paths, its images
-# given as NumPy arrays and as device arrays, its fields left on the device, downloaded into
-# reused page-locked NumPy arrays and into new ones, its paths summed by int32 atomics (the
+# given as NumPy arrays and as device arrays, its fields left on the device and downloaded
+# into new NumPy arrays, its paths summed by int32 atomics (the
 # default) and packed, with one thread and with 4 threads on each scanline (one process, one
 # rendering of the pair); then the CUDA-parametrised tests of the matcher, the staging and
 # the NumPy API. Logs and JSON under $OUT. STEPS (default "aggregation matching tests") picks
@@ -23,7 +23,7 @@ if [[ " $STEPS " == *" aggregation "* ]]; then
 fi
 if [[ " $STEPS " == *" matching "* ]]; then
   timeout 240 python3 -m bench.matching --device cuda --pair planes --size 3840x2160 --repeats 5 --directions 8 \
-    --input numpy device --output device reused numpy --sums int32 packed --group 1 4 \
+    --input numpy device --output device numpy --sums int32 packed --group 1 4 \
     --json "$OUT/matching-cuda-8.json" > "$OUT/matching-cuda-8.log" 2>&1
   echo "matching 8 paths: exit $?"; grep -v "^Module" "$OUT/matching-cuda-8.log" | tail -22
 fi
