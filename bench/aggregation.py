@@ -1,4 +1,4 @@
-"""The semi-global aggregation alone: every path in one launch, three ways of summing.
+"""The semi-global aggregation alone: every path in one launch, two ways of summing.
 
 ``python -m bench.aggregation [--device cuda] [--size 3840x2160] [--planes 16] [--directions 8]``
 
@@ -9,19 +9,19 @@ and any narrowing included) of
 * ``int32``: :func:`kernels.aggregation.sgm_paths`, the sum by int32 atomics into a scratch
   volume, then narrowed into the uint16 one (the matcher's aggregation until 2026-12-24);
 * ``packed``: :func:`kernels.packedpaths.sgm_paths_packed`, int64 atomics on words of four
-  uint16 lanes straight into the uint16 volume;
-* ``packed-prefetch``: the same, the next pixel's cost words loaded before this one's recursion;
-* ``separate`` (and ``-prefetch``): each path stores its packed L in its own volume (plain
-  stores, no atomics; P volumes more memory), then :func:`kernels.packedpaths.sum_paths` adds them;
-* ``group-G``: the same with ``group=G``, G threads of a warp on each
-  scanline (CUDA; warp shuffles; left out on the CPU, and where Dp/4 is not a multiple of G).
+  uint16 lanes straight into the uint16 volume, one thread per scanline;
+* ``group-G``: the same with ``group=G``, G threads of a warp on each scanline (CUDA; warp
+  shuffles; left out on the CPU, and where Dp/4 is not a multiple of G). The matcher's
+  default on CUDA: ``group=4`` (:data:`vsynth.sweepview.GROUP`).
 
 The sums are checked equal to the int32 one (a variant that differs is flagged, and the
-exit status is 1). Bytes per pixel and path, counted: 2·Dp of cost and 8 of
-image read, and the sum's read and write (4·Dp each in int32, 2·Dp packed); with the zeroing
-and narrowing of the whole volume once (separate: P volumes written, read back and one
-written instead of the atomics). Achieved GB/s against a ``wp.copy`` of the same
-bytes in the same process (ratios, not absolute times: the machine is shared).
+exit status is 1). Bytes per pixel and path, counted: 2·Dp of cost and 8 of image read, and
+the sum's read and write (4·Dp each in int32, 2·Dp packed); with the zeroing and narrowing
+of the whole volume once. Achieved GB/s against a ``wp.copy`` of the same bytes in the same
+process (ratios, not absolute times: the machine is shared). Two forms measured on one
+NVIDIA H200 on 2026-12-24 and removed since (bench/RESULTS.md): the next pixel's words
+loaded ahead (8.00 against 7.90 ms packed) and each path's L stored apart for a separate sum
+(9.71 ms).
 """
 
 from __future__ import annotations
@@ -38,7 +38,12 @@ from vsynth.kernels.sweepcost import COST_SCALE
 from bench.matching import _median_time
 from vsynth.sweepplan import DIRECTIONS
 
-VARIANTS = ("int32", "packed", "packed-prefetch", "separate", "separate-prefetch", "group-2", "group-4")
+VARIANTS = ("int32", "packed", "group-2", "group-4")
+
+
+def _group_of(variant: str) -> int:
+    """Threads per scanline of a packed variant: ``packed`` 1, ``group-G`` G."""
+    return 1 if variant == "packed" else int(variant.split("-")[1])
 
 
 def _median(fn, repeats: int, device) -> float:
@@ -75,7 +80,6 @@ def main(argv=None) -> None:
     S = wp.zeros(volume.size, dtype=wp.uint16, device=device)
     scratch = wp.zeros(volume.size, dtype=wp.int32, device=device)
     words, S_words = kp.as_words(volume), kp.as_words(S)
-    per_path = wp.empty(args.directions * words.size, dtype=wp.int64, device=device)
     common = [W, H, R, table, 40, 400, 0.05]
 
     def run(variant: str) -> None:
@@ -83,44 +87,30 @@ def main(argv=None) -> None:
             scratch.zero_()
             wp.launch(ak.sgm_paths(D), dim=sum(lines), inputs=[volume, grey, *common], outputs=[scratch], device=device)
             wp.launch(ak.narrow_sum, dim=S.size, inputs=[scratch], outputs=[S], device=device)
-        elif variant.startswith("packed"):
+        else:
             S.zero_()
-            kernel = kp.sgm_paths_packed(D, variant.endswith("prefetch"))
-            wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[S_words], device=device)
-        elif variant.startswith("group"):
-            S.zero_()
-            group = int(variant.split("-")[1])
+            group = _group_of(variant)
             wp.launch(kp.sgm_paths_packed(D, group=group), dim=group * sum(lines), inputs=[words, grey, *common],
                       outputs=[S_words], device=device)  # fmt: skip
-        else:
-            kernel = kp.sgm_paths_packed(D, variant.endswith("prefetch"), separate=True)
-            wp.launch(kernel, dim=sum(lines), inputs=[words, grey, *common], outputs=[per_path], device=device)
-            wp.launch(kp.sum_paths, dim=S_words.size, inputs=[per_path, args.directions], outputs=[S_words],
-                      device=device)  # fmt: skip
 
     sums, report = {}, dict(device=str(device), size=[W, H], planes=D, directions=args.directions, variants={})
     pixels, P = H * Wp, args.directions
     variants = [v for v in VARIANTS if not v.startswith("group") or (device.is_cuda and (D // 4) % int(v[6:]) == 0)]
     for variant in variants:
-        if variant.startswith("group"):
-            kernel = kp.sgm_paths_packed(D, group=int(variant[6:]))
-        elif variant == "int32":
-            kernel = ak.sgm_paths(D)
-        else:
-            kernel = kp.sgm_paths_packed(D, variant.endswith("prefetch"), variant.startswith("separate"))
+        kernel = ak.sgm_paths(D) if variant == "int32" else kp.sgm_paths_packed(D, group=_group_of(variant))
         wp.load_module(kernel.module, device=device)
         seconds = _median(lambda v=variant: run(v), args.repeats, device)
         sums[variant] = S.numpy().copy()
         width = 4 if variant == "int32" else 2
         per_pixel = P * (2 * D + 8 + 2 * width * D) + width * D + (6 * D if variant == "int32" else 0)
-        if variant.startswith("separate"):  # P volumes written, read back, the sum written
-            per_pixel = P * (2 * D + 8 + 2 * D) + P * 2 * D + 2 * D
         report["variants"][variant] = dict(seconds=seconds, bytes_per_pixel=per_pixel)
     for variant in variants:
         report["variants"][variant]["equal"] = bool(np.array_equal(sums[variant], sums["int32"]))
     for variant, row in report["variants"].items():
         nbytes = row["bytes_per_pixel"] * pixels
-        src = wp.empty(nbytes // 2, dtype=wp.uint8, device=device)  # a copy reads and writes: half the bytes each
+        src = wp.empty(
+            nbytes // 32, dtype=wp.vec4i, device=device
+        )  # a copy reads and writes: half the bytes each (16 B words: under 2³¹ elements)
         dst = wp.empty_like(src)
         copy = _median(lambda a=dst, b=src: wp.copy(a, b), args.repeats, device)
         row.update(copy_seconds=copy, gb_s=nbytes / row["seconds"] / 1e9, copy_gb_s=nbytes / copy / 1e9,

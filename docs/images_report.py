@@ -280,10 +280,12 @@ def speed(set_dir: str) -> dict:
     return out
 
 
-#: The 4K match's JSON, newest first: (folder under bench, file) — gpu_check.sh's run with
-#: the copies vsynth.staging makes by default (H200, request 138), the first run on the H200
-#: (request 111), then the H100's of 2026-12-23.
-MATCH_RUNS = [("gpu-h200", f"matching-cuda-8-{'pinned' if staging.ENABLED else 'pageable'}.json"),
+#: The 4K match's JSON, newest first: (folder under bench, file) — the defaults' run (packed
+#: sums, 4 threads a scanline; H200, request 162), gpu_check.sh's run with the copies
+#: vsynth.staging makes by default (H200, request 138), the first run on the H200 (request
+#: 111), then the H100's of 2026-12-23.
+MATCH_RUNS = [("gpu-h200", "matching-cuda-8-default.json"),
+              ("gpu-h200", f"matching-cuda-8-{'pinned' if staging.ENABLED else 'pageable'}.json"),
               ("gpu-h200", "matching-cuda-8.json"), ("gpu-h100", "matching-cuda-8.json"),
               ("gpu-h100", "matching-cuda.json")]  # fmt: skip
 
@@ -313,15 +315,23 @@ def gpu_rows() -> list[str]:
                 "| matching a 4K pair, GPU | not run (bench/RESULTS.md, section GPU) | | | ≤ 100 ms |"]  # fmt: skip
     r = next(r for r in images["rows"] if r["size"] == "1920x1080" and r["channels"] == 3 and r["views"] == 2
              and r["mode"] == "graph+lens")  # fmt: skip
-    m, stages = match["median_s"], match["stages_s_threads1"]
+    m, stages, also = match["median_s"], match["stages_s_threads1"], ""
+    runs = {(r.get("input", "numpy"), r["output"]): r for r in match.get("runs", [])}
+    if ("numpy", "numpy") in runs:  # the verdict on what most users call: NumPy images in, NumPy fields out
+        m, stages = runs["numpy", "numpy"]["median_s"], runs["numpy", "numpy"]["stages_s_threads1"]
+        named = {("numpy", "device"): "fields left on the device", ("device", "device"): "images and fields on it"}
+        also = "; " + ", ".join(
+            f"{label} {runs[k]['median_s'] * 1e3:.0f} ms" for k, label in named.items() if k in runs
+        )
     rest = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in stages.items() if k != "aggregate")
     return [
         f"| 1920 × 1080 colour uint8, two views, exposure and vignetting, CUDA graph, {images['name']} "
         f"(`bench/gpu-h100`, 2026-12-23) | {r['ms']:.2f} ms = {r['fps']:,.0f} frames/s | {r['bytes'] / 1e6:.0f} MB a "
         f"frame | {r['copy_ms']:.2f} ms ({r['x_copy']:.1f}×) | ≥ 1,000 frames/s {'✓' if r['fps'] >= 1000 else '✗'} |",
         f"| matching a 3840 × 2160 planar pair, both views, {match['directions']} paths ({match['aggregation']}), "
-        f"{_card(folder)} (`bench/{folder}/{name}`) | {m * 1e3:.0f} ms, median of {match.get('repeats', 5)} (the stages, "
-        f"timed one at a time: aggregation {stages['aggregate'] * 1e3:.0f} ms, {rest}) | {match['memory_bytes'] / 2**30:.2f} GiB of buffers | "
+        f"{_card(folder)} (`bench/{folder}/{name}`) | {m * 1e3:.0f} ms NumPy in and out, median of {match.get('repeats', 5)} "
+        f"(the stages, timed one at a time: aggregation {stages['aggregate'] * 1e3:.0f} ms, {rest}){also} | "
+        f"{match['memory_bytes'] / 2**30:.2f} GiB of buffers | "
         f"{match['copy_of_cost_volume_s'] * 1e3:.1f} ms (a cost volume) | ≤ 100 ms {'✓' if m <= 0.1 else '✗'} |",
     ]
 

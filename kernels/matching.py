@@ -38,7 +38,6 @@ from .aggregation import sgm_step as sgm_step
 from .packedpaths import LANES as LANES
 from .packedpaths import as_words as as_words
 from .packedpaths import sgm_paths_packed as sgm_paths_packed
-from .packedpaths import sum_paths as sum_paths
 from .sweepcost import BLOCK as BLOCK
 from .sweepcost import COST_SCALE as COST_SCALE
 from .sweepcost import bilinear as bilinear
@@ -190,7 +189,6 @@ __all__ = [
     "LANES",
     "sgm_scanline",
     "sgm_step",
-    "sum_paths",
     "sweep_origin",
     "sweep_sample",
     "window_stats",

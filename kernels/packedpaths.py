@@ -1,4 +1,4 @@
-"""The one-launch semi-global aggregation on packed words (the GPU candidates, not yet timed).
+"""The one-launch semi-global aggregation on packed words: the matcher's on every device.
 
 The recursion of :func:`kernels.aggregation.sgm_paths` (every path in one launch, L in
 registers), with the cost volume and the sum over paths read as int64 words of :data:`LANES`
@@ -53,7 +53,7 @@ return v;
 def _group_min(v: wp.int32, mask: wp.uint32, width: wp.int32) -> wp.int32: ...
 
 
-def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False, group: int = 1):
+def sgm_paths_packed(planes: int, group: int = 1):
     """The kernel of every aggregation path at once on packed words, for Dp = ``planes``
     candidates (a multiple of 4, at most 64; compile-time).
 
@@ -62,11 +62,12 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
     come from the group's other threads by warp shuffles (CUDA only beyond 1: on the CPU a
     shuffle returns the thread's own value). ``group`` (a power of two ≤ 16) times the threads
     and a ``group``-th of the serial chain per pixel; a group's loads and atomic adds of a
-    pixel fall in one 2·Dp-byte run. ``prefetch`` loads the next pixel's words before this
-    one's recursion (the load then overlaps the arithmetic). ``separate``: each path stores its
-    L in its own slice of S (P volumes, plain stores, no atomics; :func:`sum_paths` then adds
-    them) instead of adding into one. Bytes per pixel and path: 2·Dp of cost and 8 of image
-    read, 2·Dp read and written by the atomics (separate: 2·Dp written).
+    pixel fall in one 2·Dp-byte run. Bytes per pixel and path: 2·Dp of cost and 8 of image
+    read, 2·Dp read and written by the atomics. Measured at 4K, 16 candidates, 8 paths (one
+    NVIDIA H200, ``python -m bench.aggregation``, bench/RESULTS.md): group 1 7.9 ms, group 4
+    2.8 ms (1.6× a copy of its bytes), against 33.0 ms for the int32 form
+    (:func:`vsynth.kernels.aggregation.sgm_paths`); loading the next pixel's words ahead, and
+    storing each path's L apart for a separate sum, gained nothing there and were removed.
 
     Launched over ``group`` × the scanlines of all paths (thread n: scanline n // group, its
     part n mod group); ``paths[k] = (dr, dc, first scanline)``, in order."""
@@ -76,7 +77,7 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
             f"sgm_paths_packed: group {group} must be a power of two ≤ 16 dividing {words} words "
             f"({planes} candidates, a multiple of {LANES})"
         )
-    key = (planes, bool(prefetch), bool(separate), group)
+    key = (planes, group)
     if key not in _PACKED:
         own = words // group  # words of one thread
         span = own * LANES  # candidates of one thread
@@ -96,7 +97,6 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
             p2: int,
             tau: wp.float64,
             S: wp.array(dtype=wp.int64),  # (H*Wp*Dp/4,) in/out: the sum over paths, 4 uint16 lanes a word
-            # (separate: (P*H*Wp*Dp/4,) out, path k's L in slice k)
         ):
             n = wp.tid()
             t = n / group  # the scanline
@@ -109,29 +109,15 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
             c = line[4]
             wpad = width + 2 * pad
             word0 = part * own  # this thread's first word of a pixel
-            slot = line[0] * cost.shape[0]  # (separate) the first word of this path's slice
             bits = wp.int64(0xFFFF)
             L = vec()
             m = wp.int32(0)
             first = wp.int32(1)  # (wp.int32: a dynamic variable; ruff rewrites int(1) as the constant 1)
-            ahead = block()
-            if wp.static(prefetch):
-                for q in range(own):
-                    ahead[q] = cost[(r * wpad + c + pad) * words + word0 + q]
             while r >= 0 and r < height and c >= 0 and c < width:
                 p = r * wpad + c + pad
                 here = block()
                 for q in range(own):
-                    if wp.static(prefetch):
-                        here[q] = ahead[q]
-                    else:
-                        here[q] = cost[p * words + word0 + q]
-                if wp.static(prefetch):
-                    r1 = r + dr
-                    c1 = c + dc
-                    if r1 >= 0 and r1 < height and c1 >= 0 and c1 < width:
-                        for q in range(own):
-                            ahead[q] = cost[(r1 * wpad + c1 + pad) * words + word0 + q]
+                    here[q] = cost[p * words + word0 + q]
                 jump = int(p1)
                 if first == 0:
                     jump = scan_p2(image, p + pad * wpad, dr * wpad + dc, p1, p2, tau)
@@ -159,10 +145,7 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
                         L[d] = value
                         lowest = wp.min(lowest, value)
                         packed = packed | (wp.int64(value) << wp.int64(16 * lane))
-                    if wp.static(separate):
-                        S[slot + p * words + word0 + q] = packed
-                    else:
-                        wp.atomic_add(S, p * words + word0 + q, packed)
+                    wp.atomic_add(S, p * words + word0 + q, packed)
                 m = lowest
                 if wp.static(group > 1):
                     m = _group_min(lowest, mask, group)
@@ -174,20 +157,6 @@ def sgm_paths_packed(planes: int, prefetch: bool = False, separate: bool = False
     return _PACKED[key]
 
 
-@wp.kernel
-def sum_paths(
-    separate: wp.array(dtype=wp.int64),  # (P*N,) packed L of each path (sgm_paths_packed, separate)
-    paths: int,  # P
-    S: wp.array(dtype=wp.int64),  # (N,) out: their sum, packed
-):
-    """S ← Σ_k separate[k·N + n] on packed words (lanes do not carry: the host checks)."""
-    n = wp.tid()
-    total = wp.int64(0)
-    for k in range(paths):
-        total += separate[k * S.shape[0] + n]
-    S[n] = total
-
-
 def as_words(a: wp.array) -> wp.array:
     """The uint16 array ``a`` read as int64 words of 4 lanes (no copy; ``a`` must outlive it
     and hold a multiple of 4 entries)."""
@@ -196,4 +165,4 @@ def as_words(a: wp.array) -> wp.array:
     return wp.array(ptr=a.ptr, dtype=wp.int64, shape=(a.size // LANES,), device=a.device)
 
 
-__all__ = ["LANES", "as_words", "sgm_paths_packed", "sum_paths"]
+__all__ = ["LANES", "as_words", "sgm_paths_packed"]

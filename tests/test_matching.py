@@ -151,7 +151,6 @@ def test_sgm_step_and_front_min_match_twins():
         (8, "fronts", 16),
         (8, "int32", 16),
         (8, "packed", 16),
-        (8, "separate", 16),
         (4, "packed", 48),
         (4, "scanlines", 80),
     ],
@@ -196,7 +195,7 @@ def test_scanline_kernel_matches_twin(dr, dc, D):
 
 
 @pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("kernel", ["int32", "packed", "packed-prefetch", "separate", "group-1", "group-4"])
+@pytest.mark.parametrize("kernel", ["int32", "group-1", "group-4"])
 @pytest.mark.parametrize("directions, D", [(8, 16), (4, 48), (8, mk.PATHS_MAX_PLANES)])
 def test_all_paths_kernels_match_twin(directions, D, kernel, device):
     """Every path in one launch (L in registers; the GPU's aggregation), summed by int32
@@ -223,21 +222,11 @@ def test_all_paths_kernels_match_twin(directions, D, kernel, device):
     else:
         S = wp.zeros(H * Wp * D, dtype=wp.uint16, device=device)
         inputs = [mk.as_words(volume), grey, W, H, R, table, 40, 400, 0.05]
-        if kernel.startswith("group"):  # threads of a warp on one scanline (warp shuffles: CUDA beyond 1)
-            group = int(kernel[6:])
-            if group > 1 and device == "cpu":
-                pytest.skip("a group of threads on one scanline shares values by CUDA warp shuffles")
-            wp.launch(mk.sgm_paths_packed(D, group=group), dim=group * first, inputs=inputs, outputs=[mk.as_words(S)],
-                      device=device)  # fmt: skip
-        elif kernel == "separate":  # each path its own volume, then their sum
-            per_path = wp.zeros(len(paths) * S.size // 4, dtype=wp.int64, device=device)
-            wp.launch(mk.sgm_paths_packed(D, True, separate=True), dim=first, inputs=inputs, outputs=[per_path],
-                      device=device)  # fmt: skip
-            wp.launch(mk.sum_paths, dim=S.size // 4, inputs=[per_path, len(paths)], outputs=[mk.as_words(S)],
-                      device=device)  # fmt: skip
-        else:
-            wp.launch(mk.sgm_paths_packed(D, kernel == "packed-prefetch"), dim=first, inputs=inputs,
-                      outputs=[mk.as_words(S)], device=device)  # fmt: skip
+        group = int(kernel[6:])  # threads of a warp on one scanline (warp shuffles: CUDA beyond 1)
+        if group > 1 and device == "cpu":
+            pytest.skip("a group of threads on one scanline shares values by CUDA warp shuffles")
+        wp.launch(mk.sgm_paths_packed(D, group=group), dim=group * first, inputs=inputs, outputs=[mk.as_words(S)],
+                  device=device)  # fmt: skip
     got = S.numpy().reshape(H, Wp, D)[:, R : R + W]
     np.testing.assert_array_equal(got, tw.sgm_aggregate(cost, image, DIRECTIONS[:directions], 40, 400, 0.05))
 
@@ -499,7 +488,7 @@ def _allocated_bytes(matcher) -> int:
 def test_memory_bytes_counts_every_buffer_of_every_level(scene, matched, monkeypatch):
     m, res = matched
     assert m.memory_bytes() == _allocated_bytes(m) == res.info["memory_bytes"]
-    monkeypatch.setattr(sweepview, "SUMS", "separate")
+    monkeypatch.setattr(sweepview, "SUMS", "int32")
     apart = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, SweepParameters(aggregation="scanlines"),
                          DEV)  # fmt: skip
     got = apart.match(scene.image_i, scene.image_j)

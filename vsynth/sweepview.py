@@ -16,22 +16,19 @@ from vsynth.kernels import sweepcost as ck
 
 from .sweepplan import DIRECTIONS, SweepParameters
 
-#: How the one-launch scanline aggregation (Dp ≤ 64, the GPU's) sums its paths: ``"int32"``
-#: (:func:`~vsynth.kernels.aggregation.sgm_paths`: int32 atomics into a scratch volume, 4·Dp B
-#: per pixel, narrowed into S; the form measured on a GPU, bench/RESULTS.md), ``"packed"``
+#: How the one-launch scanline aggregation (Dp ≤ 64, the GPU's) sums its paths: ``"packed"``
 #: (:func:`~vsynth.kernels.packedpaths.sgm_paths_packed`: int64 atomics on words of four uint16
-#: candidates straight into S, no scratch) or ``"separate"`` (each path's packed L in its own
-#: volume, 2·Dp B per pixel and path, plain stores, then added). The packed forms are exact
-#: (tested against the twin) but not yet timed on a GPU: ``bash bench/gpu_check.sh`` does.
-SUMS = "int32"
-#: The packed forms with one thread per scanline load the next pixel's costs before this one's
-#: recursion.
-PREFETCH = True
+#: candidates straight into S, no scratch; the default since 2026-12-24) or ``"int32"``
+#: (:func:`~vsynth.kernels.aggregation.sgm_paths`: int32 atomics into a scratch volume, 4·Dp B
+#: per pixel, narrowed into S). Both exact (tested against the twin). The 4K match, 8 paths, on
+#: one NVIDIA H200 (``python -m bench.matching``, bench/RESULTS.md): aggregation 111 ms int32,
+#: 25 ms packed, 11-12 ms packed with 4 threads per scanline.
+SUMS = "packed"
 #: On CUDA, threads of a warp on each scanline of the ``"packed"`` form (1: one thread; a
 #: power of two up to 16; see :func:`vsynth.kernels.packedpaths.sgm_paths_packed`).
-GROUP = 1
+GROUP = 4
 #: The forms of :data:`SUMS`.
-SUM_FORMS = ("int32", "packed", "separate")
+SUM_FORMS = ("int32", "packed")
 
 
 class _ViewSweep:
@@ -66,7 +63,7 @@ class _ViewSweep:
     def memory_bytes(height: int, width: int, planes: int, radius: int, scanlines: bool = False, paths: int = 8) -> int:
         """Device bytes of the buffers of ``__init__`` (and, ``scanlines``, of the scanline
         aggregation's scratch: beyond 64 candidates L per line, else by :data:`SUMS` the int32
-        sum (4·Dp B per pixel of the row-padded grid), nothing, or each of the ``paths``' L): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
+        sum (4·Dp B per pixel of the row-padded grid) or nothing): per pixel of the padded grid 8 float32 + 2 float64 (48 B),
         of the row-padded grid 6 float32 (24 B) and the cost, aggregated and block volumes
         (uint16: 4·Dp + 32 B), per pixel 3 float32 (12 B); per line the fronts' L, m and jumps."""
         npad = (width + 2 * radius) * (height + 2 * radius)
@@ -80,7 +77,7 @@ class _ViewSweep:
             if planes > mk.PATHS_MAX_PLANES:
                 scratch = 4 * (height + width - 1) * planes
             else:  # the (dr, dc, first) table, and the sum's scratch by SUMS
-                scratch = 12 * paths + {"int32": 4 * nrow * planes, "separate": 2 * nrow * planes * paths}.get(SUMS, 0)
+                scratch = 12 * paths + (4 * nrow * planes if SUMS == "int32" else 0)
         return per_pixel + per_line + scratch
 
     def run(self, grey_a, grey_b, size_b, A, e, prior, delta_mu: float, params: SweepParameters, timer) -> None:
@@ -143,22 +140,15 @@ class _ViewSweep:
                     self.paths = wp.array(table, dtype=wp.vec3i, device=dev)
                     self.words = (mk.as_words(self.cost), mk.as_words(self.S))  # views: 4 uint16 lanes a word
                 kernel, group = _paths_kernel(D, dev)
-                size = {"int32": self.S.size, "separate": len(directions) * self.words[1].size}.get(SUMS)
-                dtype = wp.int32 if SUMS == "int32" else wp.int64
-                if size and (self.scratch is None or self.scratch.size != size or self.scratch.dtype != dtype):
-                    self.scratch = wp.zeros(size, dtype=dtype, device=dev)
                 if SUMS == "int32":  # int32 atomics into the scratch, then narrowed into S
+                    if self.scratch is None or self.scratch.size != self.S.size:
+                        self.scratch = wp.zeros(self.S.size, dtype=wp.int32, device=dev)
                     self.scratch.zero_()
                     inputs = [self.cost, self.grey, *common, self.paths, *rest]
                     wp.launch(kernel, dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
                     wp.launch(mk.narrow_sum, dim=self.S.size, inputs=[self.scratch], outputs=[self.S], device=dev)
                     return
                 inputs = [self.words[0], self.grey, *common, self.paths, *rest]
-                if SUMS == "separate":  # each path's L apart, then their sum
-                    wp.launch(kernel, dim=sum(lines), inputs=inputs, outputs=[self.scratch], device=dev)
-                    wp.launch(mk.sum_paths, dim=self.words[1].size, inputs=[self.scratch, len(directions)],
-                              outputs=[self.words[1]], device=dev)  # fmt: skip
-                    return
                 self.S.zero_()  # packed: int64 atomics straight into S
                 wp.launch(kernel, dim=group * sum(lines), inputs=inputs, outputs=[self.words[1]], device=dev)
                 return
@@ -204,8 +194,8 @@ def _paths_kernel(planes: int, device):
         raise ValueError(f"sweepview.SUMS: expected one of {SUM_FORMS}, got {SUMS!r}")
     if SUMS == "int32":
         return mk.sgm_paths(planes), 1
-    group = _group(planes, device) if SUMS == "packed" else 1
-    return mk.sgm_paths_packed(planes, PREFETCH and group == 1, SUMS == "separate", group), group
+    group = _group(planes, device)
+    return mk.sgm_paths_packed(planes, group), group
 
 
 def _group(planes: int, device) -> int:
