@@ -121,7 +121,7 @@ def device_of(requested, *values):
 
 def _flat(a: wp.array, name: str, device) -> wp.array:
     if a.device != device:
-        raise InvalidInput(f"{name}: on {a.device}, expected the plan's device {device}")
+        raise InvalidInput(f"{name}: on {a.device}, expected {device}, the device it is used on")
     if not a.is_contiguous:
         raise InvalidInput(f"{name}: expected a contiguous array, got strides {a.strides}")
     flat = wp.array(ptr=a.ptr, dtype=a.dtype, shape=(a.size,), device=device, copy=False, deleter=None)
