@@ -4,9 +4,9 @@ A path visits the pixels front by front (a row, or a column for horizontal paths
 front is one launch of :func:`sgm_step` over (front pixel, d) and one of
 :func:`sgm_front_min` over the front pixels (it adds the front into S, takes its minima and
 the next front's P2) — the CPU form; :func:`sgm_paths` runs every path at once, a thread per
-scanline, L in registers — the GPU form (Dp ≤ 64; beyond, :func:`sgm_scanline`, a launch per
-path); :mod:`kernels.packedpaths` holds its forms on packed words of four candidates, exact
-but not yet timed on a GPU (``vsynth.sweepview.SUMS``, ``python -m bench.aggregation``). L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1 are
+scanline, L in registers, the sum by int32 atomics (Dp ≤ 64; beyond, :func:`sgm_scanline`, a
+launch per path); the GPU's form is its packed-word version, :mod:`kernels.packedpaths`
+(``vsynth.sweepview.SUMS``; both timed by ``python -m bench.aggregation``). L buffers hold K + 2 slots of Dp entries: slots 0 and K + 1 are
 virtual pixels beyond the image (L = 0, so the path restarts with L = C).
 ``L(p, d) = C(p, d) + min(L(p', d), L(p', d ± 1) + P1, m(p') + P2(p)) − m(p')``,
 ``m(p') = min_d L(p', d)``, ``P2(p) = P1 + (P2 − P1) / (1 + |I(p) − I(p')| / τ)``.
@@ -50,19 +50,16 @@ def scan_p2(image: wp.array(dtype=wp.float32), q: int, back: int, p1: int, p2: i
     return p1 + wp.int32(wp.float64(p2 - p1) / (wp.float64(1.0) + g / tau))
 
 
-_vec5i = wp.types.vector(length=5, dtype=wp.int32)
-
-
 @wp.func
 def path_scanline(t: int, paths: wp.array(dtype=wp.vec3i), width: int, height: int):
-    """(k, dr, dc, r, c): the path k of scanline t of the one-launch aggregation
+    """dr, dc, r, c: the step of the path of scanline t of the one-launch aggregation
     (``paths[k] = (dr, dc, first scanline)``, in order) and the scanline's first pixel (r, c)."""
     k = wp.int32(0)
     for j in range(1, paths.shape[0]):
         if t >= paths[j][2]:
             k = j
     start = scan_start(t - paths[k][2], paths[k][0], paths[k][1], width, height)
-    return _vec5i(k, paths[k][0], paths[k][1], start[0], start[1])
+    return paths[k][0], paths[k][1], start[0], start[1]
 
 
 @wp.func
@@ -246,11 +243,7 @@ def sgm_paths(planes: int):
             S: wp.array(dtype=wp.int32),  # (H*Wp*Dp,) in/out: the sum over paths
         ):
             t = wp.tid()
-            line = path_scanline(t, paths, width, height)
-            dr = line[1]
-            dc = line[2]
-            r = line[3]
-            c = line[4]
+            dr, dc, r, c = path_scanline(t, paths, width, height)
             wpad = width + 2 * pad
             L = vec()
             m = wp.int32(0)

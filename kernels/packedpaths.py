@@ -66,7 +66,7 @@ def sgm_paths_packed(planes: int, group: int = 1):
     read, 2·Dp read and written by the atomics. Measured at 4K, 16 candidates, 8 paths (one
     NVIDIA H200, ``python -m bench.aggregation``, bench/RESULTS.md): group 1 7.9 ms, group 4
     2.8 ms (1.6× a copy of its bytes), against 33.0 ms for the int32 form
-    (:func:`vsynth.kernels.aggregation.sgm_paths`); loading the next pixel's words ahead, and
+    (:func:`kernels.aggregation.sgm_paths`); loading the next pixel's words ahead, and
     storing each path's L apart for a separate sum, gained nothing there and were removed.
 
     Launched over ``group`` × the scanlines of all paths (thread n: scanline n // group, its
@@ -102,11 +102,7 @@ def sgm_paths_packed(planes: int, group: int = 1):
             t = n / group  # the scanline
             part = n - t * group  # this thread's range: candidates part·span …
             mask = wp.uint32(lanes_mask) << wp.uint32((n % 32) - part)  # the group's lanes in its warp
-            line = path_scanline(t, paths, width, height)
-            dr = line[1]
-            dc = line[2]
-            r = line[3]
-            c = line[4]
+            dr, dc, r, c = path_scanline(t, paths, width, height)
             wpad = width + 2 * pad
             word0 = part * own  # this thread's first word of a pixel
             bits = wp.int64(0xFFFF)
