@@ -42,8 +42,8 @@ VARIANTS = ("int32", "packed", "group-2", "group-4")
 
 
 def _group_of(variant: str) -> int:
-    """Threads per scanline of a packed variant: ``packed`` 1, ``group-G`` G."""
-    return 1 if variant == "packed" else int(variant.split("-")[1])
+    """Threads per scanline of a variant: ``int32`` and ``packed`` 1, ``group-G`` G."""
+    return int(variant.split("-")[1]) if variant.startswith("group-") else 1
 
 
 def _median(fn, repeats: int, device) -> float:
@@ -95,7 +95,7 @@ def main(argv=None) -> None:
 
     sums, report = {}, dict(device=str(device), size=[W, H], planes=D, directions=args.directions, variants={})
     pixels, P = H * Wp, args.directions
-    variants = [v for v in VARIANTS if not v.startswith("group") or (device.is_cuda and (D // 4) % int(v[6:]) == 0)]
+    variants = [v for v in VARIANTS if _group_of(v) == 1 or (device.is_cuda and (D // 4) % _group_of(v) == 0)]
     for variant in variants:
         kernel = ak.sgm_paths(D) if variant == "int32" else kp.sgm_paths_packed(D, group=_group_of(variant))
         wp.load_module(kernel.module, device=device)
@@ -108,9 +108,8 @@ def main(argv=None) -> None:
         report["variants"][variant]["equal"] = bool(np.array_equal(sums[variant], sums["int32"]))
     for variant, row in report["variants"].items():
         nbytes = row["bytes_per_pixel"] * pixels
-        src = wp.empty(
-            nbytes // 32, dtype=wp.vec4i, device=device
-        )  # a copy reads and writes: half the bytes each (16 B words: under 2³¹ elements)
+        # a copy reads and writes: half the bytes each (16 B words: under Warp's 2³¹ elements)
+        src = wp.empty(nbytes // 32, dtype=wp.vec4i, device=device)
         dst = wp.empty_like(src)
         copy = _median(lambda a=dst, b=src: wp.copy(a, b), args.repeats, device)
         row.update(copy_seconds=copy, gb_s=nbytes / row["seconds"] / 1e9, copy_gb_s=nbytes / copy / 1e9,

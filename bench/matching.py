@@ -30,8 +30,8 @@ import numpy as np
 import warp as wp
 
 from bench.__main__ import add_copies_option, apply_copies
+from vsynth import sweepview
 from vsynth.matching import SweepMatcher, SweepParameters
-from vsynth.sweepview import GROUP, SUM_FORMS, SUMS
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "oxford_corridor")
 
@@ -91,10 +91,10 @@ def main(argv=None) -> None:
     parser.add_argument("--input", choices=("numpy", "device"), nargs="+", default=["numpy"],
                         help="what the match is given: the NumPy images, or the same uploaded once to the "
                              "matcher's device as Warp arrays (read in place); several: each with each --output")  # fmt: skip
-    parser.add_argument("--sums", choices=SUM_FORMS, nargs="+", default=[SUMS],
+    parser.add_argument("--sums", choices=sweepview.SUM_FORMS, nargs="+", default=[sweepview.SUMS],
                         help="how the one-launch aggregation sums its paths (sweepview.SUMS, default %(default)s; "
                              "several: each, in one process)")  # fmt: skip
-    parser.add_argument("--group", type=int, nargs="+", default=[GROUP],
+    parser.add_argument("--group", type=int, nargs="+", default=[sweepview.GROUP],
                         help="CUDA: threads of a warp on each scanline of the packed aggregation (sweepview.GROUP); "
                              "several: each with each --output, in one process (one rendering of the pair)")  # fmt: skip
     parser.add_argument("--json", default=None, help="write the figures to this file")
@@ -118,8 +118,6 @@ def main(argv=None) -> None:
     if args.max_planes:
         options["max_planes"] = args.max_planes
     params = SweepParameters(**options)
-    from vsynth import sweepview
-
     matcher = SweepMatcher(model, image_i.shape, image_j.shape, params, device)
     inputs_on_device = [wp.array(np.ascontiguousarray(im), device=device) for im in (image_i, image_j)]
     runs = []
