@@ -32,11 +32,20 @@ from .errors import InvalidInput
 # ------------------------------------------------------------------ the matcher's edge (host NumPy)
 
 
+def _check_channels(shape: tuple, name: str) -> None:
+    if len(shape) not in (2, 3) or (len(shape) == 3 and shape[2] not in (1, 3, 4)):
+        raise InvalidInput(f"{name}: expected an (H, W) or (H, W, C) image with C in 1, 3, 4; got shape {tuple(shape)}")
+
+
+def _check_size(shape: tuple, name: str, expected: tuple[int, int] | None) -> None:
+    if expected is not None and tuple(shape[:2]) != tuple(expected):
+        raise InvalidInput(f"{name}: expected {tuple(expected)} pixels (H, W), got {tuple(shape[:2])}")
+
+
 def check_image(image, name: str, shape: tuple[int, int] | None = None) -> np.ndarray:
     """An image array: (H, W) or (H, W, C), uint8 or float in [0, 1]; (H, W) == ``shape`` if given."""
     a = np.asarray(image)
-    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (1, 3, 4)):
-        raise InvalidInput(f"{name}: expected an (H, W) or (H, W, C) image with C in 1, 3, 4; got shape {a.shape}")
+    _check_channels(a.shape, name)
     if a.dtype != np.uint8 and a.dtype.kind != "f":
         raise InvalidInput(f"{name}: expected uint8 or float pixels, got {a.dtype}")
     if min(a.shape[:2]) < 2:
@@ -47,8 +56,7 @@ def check_image(image, name: str, shape: tuple[int, int] | None = None) -> np.nd
             raise InvalidInput(f"{name}: contains NaN or inf")
         if lo < 0.0 or hi > 1.0:  # (a negative grey is the sweep's "outside view b" marker)
             raise InvalidInput(f"{name}: expected float pixels in [0, 1], got values in [{lo:g}, {hi:g}]")
-    if shape is not None and a.shape[:2] != tuple(shape):
-        raise InvalidInput(f"{name}: expected {tuple(shape)} pixels (H, W), got {a.shape[:2]}")
+    _check_size(a.shape, name, shape)
     return a
 
 
@@ -65,12 +73,10 @@ def check_matcher_image(value, name: str, shape: tuple[int, int], device):
     if host is not None:
         return check_image(host, name, shape)
     a = as_warp(value, name)
-    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (1, 3, 4)):
-        raise InvalidInput(f"{name}: expected an (H, W) or (H, W, C) image with C in 1, 3, 4; got shape {a.shape}")
+    _check_channels(a.shape, name)
     if a.dtype not in (wp.uint8, wp.float32):
         raise InvalidInput(f"{name}: expected uint8 or float32 pixels on the device, got {a.dtype.__name__}")
-    if tuple(a.shape[:2]) != tuple(shape):
-        raise InvalidInput(f"{name}: expected {tuple(shape)} pixels (H, W), got {tuple(a.shape[:2])}")
+    _check_size(a.shape, name, shape)
     return _flat(a, name, device), 1 if a.ndim == 2 else int(a.shape[2])
 
 
