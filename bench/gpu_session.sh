@@ -20,7 +20,7 @@ nvidia-smi --query-gpu=name,memory.total,clocks.max.memory,clocks.max.sm,power.l
 python3 -c "import warp, torch; print('warp', warp.config.version, 'torch', torch.__version__)" | tee -a "$OUT/card.txt"
 run_step() {  # the steps by name, in the order $STEPS gives (default: all, in this order)
   case $1 in
-  tests) step tests-cuda "${TESTS_S:-120}" python3 -m pytest -q -p no:cacheprovider -rs --maxfail=30 -k "cuda or not cpu" \
+  tests) step tests-cuda "${TESTS_S:-120}" python3 -m pytest -q -p no:cacheprovider -rs --maxfail=30 -k cuda \
     tests/test_dense.py tests/test_render.py tests/test_correction.py tests/test_splatting.py \
     tests/test_matching.py tests/test_completion.py tests/test_fields.py tests/test_raycast.py tests/test_staging.py ;;
   render) step render-loop-cuda "${RENDER_S:-45}" python3 -m bench.render_loop --device cuda --sweeps 7 ;;

@@ -156,6 +156,7 @@ def main(argv=None) -> None:
         directions=matcher.params.directions,
         aggregation=matcher.params.aggregation,
         threads=args.threads,
+        repeats=args.repeats,
         input=args.input[0],
         output=args.output[0],
         sums=combos[0][0],

@@ -280,11 +280,12 @@ def speed(set_dir: str) -> dict:
     return out
 
 
-#: The 4K match's JSON, newest first: (folder under bench, file) — the defaults' run (packed
-#: sums, 4 threads a scanline; H200, request 162), gpu_check.sh's run with the copies
+#: The 4K match's JSON, newest first: (folder under bench, file) — the last run of the new
+#: fields' download through the matcher's page-locked result (H200, request 164), the defaults'
+#: run (packed sums, 4 threads a scanline; H200, request 162), gpu_check.sh's run with the copies
 #: vsynth.staging makes by default (H200, request 138), the first run on the H200 (request
 #: 111), then the H100's of 2026-12-23.
-MATCH_RUNS = [("gpu-h200", "matching-cuda-8-default.json"),
+MATCH_RUNS = [("gpu-h200/request-164", "matching-new-2.json"), ("gpu-h200", "matching-cuda-8-default.json"),
               ("gpu-h200", f"matching-cuda-8-{'pinned' if staging.ENABLED else 'pageable'}.json"),
               ("gpu-h200", "matching-cuda-8.json"), ("gpu-h100", "matching-cuda-8.json"),
               ("gpu-h100", "matching-cuda.json")]  # fmt: skip
@@ -329,7 +330,7 @@ def gpu_rows() -> list[str]:
         f"(`bench/gpu-h100`, 2026-12-23) | {r['ms']:.2f} ms = {r['fps']:,.0f} frames/s | {r['bytes'] / 1e6:.0f} MB a "
         f"frame | {r['copy_ms']:.2f} ms ({r['x_copy']:.1f}×) | ≥ 1,000 frames/s {'✓' if r['fps'] >= 1000 else '✗'} |",
         f"| matching a 3840 × 2160 planar pair, both views, {match['directions']} paths ({match['aggregation']}), "
-        f"{_card(folder)} (`bench/{folder}/{name}`) | {m * 1e3:.0f} ms NumPy in and out, median of {match.get('repeats', 5)} "
+        f"{_card(folder)} (`bench/{folder}/{name}`) | {m * 1e3:.0f} ms NumPy in and out, {'median of ' + str(match['repeats']) if 'repeats' in match else 'median'} "
         f"(the stages, timed one at a time: aggregation {stages['aggregate'] * 1e3:.0f} ms, {rest}){also} | "
         f"{match['memory_bytes'] / 2**30:.2f} GiB of buffers | "
         f"{match['copy_of_cost_volume_s'] * 1e3:.1f} ms (a cost volume) | ≤ 100 ms {'✓' if m <= 0.1 else '✗'} |",

@@ -540,9 +540,12 @@ def test_parameters_and_images_are_checked(scene):
         m.match(scene.image_i, scene.image_j.astype(np.float32) * 2)
 
 
-def test_a_second_match_leaves_the_first_result_alone(scene, matched):
-    """The sweep's buffers serve every match: a result holds copies of them, not views."""
-    m, first = matched
+@pytest.mark.parametrize("device", DEVICES)
+def test_a_second_match_leaves_the_first_result_alone(scene, device):
+    """The sweep's buffers (and on CUDA the page-locked result the fields are downloaded
+    through) serve every match: a result holds copies of them, not views."""
+    m = SweepMatcher(scene.model, scene.image_i.shape, scene.image_j.shape, device=device)
+    first = m.match(scene.image_i, scene.image_j)
     kept = [a.copy() for a in (first.mu_i, first.conf_i, first.mu_j, first.conf_j)]
     m.match(scene.image_j[:, ::-1].copy(), scene.image_i[:, ::-1].copy())  # another pair, the same shapes
     assert all(np.array_equal(a, b) for a, b in zip(kept, (first.mu_i, first.conf_i, first.mu_j, first.conf_j)))

@@ -142,6 +142,7 @@ class SweepMatcher:
                 sizes.append((h >> level, w >> level, planes))
             self.plan.append((level, tuple(sizes)))
         self._sweeps = {}
+        self._pinned = None  # the page-locked result new NumPy fields are downloaded through (CUDA)
 
     def memory_bytes(self) -> int:
         """Device bytes of the matcher's buffers: both views, every level (each level's stay
@@ -167,6 +168,18 @@ class SweepMatcher:
             return wp.empty(shape, dtype=wp.float32, device="cpu", pinned=pinned).numpy()
 
         return SweepResult(*(field(shape) for shape in self._field_shapes()))
+
+    def _download_new(self, sources) -> list:
+        """The six device fields (``sources``: (sweep, array)) as new NumPy arrays: a DMA into
+        the matcher's own page-locked result (made on first use), then one host copy per field,
+        the six on six threads. Into new pageable arrays directly, the driver copies through its
+        bounce buffer while the fresh pages fault in: 54-78 ms for the six 4K fields on an H200
+        against 4 ms into page-locked ones (bench/RESULTS.md, request 163)."""
+        if self._pinned is None:
+            self._pinned = self.empty_result()
+        staged = [download(getattr(self._pinned, name), x.reshape((s.h, s.w))) for name, (s, x) in zip(FIELDS, sources)]
+        with ThreadPoolExecutor(len(staged)) as pool:  # NumPy's copy releases the GIL
+            return list(pool.map(np.copy, staged))
 
     def _field_shapes(self) -> tuple:
         """(H, W) of each of :data:`FIELDS`."""
@@ -205,7 +218,9 @@ class SweepMatcher:
             synchronise the host).
         threads : on the CPU, 2 (the default there) matches the two views concurrently.
         profile : synchronise after each stage and report its time in ``info["times"]``.
-        output : ``"numpy"`` (new host arrays) or ``"device"``: the six fields stay on the
+        output : ``"numpy"`` (new host arrays; on CUDA downloaded through a page-locked
+            result the matcher keeps from its first such match, 12 B of host memory per pixel
+            of each view) or ``"device"``: the six fields stay on the
             matcher's device as new (H, W) ``wp.array``s (a device copy, for a render loop or a
             GPU pipeline that would otherwise download them and upload them again).
         out : output ``"numpy"``: a result whose arrays receive the fields (e.g. one of
@@ -278,6 +293,8 @@ class SweepMatcher:
         sources = [(a, a.mu), (a, a.conf), (b, b.mu), (b, b.conf), (a, errors[0]), (b, errors[1])]
         if out is not None:
             fields = [download(getattr(out, name), x.reshape((s.h, s.w))) for name, (s, x) in zip(FIELDS, sources)]
+        elif output == "numpy" and dev.is_cuda:
+            fields = self._download_new(sources)
         else:
             fetch = to_numpy if output == "numpy" else wp.clone
             fields = [fetch(x).reshape((s.h, s.w)) for s, x in sources]
