@@ -22,6 +22,14 @@ def photos(tmp_path_factory):
     return r, paths
 
 
+def test_fit_without_guided_matching_fits_the_first_matches(photos, tmp_path):
+    _, (img_i, img_j) = photos
+    scene, report = tmp_path / "scene.npz", tmp_path / "report"
+    assert main(["fit", img_i, img_j, "-o", str(scene), "--report", str(report), "--quiet", "--no-guided"]) == 0
+    text = (report / "report.md").read_text()
+    assert "matches after the ratio test and the mutual check" in text and "(guided)" not in text
+
+
 def _leftovers(folder):
     return [p for p in os.listdir(folder) if p.startswith(".vsynth-")]
 
@@ -35,6 +43,7 @@ def test_fit_then_synth_reproduces_the_fit(photos, tmp_path, capsys):
     assert (report / "cues.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = (report / "report.md").read_text()
     assert "## Sources of A∞ tried" in text and "**kept**" in text and "## Where the time went" in text
+    assert "along the epipolar lines of their F (guided)" in text and "upper 95 % bound" in text
     assert f"Command: `vsynth fit {img_i} {img_j} -o {scene} --report {report} --quiet`" in text  # main's argv
     with np.load(scene) as s:
         assert str(s["method"]) in ("pln", "plnvp", "vp3") and bool(s["refine"]) and bool(s["cue_accepted"])

@@ -97,6 +97,25 @@ def test_an_extended_assessment_is_the_assessment_on_all_its_replicates(paper):
     assert [k.chi2 for k in more.tests] == pytest.approx([k.chi2 for k in whole.tests], rel=1e-9)
 
 
+def test_a_fit_is_accepted_only_below_the_upper_bound_of_its_predicted_error(paper):
+    """The bound is the one-sided 95 % upper limit of the replicates' mean squared distance,
+    its definition recomputed here; a limit between the RMS and its bound refuses, naming it."""
+    from vsynth.confidence import BOUND_Z, _transfer, structure_inliers
+
+    obs = paper.observe(1.0, np.random.default_rng(0))
+    fit, cues = _fit(obs, "plnvp", [[0, 1]])
+    a = assess(fit, obs.x_i, obs.x_j, replicates=12, max_error=50.0, **cues)
+    ref, inl = _transfer(fit, obs.x_i, obs.x_j, 0.5), structure_inliers(fit)
+    s = np.array([np.mean(np.sum((x - ref)[inl] ** 2, axis=1)) for x in a.drawn[3]])
+    assert a.failed == 0 and len(s) == 12 and a.accepted
+    assert a.model_rmse == pytest.approx(np.sqrt(s.mean()), rel=1e-9)
+    assert a.model_bound == pytest.approx(np.sqrt(s.mean() + BOUND_Z * s.std(ddof=1) / np.sqrt(12)), rel=1e-9)
+    assert a.model_bound > a.model_rmse
+    limit = 0.5 * (a.model_rmse + a.model_bound)
+    b = assess(fit, obs.x_i, obs.x_j, replicates=12, max_error=limit, **cues)
+    assert not b.accepted and "upper 95 % bound over 12 replicates" in b.reason and f"> {limit:g} px" in b.reason
+
+
 def test_assess_refuses_a_large_predicted_error_and_checks_its_arguments(paper):
     obs = paper.observe(1.0, np.random.default_rng(0))
     fit, cues = _fit(obs, "plnvp", [[0, 1]])

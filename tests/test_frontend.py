@@ -18,8 +18,10 @@ needs_data = pytest.mark.skipif(not os.path.isdir(CORRIDOR), reason=f"VGG data n
 
 @pytest.fixture(scope="module")
 def room():
+    """The room fitted to the first matches alone (``guided=False``): the cue detection and
+    the fit on noise-free images, step by step."""
     r = render_room()
-    fit, cues = vsynth.from_images(r.image_i, r.image_j)
+    fit, cues = vsynth.from_images(r.image_i, r.image_j, guided=False)
     return r, fit, cues
 
 
@@ -75,6 +77,22 @@ def test_room_fit_is_within_a_tight_tolerance(room):
     a = cues.choice.assessment
     assert a.accepted and a.model_rmse < 0.3 and a.replicates == 24
     assert 0.3 < a.model_rmse / np.sqrt(np.mean(err**2)) < 10  # the prediction bounds it, no more than 10× over
+
+
+def test_room_fit_by_default_is_within_its_prediction(room):
+    """The default (guided matching): the room's fit within 0.2 px RMS of Eq. 22 (measured
+    0.148 px: the keypoints matched again make another segmentation, whose far-wall plane
+    takes 18 points of three floating squares in front of it, and the parallel pair kept is
+    two facing walls, one of 22 points, where the first matches' fit keeps the far wall and a
+    square: 0.044 px), predicted at its size (0.165 px model)."""
+    r, _, _ = room
+    sc = r.scene
+    fit, cues = vsynth.from_images(r.image_i, r.image_j)
+    x_t = fit.transfer([0.5], sc.project(sc.points, sc.P_i), sc.project(sc.points, sc.P_j), dtype=np.float64)[0]
+    rmse = np.sqrt(np.mean(np.linalg.norm(x_t - sc.ground_truth([0.5])[0], axis=1) ** 2))
+    a = cues.choice.assessment
+    assert cues.matches.n_unguided is not None and a.accepted and rmse < 0.2
+    assert 0.5 < a.model_rmse / rmse < 10
 
 
 def test_bad_inputs_fail_with_one_reason(tmp_path):
@@ -265,6 +283,6 @@ def test_guided_matching_is_an_option_checked_first():
         vsynth.from_images(r.image_i, r.image_j, guided="yes")
     from vsynth.imagecues import find_cues
 
-    plain, guided = find_cues(r.image_i, r.image_j), find_cues(r.image_i, r.image_j, guided=True)
+    plain, guided = find_cues(r.image_i, r.image_j, guided=False), find_cues(r.image_i, r.image_j)
     assert plain.matches.n_unguided is None and guided.matches.n_unguided == len(plain.matches)
     assert guided.inliers.sum() > plain.inliers.sum() and guided.sigma < 0.15

@@ -149,10 +149,11 @@ def cross_check(found: list, x_i, x_j, notes: list) -> None:
 
 
 def evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None, extend: bool = False,
-             workers: int | None = None) -> None:  # fmt: skip
+             workers: int | None = None, bound: bool = True) -> None:  # fmt: skip
     """Fit the candidate and assess it on ``replicates`` (in ``workers`` processes, default
     every core); ``extend``: keep its fit and the replicates of its assessment (the same
-    draws), and draw only the further ones."""
+    draws), and draw only the further ones; ``bound``: as :func:`~vsynth.confidence.assess`'s
+    (False for the screen)."""
     from .pipeline import ViewSynthesis, fit_dropping_misfits
 
     if not extend:
@@ -170,7 +171,8 @@ def evaluate(c: Candidate, x_i, x_j, seed, max_error, replicates, progress=None,
         c.arguments = args
     c.assessment = assess(c.fit, x_i, x_j, max_error=max_error, replicates=replicates, resample_seed=seed,
                           check_vanishing=c.check_vanishing, vanishing_labels=c.vanishing_labels, progress=progress,
-                          extend=c.assessment if extend else None, workers=workers, **c.arguments)  # fmt: skip
+                          extend=c.assessment if extend else None, workers=workers, bound=bound,
+                          **c.arguments)  # fmt: skip
     c.reason = "" if c.assessment.accepted else c.assessment.reason
 
 

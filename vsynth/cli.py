@@ -107,6 +107,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="largest predicted model RMSE of x(0.5), px (default: vsynth.confidence.MAX_ERROR_PX)")  # fmt: skip
     fit.add_argument("--methods", nargs="+", choices=("pln", "plnvp", "vp3"), default=None, help="sources of A∞ to try")
     fit.add_argument("--seed", type=seed, default=0)
+    fit.add_argument("--no-guided", action="store_true",
+                     help="fit to the first matches alone (default: matched again along their F's epipolar lines)")  # fmt: skip
     fit.add_argument("--workers", type=count(1024), default=None, metavar="N",
                      help="processes for the bootstrap (default: every available core; the same result for any N)")  # fmt: skip
     fit.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -181,7 +183,7 @@ def _fit(args, argv) -> None:
     vs, cues = from_images(
         *images, seed=args.seed, methods=tuple(args.methods or METHODS),
         max_error=MAX_ERROR_PX if args.max_error is None else args.max_error,
-        progress=not args.quiet and sys.stderr.isatty(), workers=args.workers,
+        progress=not args.quiet and sys.stderr.isatty(), workers=args.workers, guided=not args.no_guided,
     )  # fmt: skip
     with staged_paths() as stage:  # SCENE.npz and the report appear together at the end, or nothing does
         with open(stage(args.out), "wb") as f:

@@ -34,9 +34,10 @@ geometry, and its predicted error, from the data alone.
    :data:`MAX_FAILED_FRACTION` of its replicates cannot be fitted at all or break down (the
    cues hold only by luck).
 3. **refuses** (``accepted = False`` with a one-line ``reason``) a fit that fails a test or
-   whose predicted model error exceeds ``max_error`` or cannot be predicted (no inlier with a
-   valid μ: a NaN RMSE is refused, never accepted); :meth:`Assessment.raise_if_refused`
-   turns that into :class:`UnreliableFit`.
+   whose predicted model error, or the upper 95 % bound of that estimate over its replicates
+   (:data:`BOUND_Z`), exceeds ``max_error``, or cannot be predicted (no inlier with a valid μ:
+   a NaN RMSE is refused, never accepted); :meth:`Assessment.raise_if_refused` turns that
+   into :class:`UnreliableFit`.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import twins
-from ._checks import check_integer, check_points, check_positive, check_real, check_seed
+from ._checks import check_flag, check_integer, check_points, check_positive, check_real, check_seed
 from .conditions import P_VALUE, SHIFT_FRACTION, Test, implied_shift, rotation_residual, run_tests, t2_limit  # noqa: F401 (re-exported)
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
 from .estimates import CORRECTION_ITERATIONS
@@ -98,6 +99,9 @@ class Assessment:
     # every replicate drawn (models, used, failure messages, x(t) of the models), before the
     # breakdown rule: for assess's extend
     drawn: tuple = field(default=((), (), (), ()), repr=False)
+    # upper one-sided confidence bound of model_rmse from the replicates (:data:`BOUND_Z`);
+    # None: the verdict on model_rmse alone
+    model_bound: float | None = None
 
     def unstable(self) -> bool:
         """Whether more than :data:`MAX_FAILED_FRACTION` of the replicates failed or broke down."""
@@ -128,6 +132,11 @@ class Assessment:
         elif not self.model_rmse <= self.max_error:
             self.accepted = False
             self.reason = (f"predicted error too large: model RMSE {self.model_rmse:.3f} px at t = {self.t:g} "
+                           f"> {self.max_error:g} px")  # fmt: skip
+        elif self.model_bound is not None and not self.model_bound <= self.max_error:
+            self.accepted = False
+            self.reason = (f"predicted error too large: model RMSE {self.model_rmse:.3f} px at t = {self.t:g}, its "
+                           f"upper 95 % bound over {self.replicates - self.failed} replicates {self.model_bound:.3f} "
                            f"> {self.max_error:g} px")  # fmt: skip
         return self
 
@@ -167,6 +176,23 @@ def _transfer(fit, x_i, x_j, t) -> np.ndarray:
     if len(bad):
         raise DegenerateConfiguration(f"x_i[{bad[0]}]: the point maps to infinity in the virtual view at t = {t:g}")
     return x_t
+
+
+#: A fit is accepted only when its predicted model RMSE lies below ``max_error`` with
+#: one-sided 95 % confidence: the RMS over B replicates is itself an estimate, the mean of
+#: their mean squared distances s_b from the fit, with a standard error std(s_b)/√B; the bound
+#: is sqrt(mean(s_b) + BOUND_Z · std(s_b)/√B). A verdict on the point estimate alone is a coin
+#: toss for a fit at the limit (model house 002-004, guided, seed 6: 0.498 px on 85 replicates,
+#: its bound 0.541, measured 2.36 px; docs/photos-only.md, "The refusal threshold").
+BOUND_Z = 1.645
+
+
+def _model_bound(ref, moved, valid) -> float:
+    """The upper confidence bound (:data:`BOUND_Z`) of the RMS model spread over ``valid``."""
+    if len(moved) < 2 or not valid.any():
+        return np.inf
+    s = np.array([np.mean(np.sum((x[valid] - ref[valid]) ** 2, axis=1)) for x in moved])
+    return float(np.sqrt(np.mean(s) + BOUND_Z * np.std(s, ddof=1) / np.sqrt(len(s))))
 
 
 def _model_spread(ref, moved, n: int) -> np.ndarray:
@@ -260,7 +286,7 @@ def measured_sigma(fit, x_i, x_j) -> float:
 
 def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
            resample_seed: int = 0, check_vanishing=(), vanishing_labels=None, progress=None, extend=None,
-           workers: int | None = None, **cues) -> Assessment:  # fmt: skip
+           workers: int | None = None, bound: bool = True, **cues) -> Assessment:  # fmt: skip
     """Test and bootstrap a fitted ViewSynthesis (see the module docstring).
 
     Parameters
@@ -284,6 +310,8 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         same draw in either).
     workers : processes the replicates are fitted in (default: every available core; the
         result is the same for any number, :mod:`vsynth.workers`).
+    bound : the verdict on the upper 95 % bound of the predicted model error too (default);
+        False: on the estimate alone (a screen, whose few replicates bound it loosely).
     """
     from .pipeline import ViewSynthesis
 
@@ -335,6 +363,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     keep = _drop_breakdowns(ref, moved, failures, t, inl)
     models, used = [models[k] for k in keep], [used[k] for k in keep]
     model = _model_spread(ref, [moved[k] for k in keep], n)
+    upper = _model_bound(ref, [moved[k] for k in keep], inl) if check_flag(bound, "bound") else None
     noise = _noise_spread(fit, ref, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
     total = np.sqrt(model**2 + noise**2)
     rms = lambda a: float(np.sqrt(np.mean(a[inl] ** 2)))  # noqa: E731
@@ -355,8 +384,9 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     )
     out = Assessment(True, "", float(t), rms(total), rms(model), rms(noise), total, model, sigma, tests,
                      int(replicates), len(failures), sorted(set(failures)), float(max_error), models, notes,
-                     drawn)  # fmt: skip
+                     drawn, upper)  # fmt: skip
     return out.decide()
 
 
-__all__ = ["Assessment", "MAX_ERROR_PX", "Test", "UnreliableFit", "assess", "measured_sigma", "rotation_residual"]
+__all__ = ["BOUND_Z", "Assessment", "MAX_ERROR_PX", "Test", "UnreliableFit", "assess", "measured_sigma",
+           "rotation_residual"]  # fmt: skip

@@ -31,6 +31,12 @@ RATIO = 0.8
 #: Keypoints kept per image (the strongest by response); bounds the matching time on large
 #: photographs (1024 × 768 gives ~9000 without a bound).
 MAX_FEATURES = 6000
+#: Whether the front end matches the keypoints a second time along the epipolar lines of the
+#: first F (:func:`guided_matches`) and fits to those (``from_images(guided=...)``). On by
+#: default since 2026-12-24: over the VGG pairs and 8 seeds it accepts 7 of the issue's 9 pairs
+#: within their tolerance at every seed, with no fit accepted beyond its tolerance
+#: (docs/guided-matching.md); the unguided pass, 6 at most seeds.
+GUIDED = True
 
 
 @dataclass(frozen=True)

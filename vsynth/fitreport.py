@@ -167,7 +167,8 @@ def report_text(cues, *, command: str | None = None) -> str:
                   f"- {'accepted' if c.passed else 'REFUSED: ' + c.reason}",
                   f"- method {c.method}; predicted RMSE of x(0.5) over {int(np.count_nonzero(a.per_point_model))} "
                   f"points: {a.predicted_rmse:.3f} px (model {a.model_rmse:.3f} px, the correspondences' own noise "
-                  f"{a.noise_rmse:.3f} px); limit {a.max_error:g} px on the model part",
+                  f"{a.noise_rmse:.3f} px); limit {a.max_error:g} px on the model part"
+                  + ("" if a.model_bound is None else f" and its upper 95 % bound, {a.model_bound:.3f} px"),
                   f"- bootstrap: {a.replicates - a.failed} of {a.replicates} replicates fitted"]  # fmt: skip
         for t in a.tests:
             lines.append(f"- test {t.name}: T² {t.chi2:.2f} (limit {t.limit:.1f}) — {t.detail} — "

@@ -47,7 +47,7 @@ from .choice import (
 )
 from .confidence import MAX_ERROR_PX, REPLICATES, UnreliableFit
 from .errors import DegenerateConfiguration, InvalidInput, VSynthError
-from .features import MAX_FEATURES, RATIO, check_matching
+from .features import GUIDED, MAX_FEATURES, RATIO, check_matching
 from .frontplanes import segment_planes
 from .imagecues import Cues, Segmentation, StageClock, _find_cues, find_cues
 from .planes import labels_of
@@ -91,7 +91,7 @@ def _candidates(cues: Cues, methods, attempt: int) -> list[Candidate]:
 
 def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR_PX, replicates: int = REPLICATES,
                 methods=METHODS, refuse: bool = True, progress: bool = False, ratio: float = RATIO,
-                max_features: int = MAX_FEATURES, guided: bool = False, workers: int | None = None):  # fmt: skip
+                max_features: int = MAX_FEATURES, guided: bool = GUIDED, workers: int | None = None):  # fmt: skip
     """View synthesis from two photographs alone → ``(ViewSynthesis, Cues)``.
 
     Parameters
@@ -111,10 +111,10 @@ def from_images(image_i, image_j, *, seed: int = 0, max_error: float = MAX_ERROR
     ratio, max_features : of the SIFT matching (:func:`vsynth.features.match_points`).
     guided : match the keypoints again along the epipolar lines of the first F
         (:func:`vsynth.features.guided_matches`) and fit everything but the segments to those
-        (the segments' parallax is bounded by the first matches). Off by default: on the VGG
-        pairs over 8 seeds it accepts more pairs within their tolerance but, unlike the
-        default, accepts a fit far outside it (model house 002-004 at one seed), and the
-        noise-free room's error triples (measured in ``docs/guided-matching.md``).
+        (the segments' parallax is bounded by the first matches). Default
+        :data:`vsynth.features.GUIDED` (on): over the VGG pairs and 8 seeds it accepts more
+        pairs within their tolerance than the unguided pass; on the noise-free room its error
+        is larger (both measured in ``docs/guided-matching.md``).
     workers : processes the bootstrap replicates are fitted in (default: every available
         core); the result is the same for any number.
 
@@ -176,7 +176,7 @@ def _fit_cues(cues: Cues, seed, max_error, replicates, methods, refuse, progress
             with tqdm(found, desc=f"fits (segmentation {attempt})", unit="fit", disable=not progress,
                       leave=False) as bar:  # fmt: skip
                 for c in bar:
-                    evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES, workers=workers)
+                    evaluate(c, x_i, x_j, seed, max_error, SCREEN_REPLICATES, workers=workers, bound=False)
                     c.description += f" [segmentation {attempt}]"
             spurious = spurious_vanishing(found)
             if not spurious:

@@ -16,6 +16,7 @@ import numpy as np
 from ._checks import check_flag, check_seed
 from .errors import DegenerateConfiguration
 from .features import (
+    GUIDED,
     GUIDED_BAND,
     MAX_FEATURES,
     RATIO,
@@ -166,7 +167,7 @@ def _homography_fraction(x_i, x_j, threshold: float) -> float:
 
 
 def find_cues(image_i, image_j, *, seed: int = 0, ratio: float = RATIO, max_features: int = MAX_FEATURES,
-              guided: bool = False, progress: bool = False) -> Cues:  # fmt: skip
+              guided: bool = GUIDED, progress: bool = False) -> Cues:  # fmt: skip
     """Matches, F, segments, vanishing points of two images (no planes yet): steps 1-3 (the
     options as :func:`from_images`'s)."""
     seed, progress, guided = check_seed(seed), check_flag(progress, "progress"), check_flag(guided, "guided")

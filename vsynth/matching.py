@@ -173,8 +173,9 @@ class SweepMatcher:
         """The six device fields (``sources``: (sweep, array)) as new NumPy arrays: a DMA into
         the matcher's own page-locked result (made on first use), then one host copy per field,
         the six on six threads. Into new pageable arrays directly, the driver copies through its
-        bounce buffer while the fresh pages fault in: 54-78 ms for the six 4K fields on an H200
-        against 4 ms into page-locked ones (bench/RESULTS.md, request 163)."""
+        bounce buffer while the fresh pages fault in: 54-122 ms for the six 4K fields on H200s
+        against 4 ms into page-locked ones, and 18-22 ms this way (bench/RESULTS.md, requests
+        162-164)."""
         if self._pinned is None:
             self._pinned = self.empty_result()
         staged = [download(getattr(self._pinned, name), x.reshape((s.h, s.w))) for name, (s, x) in zip(FIELDS, sources)]
