@@ -180,16 +180,21 @@ def threshold_sensitivity(data: str, rows: list) -> list[str]:
 #: Further seeds of every random sampling (SIFT's ratio test is not random; MSAC, the plane
 #: segmentation, the vanishing points' RANSAC and the bootstrap are) for the issue's pairs.
 SEEDS = (1, 2, 3, 4, 5, 6, 7)
+#: Seeds not looked at when the rules of 2026-12-24 (guided matching by default, the verdict on
+#: the upper bound of the predicted error) were chosen on seeds 0-7.
+HELD_OUT_SEEDS = tuple(range(8, 16))
 
 
-def seed_sweep(data: str, rows: list) -> tuple[list[str], dict, dict]:
-    """The issue's pairs fitted again with each of :data:`SEEDS` → (markdown lines, per seed
-    (within, accepted over their tolerance), seconds of each fit by pair)."""
+def seed_sweep(data: str, rows: list, seeds=SEEDS, with_first: bool = True) -> tuple[list[str], dict, dict]:
+    """The issue's pairs fitted again with each of ``seeds`` (``with_first``: seed 0's column
+    from ``rows`` first) → (markdown lines, per seed (within, accepted over their tolerance),
+    seconds of each fit by pair)."""
+    shown = (0, *seeds) if with_first else tuple(seeds)
     out = [
-        "| set | views | " + " | ".join(f"seed {k}" for k in (0, *SEEDS)) + " |",
-        "|---|---|" + "---|" * (1 + len(SEEDS)),
+        "| set | views | " + " | ".join(f"seed {k}" for k in shown) + " |",
+        "|---|---|" + "---|" * len(shown),
     ]
-    counts = {0: [0, 0], **{k: [0, 0] for k in SEEDS}}
+    counts = {k: [0, 0] for k in shown}
     seconds: dict = {}
 
     def cell(verdict, rmse, tolerance, seed):
@@ -211,8 +216,9 @@ def seed_sweep(data: str, rows: list) -> tuple[list[str], dict, dict]:
         corr = s.correspondences(a, b)
         P_a, P_b = s.metric_cameras[s.index(a)], s.metric_cameras[s.index(b)]
         truth = ground_truth(P_a, P_b, s.metric_points[corr.ids], [0.5])[0]
-        cells = [cell(r["verdict"], r["measured"][0] if r.get("measured") else None, r["tolerance"], 0)]
-        for seed in SEEDS:
+        first = r["measured"][0] if r.get("measured") else None
+        cells = [cell(r["verdict"], first, r["tolerance"], 0)] if with_first else []
+        for seed in seeds:
             t0 = time.perf_counter()
             try:
                 fit, cues = from_images(*images, seed=seed, refuse=False)
@@ -397,6 +403,7 @@ def main(data: str) -> None:
         rows += synthetic_rows()
         sensitivity = threshold_sensitivity(data, rows)
         seeds, seed_counts, seed_seconds = seed_sweep(data, rows)
+        held, held_counts, _ = seed_sweep(data, rows, HELD_OUT_SEEDS, with_first=False)
         convergence, conv = replicate_convergence(data)
         corridor = [os.path.join(data, "oxford_corridor", "images", f"bt.{v}.pgm") for v in ("000", "004")]
         totals, stages = timing(corridor)
@@ -528,6 +535,13 @@ def main(data: str) -> None:
            "85 replicates, its bound 0.541 px: the bias of a wrong vanishing point, which no replicate shows, "
            "accepted on a coin toss at the limit. Applied to the screen as well, the bound refused merton1 "
            "002-003 at seed 5 on 8 replicates (0.60 px) before its full bootstrap (0.388 px, bound 0.435).", "",
+           f"Those rules were chosen on seeds 0-7; seeds {HELD_OUT_SEEDS[0]}-{HELD_OUT_SEEDS[-1]}, not looked at "
+           "then, with the defaults:", ""] + held + ["",
+           "Accepted within / over their tolerance: " + "; ".join(
+               f"seed {k}: {w} / {o}" for k, (w, o) in held_counts.items()) + ". "
+           f"Coverage of at least 7 at {sum(w >= 7 for w, _ in held_counts.values())} of the {len(held_counts)} "
+           f"seeds (mean {np.mean([w for w, _ in held_counts.values()]):.2f}); a confidently wrong answer at "
+           f"{sum(o > 0 for _, o in held_counts.values())} of them.", "",
            "## How many replicates", "",
            "Corridor 000-006 at seed 0, each candidate that passed the screen: its predicted model RMSE (px) from "
            f"{REPLICATES} replicates under {len(CONVERGENCE_SEEDS)} resampling seeds, and from "
