@@ -181,8 +181,9 @@ def threshold_sensitivity(data: str, rows: list) -> list[str]:
 #: segmentation, the vanishing points' RANSAC and the bootstrap are) for the issue's pairs.
 SEEDS = (1, 2, 3, 4, 5, 6, 7)
 #: Seeds not looked at when the rules of 2026-12-24 (guided matching by default, the verdict on
-#: the upper bound of the predicted error) were chosen on seeds 0-7.
-HELD_OUT_SEEDS = tuple(range(8, 16))
+#: the upper bound of the predicted error) were chosen on seeds 0-7; and seeds looked at for
+#: none of them (the choice by agreement was made after seeds 0-15).
+HELD_OUT_SEEDS, FRESH_SEEDS = tuple(range(8, 16)), tuple(range(16, 24))
 
 
 def seed_sweep(data: str, rows: list, seeds=SEEDS, with_first: bool = True) -> tuple[list[str], dict, dict]:
@@ -404,6 +405,7 @@ def main(data: str) -> None:
         sensitivity = threshold_sensitivity(data, rows)
         seeds, seed_counts, seed_seconds = seed_sweep(data, rows)
         held, held_counts, _ = seed_sweep(data, rows, HELD_OUT_SEEDS, with_first=False)
+        fresh, fresh_counts, _ = seed_sweep(data, rows, FRESH_SEEDS, with_first=False)
         convergence, conv = replicate_convergence(data)
         corridor = [os.path.join(data, "oxford_corridor", "images", f"bt.{v}.pgm") for v in ("000", "004")]
         totals, stages = timing(corridor)
@@ -535,13 +537,24 @@ def main(data: str) -> None:
            "85 replicates, its bound 0.541 px: the bias of a wrong vanishing point, which no replicate shows, "
            "accepted on a coin toss at the limit. Applied to the screen as well, the bound refused merton1 "
            "002-003 at seed 5 on 8 replicates (0.60 px) before its full bootstrap (0.388 px, bound 0.435).", "",
-           f"Those rules were chosen on seeds 0-7; seeds {HELD_OUT_SEEDS[0]}-{HELD_OUT_SEEDS[-1]}, not looked at "
-           "then, with the defaults:", ""] + held + ["",
+           "Where three or more candidates pass, the one kept is now the one that agrees best with the others "
+           "(the median, over the others, of x(0.5)'s RMS distance from theirs over the two predicted model errors; "
+           "`vsynth.choice.rank`), then the one of the smallest predicted error, as before: at seed 0 merton1 001-002 "
+           "kept a plnvp fit on parallel pair (1, 2) (0.60 px measured) that lies 2.1 and 2.7 predicted spreads from "
+           "the two others, which lie 0.7 apart (0.14 and 0.15 px measured). Made after seeds 0-15 were seen; before "
+           f"it, seeds {HELD_OUT_SEEDS[0]}-{HELD_OUT_SEEDS[-1]} (not looked at when the two rules above were chosen) "
+           "gave within / over 7 / 0, 7 / 0, 7 / 0, 7 / 0, 7 / 0, 6 / 0, 6 / 1, 6 / 0 (mean 6.62): at seed 14 "
+           "merton1 001-002 accepted a plnvp fit 0.673 px off (tolerance 0.646), the only other passing candidate, "
+           "a vp3 fit at 0.129 px, 0.72 px RMS from it (within the cross-check's 3 × 0.228 + 0.1 px). With the "
+           "defaults now:", ""] + held + ["",
            "Accepted within / over their tolerance: " + "; ".join(
                f"seed {k}: {w} / {o}" for k, (w, o) in held_counts.items()) + ". "
-           f"Coverage of at least 7 at {sum(w >= 7 for w, _ in held_counts.values())} of the {len(held_counts)} "
-           f"seeds (mean {np.mean([w for w, _ in held_counts.values()]):.2f}); a confidently wrong answer at "
-           f"{sum(o > 0 for _, o in held_counts.values())} of them.", "",
+           f"And seeds {FRESH_SEEDS[0]}-{FRESH_SEEDS[-1]}, looked at for none of the rules:", ""] + fresh + ["",
+           "Accepted within / over their tolerance: " + "; ".join(
+               f"seed {k}: {w} / {o}" for k, (w, o) in fresh_counts.items()) + ". "
+           f"Coverage of at least 7 at {sum(w >= 7 for w, _ in fresh_counts.values())} of these "
+           f"{len(fresh_counts)} seeds (mean {np.mean([w for w, _ in fresh_counts.values()]):.2f}); a confidently "
+           f"wrong answer at {sum(o > 0 for _, o in fresh_counts.values())} of them.", "",
            "## How many replicates", "",
            "Corridor 000-006 at seed 0, each candidate that passed the screen: its predicted model RMSE (px) from "
            f"{REPLICATES} replicates under {len(CONVERGENCE_SEEDS)} resampling seeds, and from "

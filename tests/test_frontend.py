@@ -8,7 +8,7 @@ import pytest
 
 import vsynth
 from vsynth import DegenerateConfiguration, InvalidInput
-from vsynth.confidence import UnreliableFit
+from vsynth.confidence import Assessment, UnreliableFit
 from vsynth.texscene import POSES, render_room
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")
@@ -239,16 +239,52 @@ def test_of_the_refused_one_refused_for_its_error_ranks_before_an_unstable_one()
     from vsynth.choice import rank
     from vsynth.confidence import Assessment
 
-    def candidate(model_rmse, failed=0, tests=()):
+    def candidate(model_rmse, failed=0, tests=(), disagreement=0.0):
         none = np.zeros(0)
         a = Assessment(True, "", 0.5, model_rmse, model_rmse, 0.0, none, none, 0.2, list(tests), 24, failed).decide()
-        return SimpleNamespace(passed=a.accepted, assessment=a)
+        return SimpleNamespace(passed=a.accepted, assessment=a, disagreement=disagreement)
 
     failing = SimpleNamespace(passed=False, name="rotation", chi2=30.0, limit=20.0, detail="")
     accepted, too_large = candidate(0.3), candidate(0.6)
     unstable, biased = candidate(0.2, failed=6), candidate(0.1, tests=[failing])
     order = sorted([unstable, biased, too_large, accepted], key=rank)
     assert order[:2] == [accepted, too_large] and not too_large.passed and not unstable.passed
+    # of three or more passing, the one that agrees best with the others first, whatever its error
+    apart, central = candidate(0.12, disagreement=2.4), candidate(0.19, disagreement=1.4)
+    near = candidate(0.22, disagreement=1.7)
+    assert sorted([apart, near, central], key=rank) == [central, near, apart]
+
+
+def test_the_candidate_apart_from_two_that_agree_is_not_kept():
+    """cross_check's disagreement: the median of a passing candidate's x(0.5) distances from
+    the others' over their combined predicted errors, set where three or more pass; the one
+    apart ranks last, though within the cross-check's allowance."""
+    from types import SimpleNamespace
+
+    from vsynth.choice import cross_check, rank
+
+    rng = np.random.default_rng(5)
+    x_i = rng.uniform(0, 500, (200, 2))
+
+    class Fit:  # what cross_check reads of a fit: its transfer, and what structure_inliers reads
+        def __init__(self, x_t):
+            self.x_t, self.x_i, self.mu, self.inliers = x_t, x_i, np.ones(len(x_i)), np.ones(len(x_i), bool)
+
+        def transfer(self, t, x_i, x_j, dtype):
+            return self.x_t[None]
+
+    base = x_i + 3.0
+    shifts = [rng.normal(0, 0.03, base.shape), rng.normal(0, 0.03, base.shape), np.full(base.shape, 0.35)]
+    out = []
+    for k, d in enumerate(shifts):
+        a = Assessment(True, "", 0.5, 0.2, 0.2, 0.0, np.zeros(0), np.zeros(0), 0.2, [], 24, 0).decide()
+        out.append(SimpleNamespace(passed=True, fit=Fit(base + d), assessment=a, reason="", description=f"fit {k}",
+                                   method="pln", disagreement=0.0))  # fmt: skip
+    cross_check(out, x_i, x_i, [])
+    assert all(c.passed for c in out) and max(out[0].disagreement, out[1].disagreement) < out[2].disagreement
+    assert sorted(out, key=rank)[-1] is out[2]
+    cross_check(out[:2], x_i, x_i, [])  # two: no disagreement to rank by
+    assert out[0].disagreement == out[1].disagreement == 0.0
 
 
 def test_a_verdict_near_the_error_limit_is_made_again_on_more_replicates():

@@ -11,7 +11,8 @@
 * :func:`spurious_vanishing` — the vanishing points every candidate fails on: a wrong cue,
   left out;
 * :func:`cross_check` — two passing candidates that disagree beyond their predicted errors
-  are both refused (at least one is biased);
+  are both refused (at least one is biased); of three or more, how far each lies from the
+  others;
 * :func:`borderline` — a verdict near the limit, made again on more replicates; :func:`rank`
   — the order in which the assessed candidates are kept.
 """
@@ -61,6 +62,9 @@ class Candidate:
     assessment: Assessment | None = None
     reason: str = ""  # why it was refused or failed; "" when it passed
     attempt: int = 0  # the segmentation of the front end it was built on (1, 2, …)
+    # with three or more passing: the median, over the others, of x(0.5)'s RMS distance from
+    # theirs over the two predicted model errors (:func:`cross_check`); 0 otherwise
+    disagreement: float = 0.0
 
     @property
     def passed(self) -> bool:
@@ -128,17 +132,20 @@ def cross_check(found: list, x_i, x_j, notes: list) -> None:
     ok = [c for c in found if c.passed]
     x_t = {id(c): c.fit.transfer([0.5], x_i, x_j, dtype=np.float64)[0] for c in ok}
     worst: dict = {}
+    ratios: dict = {id(c): [] for c in ok}
     for a, b in itertools.combinations(ok, 2):
         valid = structure_inliers(a.fit) & structure_inliers(b.fit)
         d = float(np.sqrt(np.mean(np.sum((x_t[id(a)] - x_t[id(b)])[valid] ** 2, axis=1))))
-        allowed = (
-            AGREEMENT_FACTOR * float(np.hypot(a.assessment.model_rmse, b.assessment.model_rmse)) + AGREEMENT_SLACK_PX
-        )
+        spread = float(np.hypot(a.assessment.model_rmse, b.assessment.model_rmse))
+        for c in (a, b):
+            ratios[id(c)].append(d / spread if spread > 0 else np.inf)
+        allowed = AGREEMENT_FACTOR * spread + AGREEMENT_SLACK_PX
         if d > allowed:
             for c, other in ((a, b), (b, a)):
                 if d > worst.get(id(c), (0.0,))[0]:
                     worst[id(c)] = (d, allowed, other)
     for c in ok:
+        c.disagreement = float(np.median(ratios[id(c)])) if len(ok) >= 3 else 0.0
         if id(c) in worst:
             d, allowed, other = worst[id(c)]
             c.reason = (f"disagrees with {other.method} ({other.description.split(' [')[0]}): x(0.5) {d:.2f} px RMS "
@@ -186,11 +193,15 @@ def borderline(a, max_error: float) -> bool:
 
 
 def rank(c) -> tuple:
-    """Sort key of the assessed candidates: passing first, by predicted model error; of the
-    refused, those refused for their predicted error alone (or by the cross-check) before
-    those unstable or failing a test, whose predicted error means less."""
+    """Sort key of the assessed candidates: passing first — where three or more pass, the one
+    that agrees best with the others first (its :attr:`Candidate.disagreement`: a source biased
+    by a wrong cue lies apart from two that agree, merton1 001-002 at seed 0: a plnvp fit 2.1 and
+    2.7 of their predicted spreads from the two others, 0.7 apart; measured 0.60 px against 0.14
+    and 0.15), then by predicted model error; of the refused, those refused for their predicted
+    error alone (or by the cross-check) before those unstable or failing a test, whose
+    predicted error means less."""
     a = c.assessment
-    return not c.passed, a.unstable() or bool(a.failed_tests()), a.model_rmse
+    return not c.passed, a.unstable() or bool(a.failed_tests()), c.disagreement, a.model_rmse
 
 
 __all__ = ["BORDERLINE_ABOVE", "BORDERLINE_BELOW", "BORDERLINE_FACTOR", "METHODS", "SCREEN_REPLICATES", "Candidate",
