@@ -66,7 +66,7 @@ def test_room_cues_are_the_scene(room):
 def test_room_fit_is_within_a_tight_tolerance(room):
     """Noise-free images: the fit transfers the scene's exact correspondences (points on the
     faces and the squares' centres, seen by both) to t = 0.5 within 0.1 px RMS of Eq. 22
-    (measured 0.045 px, worst point 0.23 px; SIFT's own localisation under perspective is
+    (measured 0.043 px, 2026-12-24; SIFT's own localisation under perspective is
     what is left), and its predicted error is of that size (measured 0.078 px model, 0.13 px
     with the noise term)."""
     r, fit, cues = room
@@ -84,7 +84,7 @@ def test_room_fit_by_default_is_within_its_prediction(room):
     0.148 px: the keypoints matched again make another segmentation, whose far-wall plane
     takes 18 points of three floating squares in front of it, and the parallel pair kept is
     two facing walls, one of 22 points, where the first matches' fit keeps the far wall and a
-    square: 0.044 px), predicted at its size (0.165 px model)."""
+    square: 0.043 px), predicted at its size (0.165 px model)."""
     r, _, _ = room
     sc = r.scene
     fit, cues = vsynth.from_images(r.image_i, r.image_j)
