@@ -127,6 +127,8 @@ def test_assess_refuses_a_large_predicted_error_and_checks_its_arguments(paper):
         assess(fit, obs.x_i, obs.x_j, replicates=2, **cues)
     with pytest.raises(InvalidInput, match="max_error"):
         assess(fit, obs.x_i, obs.x_j, max_error=-1.0, **cues)
+    with pytest.raises(InvalidInput, match="bound"):
+        assess(fit, obs.x_i, obs.x_j, bound="yes", progress=lambda k: pytest.fail("fitted before the check"), **cues)
     for bad, message in (
         (dict(replicates=4.5), "replicates: expected an integer, got 4.5"),
         (dict(max_error=float("nan")), "max_error: expected a positive number of pixels, got nan"),

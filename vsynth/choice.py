@@ -126,7 +126,8 @@ AGREEMENT_FACTOR, AGREEMENT_SLACK_PX = 3.0, 0.1
 
 def cross_check(found: list, x_i, x_j, notes: list) -> None:
     """Refuse the passing candidates that disagree with another passing candidate (a
-    necessary condition too: the cues describe one scene)."""
+    necessary condition too: the cues describe one scene), and set each one's
+    :attr:`Candidate.disagreement` (where three or more pass; :func:`rank` reads it)."""
     from .confidence import structure_inliers
 
     ok = [c for c in found if c.passed]

@@ -322,7 +322,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
         replicates = max(replicates, extend.replicates)
     max_error, t = check_positive(max_error, "max_error", "pixels"), check_real(t, "t")
     resample_seed = check_seed(resample_seed, "resample_seed")
-    workers = check_workers(workers)
+    workers, bound = check_workers(workers), check_flag(bound, "bound")
     n = len(fit.x_i)
     x_i, x_j = check_points(x_i, "x_i"), check_points(x_j, "x_j")
     for name, x in (("x_i", x_i), ("x_j", x_j)):
@@ -363,7 +363,7 @@ def assess(fit, x_i, x_j, *, t: float = 0.5, max_error: float = MAX_ERROR_PX, re
     keep = _drop_breakdowns(ref, moved, failures, t, inl)
     models, used = [models[k] for k in keep], [used[k] for k in keep]
     model = _model_spread(ref, [moved[k] for k in keep], n)
-    upper = _model_bound(ref, [moved[k] for k in keep], inl) if check_flag(bound, "bound") else None
+    upper = _model_bound(ref, [moved[k] for k in keep], inl) if bound else None
     noise = _noise_spread(fit, ref, x_i, x_j, sigma, t, np.random.default_rng([resample_seed, 99]))
     total = np.sqrt(model**2 + noise**2)
     rms = lambda a: float(np.sqrt(np.mean(a[inl] ** 2)))  # noqa: E731

@@ -87,6 +87,12 @@ class _Timer:
         self._t = now
 
 
+def _download_into(result: SweepResult, sources) -> list:
+    """The device fields (``sources``: (sweep, flat array), in :data:`FIELDS` order) copied
+    into ``result``'s host arrays → those arrays."""
+    return [download(getattr(result, name), x.reshape((s.h, s.w))) for name, (s, x) in zip(FIELDS, sources)]
+
+
 class SweepMatcher:
     """The sweep matcher of one fitted model and one pair of image sizes.
 
@@ -178,7 +184,7 @@ class SweepMatcher:
         162-164)."""
         if self._pinned is None:
             self._pinned = self.empty_result()
-        staged = [download(getattr(self._pinned, name), x.reshape((s.h, s.w))) for name, (s, x) in zip(FIELDS, sources)]
+        staged = _download_into(self._pinned, sources)
         with ThreadPoolExecutor(len(staged)) as pool:  # NumPy's copy releases the GIL
             return list(pool.map(np.copy, staged))
 
@@ -293,7 +299,7 @@ class SweepMatcher:
         # new arrays, or out's (the sweep's buffers serve the next match)
         sources = [(a, a.mu), (a, a.conf), (b, b.mu), (b, b.conf), (a, errors[0]), (b, errors[1])]
         if out is not None:
-            fields = [download(getattr(out, name), x.reshape((s.h, s.w))) for name, (s, x) in zip(FIELDS, sources)]
+            fields = _download_into(out, sources)
         elif output == "numpy" and dev.is_cuda:
             fields = self._download_new(sources)
         else:
