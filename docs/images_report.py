@@ -195,6 +195,44 @@ def real(set_dir: str, write: bool) -> dict:
     return out
 
 
+#: σ (px) of the Gaussian that brings 004 down to what 000 resolves there (the best of 0.4 / 0.6 /
+#: 0.8 for the oracle rows of :func:`ceilings`, 2026-12-24).
+TRUTH_BLUR = 0.6
+
+
+def ceilings(set_dir: str) -> dict:
+    """How far the co-visible PSNR at t = 1 could rise with this μ: image 000 sampled backwards at
+    each co-visible pixel of 004 through 004's own completed μ_j (``x_i ≅ A∞⁻¹ x_j + μ_j e'``,
+    OpenCV's bilinear / bicubic remap instead of the splat), under the exposure and vignetting
+    ``vsynth render`` fits, against 004 as it is and against 004 blurred by :data:`TRUTH_BLUR`
+    (the detail 000 lacks where 004 magnifies it) — oracles, not renders."""
+    import cv2
+
+    from vsynth.exposure import vignetting
+
+    r = at_one(set_dir, "000", "004")
+    model, ds, cov, exposure = r["model"], r["ds"], r["cov"], r["exposure"]
+    image_i, image_j = r["image_i"].astype(np.float32), r["image_j"].astype(np.float64)
+    A, e = np.asarray(model.A_inf, np.float64), np.asarray(model.epipole, np.float64)
+    A_inv = np.linalg.inv(A)
+    H, W = image_j.shape
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    q = np.stack([u, v, np.ones_like(u)], -1) @ A_inv.T + ds.mu_j[..., None].astype(np.float64) * (-A_inv @ e)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x, y = (np.nan_to_num(q[..., k] / q[..., 2]).astype(np.float32) for k in (0, 1))
+    gain, offset = (float(np.ravel(a)[0]) for a in exposure.pair())
+    k = exposure.vignetting
+    lens_i = 1.0 if k is None else vignetting(k, image_i.shape, x, y)
+    lens_j = 1.0 if k is None else vignetting(k, image_j.shape, u, v)
+    blurred = cv2.GaussianBlur(image_j, (0, 0), TRUTH_BLUR)
+    out = dict(splat=(psnr8(r["frames"]["lens"], image_j, cov), psnr8(r["frames"]["lens"], blurred, cov)))
+    for name, interpolation in (("bilinear", cv2.INTER_LINEAR), ("bicubic", cv2.INTER_CUBIC)):
+        c = cv2.remap(image_i, x, y, interpolation).astype(np.float64)
+        frame = np.clip(lens_j * (gain * c / lens_i + offset), 0, 255)
+        out[name] = (psnr8(frame, image_j, cov), psnr8(frame, blurred, cov))
+    return out
+
+
 #: Seeds of the completion's plane RANSAC (``CompletionParameters.seed``; 0 is the default).
 COMPLETION_SEEDS = (1, 2, 3, 4, 5)
 
@@ -403,6 +441,14 @@ def report(set_dir: str, write: bool) -> str:
               "2026-12-18) moved the co-visible PSNR from 29.53 to 29.83 dB; one of about 1e-9 of them (the analytic "
               "Jacobian of F's refinement, 2026-12-24: F the same to 7e-11) from 29.83 to 29.72 dB, and the region "
               "off the blank border from 27.60 to 27.96 dB.", ""]  # fmt: skip
+    ceiling = ceilings(set_dir)
+    lines += ["With this μ, how far another resampling could go (`ceilings`, oracles on the same co-visible pixels, "
+              "pln, under the same exposure and vignetting): image 000 sampled backwards through 004's own completed "
+              f"μ_j scores {ceiling['bilinear'][0]:.2f} dB bilinear and {ceiling['bicubic'][0]:.2f} dB bicubic against "
+              f"the splat's {ceiling['splat'][0]:.2f}; against 004 blurred by a Gaussian of σ = {TRUTH_BLUR} px (the "
+              "detail 000 lacks where 004 magnifies it) the splat scores "
+              f"{ceiling['splat'][1]:.2f}, bilinear {ceiling['bilinear'][1]:.2f} and bicubic "
+              f"{ceiling['bicubic'][1]:.2f} dB.", ""]  # fmt: skip
     lines += ["Lens distortion, by radius from the image centre (px):", "",
               "| model | | 0–100 | 100–200 | 200–300 | 300–400 |", "|---|---|---|---|---|---|"]  # fmt: skip
     for method, m in rl["models"].items():

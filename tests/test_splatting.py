@@ -405,18 +405,24 @@ def test_every_device_renders_and_replays_a_graph(rng, device):
         wp.capture_launch(capture.graph)
         shift = int(round(10 * t))
         np.testing.assert_array_equal(plan.output.numpy()[:, shift:], image[:, :-shift])
-    # with exposure and vignetting: the replays are the direct frames, and the CPU's within 1 level
-    options = dict(image_j=image_j, mu_j=mu, exposure=(0.9, 5.0), vignetting=(-0.3, 0.05))
+    # with exposure and vignetting: the replays are the direct frames, and those the float64
+    # twin pipeline's within 1 level (the twins, not a CPU plan: a CUDA-only Warp has no CPU)
+    k, (h, w) = (-0.3, 0.05), image.shape[:2]
+    options = dict(image_j=image_j, mu_j=mu, exposure=(0.9, 5.0), vignetting=k)
     lens = RenderPlan(translation(10.0), image, mu, device=device, **options)
-    cpu = RenderPlan(translation(10.0), image, mu, device="cpu", **options)
     direct = {t: lens.render(t).numpy().copy() for t in (0.3, 0.7)}
+    rows, cols = np.divmod(np.arange(h * w), w)
+    at = lambda x, y: vignetting(k, (h, w), x, y)  # noqa: E731
     with wp.ScopedCapture(device=device) as capture:
         lens.launch()
     for t in (0.3, 0.7):
         lens.set_time(t)
         wp.capture_launch(capture.graph)
         np.testing.assert_array_equal(lens.output.numpy(), direct[t])
-        assert np.abs(direct[t].astype(int) - cpu.render(t).numpy()).max() <= 1
+        sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3), *g, at(cols, rows)]
+                   for v, g in zip(lens._views, exposure_at(0.9, 5.0, t))]  # fmt: skip
+        want = twins.render(sources, (h, w), lens.z_tolerance, True, np.uint8, at(cols, rows), at)
+        assert np.abs(direct[t].astype(float) - want).max() <= 1
 
 
 def test_render_view_frames_are_distinct(rng):
