@@ -318,21 +318,30 @@ def speed(set_dir: str) -> dict:
     return out
 
 
-#: The 4K match's JSON, newest first: (folder under bench, file) — the last run of the new
-#: fields' download through the matcher's page-locked result (H200, request 164), the defaults'
-#: run (packed sums, 4 threads a scanline; H200, request 162), gpu_check.sh's run with the copies
-#: vsynth.staging makes by default (H200, request 138), the first run on the H200 (request
-#: 111), then the H100's of 2026-12-23.
-MATCH_RUNS = [("gpu-h200/request-164", "matching-new-2.json"), ("gpu-h200", "matching-cuda-8-default.json"),
+#: The 4K match's JSON, newest first: the fields' download through the matcher's page-locked
+#: result, the code of now, on the H200 hosts of requests 167 (twice), 166 and 164 (twice)
+#: (``CURRENT_MATCH_RUNS`` of them); then earlier code: the defaults' run (packed sums, 4 threads a
+#: scanline; H200, request 162), gpu_check.sh's run with the copies vsynth.staging makes by
+#: default (H200, request 138), the first run on the H200 (request 111), the H100's of 2026-12-23.
+MATCH_RUNS = [("gpu-h200/request-167", "matching-committed-2.json"), ("gpu-h200/request-167", "matching-committed-1.json"),
+              ("gpu-h200/request-166", "matching-cuda.json"), ("gpu-h200/request-164", "matching-new-2.json"),
+              ("gpu-h200/request-164", "matching-new-1.json"), ("gpu-h200", "matching-cuda-8-default.json"),
               ("gpu-h200", f"matching-cuda-8-{'pinned' if staging.ENABLED else 'pageable'}.json"),
               ("gpu-h200", "matching-cuda-8.json"), ("gpu-h100", "matching-cuda-8.json"),
               ("gpu-h100", "matching-cuda.json")]  # fmt: skip
+CURRENT_MATCH_RUNS = 5
 
 
 def _card(folder: str) -> str:
     """The card's name in ``bench/<folder>/card.txt`` (nvidia-smi's CSV)."""
     with open(os.path.join(ROOT, "bench", folder, "card.txt")) as f:
         return f.read().splitlines()[1].split(",")[0]
+
+
+def _numpy_median(match: dict) -> float:
+    """A 4K match JSON's median with NumPy images in and NumPy fields out (s)."""
+    runs = {(r.get("input", "numpy"), r["output"]): r for r in match.get("runs", [])}
+    return runs["numpy", "numpy"]["median_s"] if ("numpy", "numpy") in runs else match["median_s"]
 
 
 def gpu_rows() -> list[str]:
@@ -363,6 +372,16 @@ def gpu_rows() -> list[str]:
             f"{label} {runs[k]['median_s'] * 1e3:.0f} ms" for k, label in named.items() if k in runs
         )
     rest = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in stages.items() if k != "aggregate")
+    current = [(f, n) for f, n in MATCH_RUNS[:CURRENT_MATCH_RUNS] if os.path.exists(os.path.join(ROOT, "bench", f, n))]
+    medians = [_numpy_median(read(f, n)) for f, n in current]
+    within = sum(x <= 0.1 for x in medians)
+    verdict = "✓" if m <= 0.1 else "✗"
+    if (folder, name) in current and len(medians) > 1:
+        also += (f"; the same code in {len(medians)} runs on H200 hosts (`bench/gpu-h200/request-16[4-7]`): "
+                 + ", ".join(f"{x * 1e3:.0f}" for x in medians) + f" ms NumPy in and out, {within} of them ≤ 100 ms "
+                 "(the host's preparation and download vary, the device's stages do not)")  # fmt: skip
+        verdict = "✓" if within == len(medians) else f"✓ in {within} of {len(medians)} runs"
+
     return [
         f"| 1920 × 1080 colour uint8, two views, exposure and vignetting, CUDA graph, {images['name']} "
         f"(`bench/gpu-h100`, 2026-12-23) | {r['ms']:.2f} ms = {r['fps']:,.0f} frames/s | {r['bytes'] / 1e6:.0f} MB a "
@@ -371,7 +390,7 @@ def gpu_rows() -> list[str]:
         f"{_card(folder)} (`bench/{folder}/{name}`) | {m * 1e3:.0f} ms NumPy in and out, {'median of ' + str(match['repeats']) if 'repeats' in match else 'median'} "
         f"(the stages, timed one at a time: aggregation {stages['aggregate'] * 1e3:.0f} ms, {rest}){also} | "
         f"{match['memory_bytes'] / 2**30:.2f} GiB of buffers | "
-        f"{match['copy_of_cost_volume_s'] * 1e3:.1f} ms (a cost volume) | ≤ 100 ms {'✓' if m <= 0.1 else '✗'} |",
+        f"{match['copy_of_cost_volume_s'] * 1e3:.1f} ms (a cost volume) | ≤ 100 ms {verdict} |",
     ]
 
 

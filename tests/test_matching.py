@@ -574,11 +574,16 @@ def test_device_images_match_as_numpy_ones(scene, device):
         np.asarray(im, np.float32) / (255.0 if im.dtype == np.uint8 else 1.0) for im in (scene.image_i, scene.image_j)
     ]
     levels = [np.round(g * 255).astype(np.uint8) for g in grey]
+    names = ("mu_i", "conf_i", "mu_j", "conf_j", "lr_error_i", "lr_error_j")
     for pair in (grey, [np.repeat(g[..., None], 3, axis=2) for g in grey], levels):
         host = m.match(*pair)
         got = m.match(*(wp.array(g, device=device) for g in pair))
-        for name in ("mu_i", "conf_i", "mu_j", "conf_j", "lr_error_i", "lr_error_j"):
+        for name in names:
             np.testing.assert_array_equal(getattr(got, name), getattr(host, name))
+    # float64 host images: as their float32 values
+    wide, narrow = m.match(*(g.astype(np.float64) for g in grey)), m.match(*grey)
+    for name in names:
+        np.testing.assert_array_equal(getattr(wide, name), getattr(narrow, name))
 
 
 def test_device_images_of_the_wrong_kind_are_refused(scene):
