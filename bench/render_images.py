@@ -56,14 +56,20 @@ def scene(width: int, height: int, channels: int, dtype, rng):
 
 
 def frame_bytes(plan: RenderPlan) -> int:
-    """Bytes one frame reads and writes, each buffer once per step (the table in
-    kernels/splatting.py)."""
+    """Bytes one frame reads and writes, each buffer once per step (the tables in
+    kernels/splatting.py and, gathering, kernels/gathering.py: a view's pixels read once)."""
     C, B = plan.channels, plan.channels * np.dtype(plan.dtype).itemsize
     S, P, L = 4 * (C + 1), plan.pixels, plan.lanes
     sources = sum(v["n"] for v in plan._views)
+    pyramid = B + (S + 1) / 4 + 2 * S / 3 + 1 / 4  # output, level 1, push–pull
+    if plan.resample == "gather":
+        per_source = (8 + 16) + 12 + 16 + B  # transform, depth, inverse depth, the image gathered
+        per_target = 4 + 8 + (4 + 16) + 16  # clear, depth, inverse depth, its read and clearing (per lane)
+        per_output = (12 if L == 2 else 0) + 8 * len(plan._views) + S + 2 * S + pyramid  # μ, conf; acc; normalise
+        return int(sources * per_source + P * (L * per_target + per_output))
     per_source = (8 + 16) + 12 + (16 + B) + (4 if plan.vignetting else 0)  # transform, depth, colour (1/V)
     per_target = 4 + 8 + (4 + 2 * S) + 2 * S  # clear, depth, colour, normalise (per lane)
-    per_output = (12 if L == 2 else 0) + B + (S + 1) / 4 + 2 * S / 3 + 1 / 4  # merge, output, pyramid
+    per_output = (12 if L == 2 else 0) + pyramid  # merge
     return int(sources * per_source + P * (L * per_target + per_output))
 
 
@@ -101,11 +107,13 @@ class Clock:
 LENS = dict(exposure=(0.98, -1.0), vignetting=(-0.1, -0.08))
 
 
-def measure(device, width, height, channels, views, dtype, frames, threads, rng, lens=False) -> list[dict]:
+def measure(device, width, height, channels, views, dtype, frames, threads, rng, lens=False,
+            resample="gather") -> list[dict]:  # fmt: skip
     image, mu = scene(width, height, channels, dtype, rng)
     second = dict(image_j=image[::-1].copy(), mu_j=mu[::-1].copy()) if views == 2 else {}
     options = LENS if lens else {}
-    plan = RenderPlan(synthetic_model(width, height), image, mu, device=device, threads=threads, **second, **options)
+    plan = RenderPlan(synthetic_model(width, height), image, mu, device=device, threads=threads, resample=resample,
+                      **second, **options)  # fmt: skip
     times = np.linspace(0.0, 1.0, frames)
     clock = Clock(device)
     nbytes = frame_bytes(plan)
@@ -126,6 +134,7 @@ def measure(device, width, height, channels, views, dtype, frames, threads, rng,
                 dtype=np.dtype(dtype).name,
                 threads=plan.lanes if device.is_cpu else None,
                 mode=mode + ("+lens" if lens else ""),
+                resample=resample,
                 ms=med * 1e3,
                 cpu_ms=cpu * 1e3 if cpu is not None else None,
                 fps=1.0 / med,
@@ -181,6 +190,8 @@ def main(argv=None) -> None:
     parser.add_argument("--views", type=int, nargs="+", default=[1, 2], choices=[1, 2])
     parser.add_argument("--profile", action="store_true", help="CPU: per-kernel CPU time per frame, one lane")
     parser.add_argument("--lens", action="store_true", help="also each row with exposure and vignetting on (LENS)")
+    parser.add_argument("--resample", nargs="+", choices=["gather", "splat"], default=["gather", "splat"],
+                        help="how the frames take the views' colours (default: both)")  # fmt: skip
     parser.add_argument("--json", help="also write the rows as JSON")
     args = parser.parse_args(argv)
     wp.config.quiet = True
@@ -192,7 +203,7 @@ def main(argv=None) -> None:
     if device.is_cpu and load:  # other processes on the machine slow every row alike
         print(f"  load average at the start: {load[0]:.2f} on {os.cpu_count()} CPUs")
     print(
-        f"  {'size':>9s} {'C':>2s} {'views':>5s} {'mode':>10s} {'ms':>8s} {'frames/s':>9s} {'MB':>7s} {'GB/s':>6s} "
+        f"  {'size':>9s} {'C':>2s} {'views':>5s} {'resample':>8s} {'mode':>10s} {'ms':>8s} {'frames/s':>9s} {'MB':>7s} {'GB/s':>6s} "
         f"{'copy ms':>8s} {'× copy':>6s}" + (f" {'CPU ms':>7s}" if device.is_cpu else "")
     )
     for size in args.sizes:
@@ -200,14 +211,13 @@ def main(argv=None) -> None:
         for channels in args.channels:
             for views in args.views:
                 lanes, lenses = (1, 2) if device.is_cpu else (1,), (False, True) if args.lens else (False,)
-                for threads, lens in itertools.product(lanes, lenses):
-                    for r in measure(
-                        device, width, height, channels, views, np.dtype(args.dtype), args.frames, threads, rng, lens
-                    ):
+                for resample, threads, lens in itertools.product(args.resample, lanes, lenses):
+                    for r in measure(device, width, height, channels, views, np.dtype(args.dtype), args.frames, threads,
+                                     rng, lens, resample):  # fmt: skip
                         rows.append(r)
                         mode = r["mode"] + (f", {r['threads']} thr" if device.is_cpu else "")
                         print(
-                            f"  {r['size']:>9s} {channels:2d} {views:5d} {mode:>10s} {r['ms']:8.2f} {r['fps']:9.1f} "
+                            f"  {r['size']:>9s} {channels:2d} {views:5d} {resample:>8s} {mode:>10s} {r['ms']:8.2f} {r['fps']:9.1f} "
                             f"{r['bytes'] / 1e6:7.1f} {r['GBps']:6.1f} {r['copy_ms']:8.2f} {r['x_copy']:6.1f}"
                             + (f" {r['cpu_ms']:7.1f}" if device.is_cpu else "")
                         )

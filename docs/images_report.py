@@ -68,17 +68,19 @@ def synthetic(deg: float) -> dict:
     truth = {t: pair.render_at(t).image for t in TIMES}
     rows = {}
 
-    def frames(mu_i, mu_j, conf_i=None, conf_j=None):
+    def frames(mu_i, mu_j, conf_i=None, conf_j=None, resample="gather"):
         plan = RenderPlan(exact.fit, pair.view_i.image, mu_i, image_j=pair.view_j.image, mu_j=mu_j, conf_i=conf_i,
-                          conf_j=conf_j)  # fmt: skip
+                          conf_j=conf_j, resample=resample)  # fmt: skip
         return [psnr(plan.render(t).numpy(), truth[t]) for t in TIMES]
 
     rows["exact"] = frames(exact.mu_i.astype(np.float32), exact.mu_j.astype(np.float32))
+    rows["exact splat"] = frames(exact.mu_i.astype(np.float32), exact.mu_j.astype(np.float32), resample="splat")
     images = pair.view_i.uint8(), pair.view_j.uint8()
     t0 = time.perf_counter()
     ds = dense_structure(exact.fit, *images)
     seconds = time.perf_counter() - t0
     rows["matcher"] = frames(ds.mu_i, ds.mu_j, ds.conf_i, ds.conf_j)
+    rows["matcher splat"] = frames(ds.mu_i, ds.mu_j, ds.conf_i, ds.conf_j, resample="splat")
     old = dense_structure(exact.fit, *images, completion=NO_PLANE_STEPS)
     rows["no plane steps"] = frames(old.mu_i, old.mu_j, old.conf_i, old.conf_j)
     rows["morph"] = [psnr(linear_morph(pair, t, 0.02), truth[t]) for t in TIMES]
@@ -136,8 +138,9 @@ def epipolar_offsets(model, image_i, image_j) -> list[tuple[int, int, float, int
 def at_one(set_dir: str, a: str, b: str, method: str | None = None) -> dict:
     """View b from view a alone at t = 1, as ``vsynth render`` fits and renders it (its model,
     or ``method``; dense μ; conf off the blank border; the exposure and vignetting it fits):
-    the frames with both ("lens"), with the exposure alone ("flat") and with neither
-    ("plain"), and the co-visible pixels of view b off its blank border."""
+    the frames with both ("lens"), with the exposure alone ("flat"), with neither ("plain") and
+    with both but the colours splatted ("splat"), and the co-visible pixels of view b off its
+    blank border."""
     from vsynth.datasets import VGGSet
     from vsynth.render_cmd import blank_border, fit_exposure, fit_set, off_border, set_image
 
@@ -147,7 +150,8 @@ def at_one(set_dir: str, a: str, b: str, method: str | None = None) -> dict:
     ds = dense_structure(model, image_i, image_j)
     exposure = fit_exposure(model, image_i, image_j, ds)
     flat = fit_exposure(model, image_i, image_j, ds, fit_vignetting=False)
-    options = dict(lens=exposure.options(), flat=dict(exposure=flat.pair()), plain={})
+    options = dict(lens=exposure.options(), flat=dict(exposure=flat.pair()), plain={},
+                   splat=dict(**exposure.options(), resample="splat"))  # fmt: skip
     frames = {name: RenderPlan(model, image_i, ds.mu_i, conf_i=off_border(ds.conf_i, image_i), shape=image_j.shape,
                                **o).render(1.0).numpy().copy() for name, o in options.items()}  # fmt: skip
     content = ~blank_border(image_j)  # 004's last two rows are 0, its first and last columns broken: no image
@@ -225,7 +229,8 @@ def ceilings(set_dir: str) -> dict:
     lens_i = 1.0 if k is None else vignetting(k, image_i.shape, x, y)
     lens_j = 1.0 if k is None else vignetting(k, image_j.shape, u, v)
     blurred = cv2.GaussianBlur(image_j, (0, 0), TRUTH_BLUR)
-    out = dict(splat=(psnr8(r["frames"]["lens"], image_j, cov), psnr8(r["frames"]["lens"], blurred, cov)))
+    out = {name: (psnr8(r["frames"][key], image_j, cov), psnr8(r["frames"][key], blurred, cov))
+           for name, key in (("gather", "lens"), ("splat", "splat"))}  # the renderer's frames  # fmt: skip
     for name, interpolation in (("bilinear", cv2.INTER_LINEAR), ("bicubic", cv2.INTER_CUBIC)):
         c = cv2.remap(image_i, x, y, interpolation).astype(np.float64)
         frame = np.clip(lens_j * (gain * c / lens_i + offset), 0, 255)
@@ -296,10 +301,14 @@ def speed(set_dir: str) -> dict:
     lens = RenderPlan(synthetic_model(1920, 1080), image, mu, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(),
                       device=device, threads=2, **LENS)  # fmt: skip
     lens.render(0.5)
-    both = [plan, lens]  # alternating, so that the load of the machine falls on both alike
-    runs = clock.time(lambda k: both[k % 2].render(times[k // 2]), 2 * len(times))
-    out.update(plain_s=statistics.median(runs[0::2]), lens_s=statistics.median(runs[1::2]))
-    out["lens_bytes"] = frame_bytes(lens)
+    splat = RenderPlan(synthetic_model(1920, 1080), image, mu, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(),
+                       device=device, threads=2, resample="splat", **LENS)  # fmt: skip
+    splat.render(0.5)
+    plans = [plan, lens, splat]  # in turn, so that the load of the machine falls on all alike
+    runs = clock.time(lambda k: plans[k % 3].render(times[k // 3]), 3 * len(times))
+    out.update(plain_s=statistics.median(runs[0::3]), lens_s=statistics.median(runs[1::3]),
+               splat_s=statistics.median(runs[2::3]))  # fmt: skip
+    out["lens_bytes"], out["splat_bytes"] = frame_bytes(lens), frame_bytes(splat)
     data = VGGSet(set_dir)
     image_i, image_j = set_image(data, "000"), set_image(data, "004")
     out["matching"] = []
@@ -419,10 +428,13 @@ def report(set_dir: str, write: bool) -> str:
         gain = [a - b for a, b in zip(r["exact"], r["morph"])]
         if deg == 3.7:
             lines.append(_row(f"{deg}°: exact μ, both views", r["exact"], "≥ 35", min(r["exact"]) >= 35))
+            lines.append(_row(f'{deg}°: exact μ, colours splatted (`resample="splat"`)', r["exact splat"]))
             lines.append(_row(f"{deg}°: matcher from the two images", r["matcher"], "≥ 32", min(r["matcher"]) >= 32))
         else:
             lines.append(_row(f"{deg}°: exact μ, both views", r["exact"]))
+            lines.append(_row(f"{deg}°: exact μ, colours splatted", r["exact splat"]))
             lines.append(_row(f"{deg}°: matcher from the two images", r["matcher"], "≥ 28", min(r["matcher"]) >= 28))
+        lines.append(_row(f"{deg}°: matcher, colours splatted", r["matcher splat"]))
         lines.append(_row(f"{deg}°: matcher, completion without the plane steps", r["no plane steps"]))
         lines.append(_row(f"{deg}°: linear morph, exact correspondences", r["morph"]))
         lines.append(_row(f"{deg}°: exact μ − linear morph", gain, "≥ 4" if deg == 3.7 else "", min(gain) >= 4 if
@@ -443,7 +455,8 @@ def report(set_dir: str, write: bool) -> str:
         met = m["content"] >= 26 and m["covisible"] >= 31
         lines.append(f"| {method} | {m['whole']:.2f} | {m['content']:.2f} | {m['covisible']:.2f} ({m['fraction']:.0%}) | "
                      f"{m['matched']:.2f} ({m['matched_fraction']:.0%}) | ≥ 26 / ≥ 31 {'✓' if met else '✗'} |")  # fmt: skip
-        for key, label in (("flat", "exposure without vignetting"), ("plain", "exposures left equal, no vignetting")):
+        for key, label in (("splat", "colours splatted (`--resample splat`)"), ("flat", "exposure without vignetting"),
+                           ("plain", "exposures left equal, no vignetting")):  # fmt: skip
             lines.append(f"| {method}, {label} | {m[key][0]:.2f} | {m[key][1]:.2f} | {m[key][2]:.2f} | | |")
     first = next(iter(rl["models"].values()))
     lines += ["", f"Identity (image 000 as 004): {rl['identity']:.2f} dB. 004's blank border: {rl['blank']} pixels "
@@ -463,11 +476,11 @@ def report(set_dir: str, write: bool) -> str:
     ceiling = ceilings(set_dir)
     lines += ["With this μ, how far another resampling could go (`ceilings`, oracles on the same co-visible pixels, "
               "pln, under the same exposure and vignetting): image 000 sampled backwards through 004's own completed "
-              f"μ_j scores {ceiling['bilinear'][0]:.2f} dB bilinear and {ceiling['bicubic'][0]:.2f} dB bicubic against "
-              f"the splat's {ceiling['splat'][0]:.2f}; against 004 blurred by a Gaussian of σ = {TRUTH_BLUR} px (the "
-              "detail 000 lacks where 004 magnifies it) the splat scores "
-              f"{ceiling['splat'][1]:.2f}, bilinear {ceiling['bilinear'][1]:.2f} and bicubic "
-              f"{ceiling['bicubic'][1]:.2f} dB.", ""]  # fmt: skip
+              f"μ_j scores {ceiling['bilinear'][0]:.2f} dB bilinear and {ceiling['bicubic'][0]:.2f} dB bicubic, "
+              f"the renderer {ceiling['gather'][0]:.2f} dB gathering and {ceiling['splat'][0]:.2f} splatting; against "
+              f"004 blurred by a Gaussian of σ = {TRUTH_BLUR} px (the detail 000 lacks where 004 magnifies it) "
+              f"{ceiling['bilinear'][1]:.2f} / {ceiling['bicubic'][1]:.2f} and {ceiling['gather'][1]:.2f} / "
+              f"{ceiling['splat'][1]:.2f} dB.", ""]  # fmt: skip
     lines += ["Lens distortion, by radius from the image centre (px):", "",
               "| model | | 0–100 | 100–200 | 200–300 | 300–400 |", "|---|---|---|---|---|---|"]  # fmt: skip
     for method, m in rl["models"].items():
@@ -490,14 +503,16 @@ def report(set_dir: str, write: bool) -> str:
         "",
         "| what | measured | bytes | copy of those bytes | target |",
         "|---|---|---|---|---|",
-        f"| 1920 × 1080 colour uint8, two views, from precomputed μ, 2 threads (30 frames) | {sp['frame_s'] * 1e3:.1f} "
-        f"ms = {fps:.1f} frames/s | {sp['bytes'] / 1e6:.0f} MB a frame ({sp['bytes'] / sp['pixels']:.0f} B per "
-        f"output pixel; steps: `kernels/splatting.py`) | {sp['copy_s'] * 1e3:.1f} ms (the frame takes {x_copy:.1f}× the copy) "
+        f"| 1920 × 1080 colour uint8, two views, from precomputed μ, gathered, 2 threads (30 frames) | "
+        f"{sp['frame_s'] * 1e3:.1f} ms = {fps:.1f} frames/s | {sp['bytes'] / 1e6:.0f} MB a frame ({sp['bytes'] / sp['pixels']:.0f} B "
+        f"per output pixel; steps: `kernels/gathering.py`) | {sp['copy_s'] * 1e3:.1f} ms (the frame takes {x_copy:.1f}× the copy) "
         f"| ≥ 10 frames/s {'✓' if fps >= 10 else '✗'} |",
-        f"| the same with the exposure and vignetting on, as `vsynth render` (alternating with the above) | "
+        f"| the same with the exposure and vignetting on, as `vsynth render` (in turn with the above and below) | "
         f"{sp['lens_s'] * 1e3:.1f} ms = {1 / sp['lens_s']:.1f} frames/s ({sp['lens_s'] / sp['plain_s']:.3f}× the "
-        f"above's {sp['plain_s'] * 1e3:.1f} ms in the same run) | {sp['lens_bytes'] / 1e6:.0f} MB (+ 1/V, 4 B per "
-        f"source pixel) | | ≥ 10 frames/s {'✓' if sp['lens_s'] <= 0.1 else '✗'} |",
+        f"above's {sp['plain_s'] * 1e3:.1f} ms in the same run) | {sp['lens_bytes'] / 1e6:.0f} MB | | ≥ 10 frames/s "
+        f"{'✓' if sp['lens_s'] <= 0.1 else '✗'} |",
+        f"| the same, colours splatted (`--resample splat`) | {sp['splat_s'] * 1e3:.1f} ms = {1 / sp['splat_s']:.1f} "
+        f"frames/s | {sp['splat_bytes'] / 1e6:.0f} MB (+ 1/V, 4 B per source pixel) | | |",
     ]
     for m in sp["matching"]:
         lines.append(

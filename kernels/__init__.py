@@ -8,10 +8,14 @@ count), and a thin
 host wrapper in :mod:`vsynth.dense` (NumPy and device arrays, one layout) or
 :mod:`vsynth.render` (render loops, either layout) that validates, allocates and launches.
 The image splatting kernels (``splatting.py``: per-pixel, the host side in
-:mod:`vsynth.splat`) have their twins in :mod:`vsynth.splat_twins`.
+:mod:`vsynth.splat`) have their twins in :mod:`vsynth.splat_twins`, the gathering kernels
+(``gathering.py``, the same renderer's default) theirs in :mod:`vsynth.gather_twins`.
 """
 
 from .correction import sampson_correction_kernels as sampson_correction_kernels
+from .gathering import gather_kernels as gather_kernels
+from .gathering import mat44d as mat44d
+from .gathering import splat_inverse_depth as splat_inverse_depth
 from .splatting import Vignetting as Vignetting
 from .splatting import colour_kernels as colour_kernels
 from .splatting import merge_depth as merge_depth

@@ -59,7 +59,8 @@ def test_frames_evenly_spaced_into_an_existing_folder(scene, tmp_path, capsys):
     out.mkdir()
     (out / "notes.txt").write_text("kept")
     _, p = scene
-    assert _render(scene, out, "--dense", "flow", "--flow", p["flow"], "--no-exposure", times=("--frames", "4")) == 0
+    assert _render(scene, out, "--dense", "flow", "--flow", p["flow"], "--no-exposure", "--resample", "splat",
+                   times=("--frames", "4")) == 0  # fmt: skip
     assert "exposure" not in capsys.readouterr().err  # left equal, unsaid
     assert sorted(os.listdir(out)) == ["frame_0000.png", "frame_0001.png", "frame_0002.png", "frame_0003.png",
                                        "notes.txt"]  # fmt: skip
@@ -209,6 +210,7 @@ def _bad_cases(scene, tmp_path):
         (["--images", p["i"], p["j"], "-o", str(a_file / "out")], "argument -o/--out: .* cannot be created"),
         (["--images", p["i"], p["j"], "--video", str(tmp_path)], "argument --video: .* is a directory"),
         (["--images", p["i"], p["j"], "--method", "vp3"], "vp3|vanishing"),
+        (["--images", p["i"], p["j"], "--resample", "bicubic"], "argument --resample: invalid choice: 'bicubic'"),
         ([str(tmp_path), "--views", "000", "004"], "not a VGG multi-view set folder"),
     ], s
 

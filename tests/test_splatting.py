@@ -7,12 +7,12 @@ import warp as wp
 from conftest import DEVICES
 
 import vsynth
-from vsynth import InvalidInput, kernels
+from vsynth import InvalidInput, gather_twins, kernels
 from vsynth import splat_twins as twins
 from vsynth.exposure import vignetting
 from vsynth.groundtruth import corridor_pair
 from vsynth.motion import transfer_matrices
-from vsynth.splat import RenderPlan, check_frame_times, exposure_at, lens_of, render_view
+from vsynth.splat import VISIBILITY, RenderPlan, check_frame_times, exposure_at, lens_of, render_view
 
 # ------------------------------------------------------------------ scenes
 
@@ -34,6 +34,22 @@ def texture(rng, shape, channels=3, dtype=np.float32):
         out[..., k] = 0.5 + 0.2 * np.sin(a * c + p) + 0.2 * np.cos(b * r - p)
     out = out[..., 0] if channels == 1 else out
     return (out * 255).round().astype(np.uint8) if dtype == np.uint8 else out.astype(np.float32)
+
+
+def gathered(plan) -> np.ndarray:
+    """The gathering twin pipeline's frame of a plan just rendered (its sources' positions,
+    matrices, weights and exposure are those of its t), in the output's shape."""
+    C = plan.channels
+    equal = [(np.ones(C), np.zeros(C))] * 2
+    gains = equal if plan.exposure is None else exposure_at(*plan.exposure, plan.t)
+    sources = [[a.numpy() for a in v["uvzq"]] for v in plan._views]
+    views = [(v["image"][0].numpy().reshape(v["n"], C).astype(np.float64), v["mu"].numpy(), v["conf"].numpy(),
+              v["shape"], *g) for v, g in zip(plan._views, gains)]  # fmt: skip
+    _, weights, _, inverses = plan._host_views[plan._slot]
+    top = 255.0 if plan.dtype == np.uint8 else 3.0e38
+    out = gather_twins.render(sources, views, inverses, weights, plan.shape, plan.z_tolerance, VISIBILITY, plan.fill,
+                              plan.dtype, plan.vignetting, top)  # fmt: skip
+    return out.reshape(plan.output.shape)
 
 
 def near_square(shape=(40, 60), box=(12, 28, 18, 38), mu_near=2.0):
@@ -188,8 +204,81 @@ def test_colour_and_normalise_match_twins(rng, channels, dtype, lens_k):
     np.testing.assert_allclose(img_out.numpy().reshape(image0.shape).astype(float), want_img, atol=tol)
 
 
+def test_inverse_depth_matches_twin(rng):
+    out = (23, 31)
+    u, v, z, q = _random_splats(rng, 3000, out)
+    zbuf = twins.splat_depth(u, v, z, out).astype(np.float32)
+    zacc = wp.zeros(out[0] * out[1], dtype=wp.vec2f)
+    _launch(kernels.splat_inverse_depth, len(u), [*(wp.array(a) for a in (u, v, z, q)), out[1], out[0], 0.02,
+                                                  wp.array(zbuf), zacc])  # fmt: skip
+    want = gather_twins.splat_inverse_depth(u, v, z, q, out, 0.02, zbuf)
+    assert (want[:, 1] > 0).mean() > 0.5
+    np.testing.assert_allclose(zacc.numpy(), want, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("channels", [1, 3, 4])
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32])
+@pytest.mark.parametrize("lens_k", [None, (-0.3, 0.1)])
+@pytest.mark.parametrize("lanes", [1, 2])
+def test_gather_colour_matches_twin(rng, channels, dtype, lens_k, lanes):
+    """Random inverse depths (a quarter of the pixels unreached), two views of other sizes
+    under random perspective maps, μ fields that agree with the back-projected points at about
+    half of them, random confidences, exposures and clipped pixels."""
+    C, out = channels, (19, 23)
+    P = out[0] * out[1]
+    shapes = [(21, 26), (17, 20)]
+    rows, cols = np.divmod(np.arange(P), out[1])
+    z = rng.uniform(0.6, 1.4, P)
+    zsum = np.stack([z, np.ones(P)], 1) * rng.uniform(0.2, 2.0, (P, 1))
+    zsum[rng.random(P) < 0.25] = 0.0
+    inverses, views, args = [], [], []
+    for h, w in shapes:
+        N = np.eye(4)
+        N[:2, 3] = rng.uniform(-2, 2, 2)
+        N[3, :3] = rng.uniform(-0.01, 0.01, 3)
+        N[:3, :3] += rng.uniform(-0.03, 0.03, (3, 3))
+        N[:2, :2] *= (h / out[0], w / out[1])
+        inverses.append(N)
+        X = N @ np.stack([cols, rows, np.ones(P), z])  # where the points fall in the view, and their μ
+        mu = rng.uniform(0.5, 1.5, h * w)
+        near = np.floor(X[1] / X[2] + 0.5).astype(int) * w + np.floor(X[0] / X[2] + 0.5).astype(int)
+        inside = (near >= 0) & (near < h * w) & (rng.random(P) < 0.5)
+        mu[near[inside]] = (X[3] / X[2])[inside] * (1 + rng.uniform(-0.03, 0.03, inside.sum()))  # seen: agree
+        image = rng.uniform(0, 1, (h * w, C))
+        if dtype == np.uint8:
+            image = (image * 255).round()
+            image[: 2 * w] = 255  # clipped rows
+        conf = rng.uniform(0, 1, h * w)
+        gain, offset = rng.uniform(0.8, 1.2, C), rng.uniform(-0.05, 0.05, C) * (255 if dtype == np.uint8 else 1)
+        views.append((image, mu, conf, (h, w), gain, offset))
+        lens = lens_of(lens_k, (h, w))
+        args += [wp.array(image.astype(dtype).ravel()), wp.array(mu.astype(np.float32)),
+                 wp.array(conf.astype(np.float32)), w, h, lens]  # fmt: skip
+    weights = np.array([0.4, 0.6])
+    top = 255.0 if dtype == np.uint8 else 3.0e38
+    kg = kernels.gather_kernels(C)
+    vec = kg.vec
+    exposure = np.zeros((4, C + 1), np.float32)
+    exposure[0::2, :C] = [v[4] for v in views]
+    exposure[1::2, :C] = [v[5] for v in views]
+    split = [zsum.astype(np.float32) / lanes] * lanes  # the lanes' sums add up to zsum
+    zacc = [wp.array(a, dtype=wp.vec2f) for a in split]
+    acc = wp.zeros(P, dtype=vec)
+    inputs = [zacc[0], zacc[-1], lanes, out[1], 0, wp.array(np.array(inverses), dtype=kernels.mat44d),
+              wp.array(weights.astype(np.float32)), wp.array(exposure, dtype=vec), 2, *args, top,
+              lens_of(lens_k, out), 0.05, acc]  # fmt: skip
+    _launch(kg.gather_colour, P, inputs)
+    want = gather_twins.gather_colour(zsum, out, views, inverses, weights, 0.05, top, lens_k)
+    got = acc.numpy()
+    assert 0.2 < (want[:, C] > 0).mean() < 0.9  # both branches: seen and not
+    scale = 255.0 if dtype == np.uint8 else 1.0
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4 * scale)
+    assert not np.any(zacc[0].numpy()) and not np.any(zacc[-1].numpy())  # cleared for the next frame
+
+
+@pytest.mark.parametrize("resample", ["splat", "gather"])
 @pytest.mark.parametrize("threads", [1, 2])
-def test_plan_matches_the_twin_pipeline(rng, threads):
+def test_plan_matches_the_twin_pipeline(rng, threads, resample):
     h, w = 29, 35
     image = rng.integers(0, 256, (h, w, 3)).astype(np.uint8)
     mu = rng.uniform(0.5, 1.5, (h, w)).astype(np.float32)
@@ -197,16 +286,19 @@ def test_plan_matches_the_twin_pipeline(rng, threads):
     M[2, 3], M[0, 1] = 0.01, 0.02  # a little perspective and shear
     conf = rng.uniform(0, 1, (h, w)).astype(np.float32)
     second = dict(image_j=image[::-1].copy(), mu_j=mu[::-1].copy())
-    plan = RenderPlan(M, image, mu, conf_i=conf, threads=threads, device="cpu", **second)
+    plan = RenderPlan(M, image, mu, conf_i=conf, threads=threads, device="cpu", resample=resample, **second)
     for t in (0.0, 0.3, 0.7, 1.0):
         got = plan.render(t).numpy()
         sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3)] for v in plan._views]
-        want = twins.render(sources, (h, w), plan.z_tolerance, True, np.uint8)
+        want = (
+            twins.render(sources, (h, w), plan.z_tolerance, True, np.uint8) if resample == "splat" else gathered(plan)
+        )
         np.testing.assert_array_equal(got, want)  # worst seen: 0 grey levels apart
 
 
+@pytest.mark.parametrize("resample", ["splat", "gather"])
 @pytest.mark.parametrize("threads", [1, 2])
-def test_vignetting_matches_the_twin_pipeline(rng, threads):
+def test_vignetting_matches_the_twin_pipeline(rng, threads, resample):
     """With vignetting (k₁, k₂): the twin pipeline with V at the source pixels (one view on two
     lanes: halves, the kernels' index0) and at the output's, views of different sizes; with
     M = I the one view comes back as it is (V / V)."""
@@ -223,19 +315,25 @@ def test_vignetting_matches_the_twin_pipeline(rng, threads):
 
     second = dict(image_j=image[2:, 1:][::-1].copy(), mu_j=mu[2:, 1:][::-1].copy())
     for views in ({}, second):
-        plan = RenderPlan(M, image, mu, threads=threads, device="cpu", shape=out, vignetting=k, **views)
+        plan = RenderPlan(M, image, mu, threads=threads, device="cpu", shape=out, vignetting=k, resample=resample,
+                          **views)  # fmt: skip
         for t in (0.0, 0.6):
             got = plan.render(t).numpy()
             sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(v["n"], 4), 1.0, 0.0,
                                                          at(v["shape"])] for v in plan._views]  # fmt: skip
-            want = twins.render(sources, out, plan.z_tolerance, True, np.float32, at(out))
+            if resample == "splat":
+                want = twins.render(sources, out, plan.z_tolerance, True, np.float32, at(out))
+            else:
+                want = gathered(plan)
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-5)
-            assert not np.allclose(got, RenderPlan(M, image, mu, shape=out, **views).render(t).numpy(), atol=1e-3)
-    still = RenderPlan(np.eye(4), image, mu, threads=threads, device="cpu", vignetting=k)
+            plain = RenderPlan(M, image, mu, shape=out, resample=resample, **views).render(t).numpy()
+            assert not np.allclose(got, plain, atol=1e-3)
+    still = RenderPlan(np.eye(4), image, mu, threads=threads, device="cpu", vignetting=k, resample=resample)
     np.testing.assert_allclose(still.render(0.7).numpy(), image, rtol=0, atol=1e-6)
 
 
-def test_exposure_moves_from_view_i_to_view_j(rng):
+@pytest.mark.parametrize("resample", ["splat", "gather"])
+def test_exposure_moves_from_view_i_to_view_j(rng, resample):
     """With exposure (gain, offset), view j ≈ gain · view i + offset: the twin pipeline with
     each view's gain and offset at t, and t = 1 from view i alone shows view i at view j's
     exposure (t = 0: view i unchanged), per channel."""
@@ -245,14 +343,16 @@ def test_exposure_moves_from_view_i_to_view_j(rng):
     M = translation(3.0, 1.0)
     gain, offset = np.array([0.8, 1.0, 1.2]), np.array([10.0, -5.0, 3.0]) / 255
     plan = RenderPlan(M, image, mu, image_j=image[::-1].copy(), mu_j=mu[::-1].copy(), device="cpu",
-                      exposure=(gain, offset))  # fmt: skip
+                      exposure=(gain, offset), resample=resample)  # fmt: skip
     for t in (0.0, 0.3, 1.0):
         got = plan.render(t).numpy()
         sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3), *g]
                    for v, g in zip(plan._views, exposure_at(gain, offset, t))]  # fmt: skip
-        want = twins.render(sources, (h, w), plan.z_tolerance, True, np.float32)
+        want = (
+            twins.render(sources, (h, w), plan.z_tolerance, True, np.float32) if resample == "splat" else gathered(plan)
+        )
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-4)  # float32 sums (uint8: exact halves round apart)
-    one = RenderPlan(np.eye(4), image, mu, device="cpu", exposure=(gain, offset))
+    one = RenderPlan(np.eye(4), image, mu, device="cpu", exposure=(gain, offset), resample=resample)
     np.testing.assert_array_equal(one.render(0.0).numpy(), image)
     np.testing.assert_allclose(one.render(1.0).numpy(), image * gain + offset, rtol=0, atol=1e-6)
     (g_i, o_i), (g_j, o_j) = exposure_at(gain, offset, 0.25)
@@ -263,16 +363,17 @@ def test_exposure_moves_from_view_i_to_view_j(rng):
 # ------------------------------------------------------------------ exact renders
 
 
-def test_clipped_pixels_stay_clipped_under_a_darker_exposure_and_vignetting(rng):
+@pytest.mark.parametrize("resample", ["splat", "gather"])
+def test_clipped_pixels_stay_clipped_under_a_darker_exposure_and_vignetting(rng, resample):
     """A uint8 view whose top rows are clipped (255), shown at t = 1 at a darker exposure and
     with vignetting: the clipped pixels stay 255, the others darken; the plan against the
     twin pipeline with the output's V at the splat positions. A float view has no clipping."""
     h, w, k = 29, 35, (-0.3, 0.05)
     image = rng.integers(100, 200, (h, w, 3)).astype(np.uint8)
     image[:6] = 255
-    mu = rng.uniform(0.5, 1.5, (h, w)).astype(np.float32)
+    mu = np.broadcast_to(rng.uniform(0.5, 1.5, (h, 1)), (h, w)).astype(np.float32)  # one depth a row: all seen
     M = translation(1.0, 0.0)
-    plan = RenderPlan(M, image, mu, device="cpu", exposure=(0.8, -3.0), vignetting=k)
+    plan = RenderPlan(M, image, mu, device="cpu", exposure=(0.8, -3.0), vignetting=k, resample=resample)
     got = plan.render(1.0).numpy()
     assert (got[:5, 2:] == 255).all() and (got[8:] < 200).all()
     at = lambda shape, x, y: vignetting(k, shape, x, y)  # noqa: E731
@@ -281,10 +382,16 @@ def test_clipped_pixels_stay_clipped_under_a_darker_exposure_and_vignetting(rng)
     v = plan._views[0]
     sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3), g, o, at((h, w), cols, rows)]]
     want = twins.render(sources, (h, w), plan.z_tolerance, True, np.uint8, at((h, w), cols, rows),
-                        lambda x, y: at((h, w), x, y))  # fmt: skip
+                        lambda x, y: at((h, w), x, y)) if resample == "splat" else gathered(plan)  # fmt: skip
     np.testing.assert_allclose(got.astype(float), want, atol=1)  # float32 against float64: a level at most
     flat = RenderPlan(
-        M, (image / 255.0).astype(np.float32), mu, device="cpu", exposure=(0.8, -3.0 / 255), vignetting=k
+        M,
+        (image / 255.0).astype(np.float32),
+        mu,
+        device="cpu",
+        exposure=(0.8, -3.0 / 255),
+        vignetting=k,
+        resample=resample,
     ).render(1.0)
     assert (flat.numpy()[:5, 2:] < 0.95).all()  # float: the same light, darkened
 
@@ -303,16 +410,21 @@ def test_t0_is_view_i_and_t1_is_view_j(small_corridor, dtype):
     assert frames.dtype == dtype and frames.shape == (2, *img_i.shape)
 
 
-def test_fronto_parallel_plane_under_translation_shifts_exactly(rng):
+@pytest.mark.parametrize("resample", ["splat", "gather"])
+def test_fronto_parallel_plane_under_translation_shifts_exactly(rng, resample):
     image = texture(rng, (30, 40))
     mu = np.full((30, 40), 1.0, np.float32)
     M = translation(10.0, -5.0)  # x(t) = x + t·(10, −5)
-    whole = render_view(M, image, mu, 0.3)  # (3, −1.5) px
-    np.testing.assert_allclose(whole[:-2, 3:], 0.5 * (image[1:-1, :-3] + image[2:, :-3]), atol=1e-6)
-    shifted = render_view(M, image, mu, 0.4)  # (4, −2): integer
+    whole = render_view(M, image, mu, 0.3, resample=resample)  # (3, −1.5) px
+    if resample == "splat":  # a bilinear footprint: the mean of the two rows it falls between
+        np.testing.assert_allclose(whole[:-2, 3:], 0.5 * (image[1:-1, :-3] + image[2:, :-3]), atol=1e-6)
+    else:  # Keys's cubic (a = −1/2) half way: −1/16, 9/16, 9/16, −1/16 of four rows
+        cubic = (9 * (image[1:-2, :-3] + image[2:-1, :-3]) - image[:-3, :-3] - image[3:, :-3]) / 16
+        np.testing.assert_allclose(whole[:-3, 3:], cubic, atol=1e-6)
+    shifted = render_view(M, image, mu, 0.4, resample=resample)  # (4, −2): integer
     np.testing.assert_array_equal(shifted[:-2, 4:], image[2:, :-4])
     # the uncovered border is filled, the rest untouched
-    free = render_view(M, image, mu, 0.4, fill=False)
+    free = render_view(M, image, mu, 0.4, fill=False, resample=resample)
     assert (free[:, :4] == 0).all() and (free[-2:] == 0).all()
     np.testing.assert_array_equal(free[:-2, 4:], shifted[:-2, 4:])
 
@@ -330,14 +442,17 @@ def test_near_square_stays_in_front():
 
 
 def test_exact_mu_render_against_ray_cast_truth(small_corridor):
-    """The exact-μ render of the ray-cast corridor against the ray-cast view of the path."""
+    """The exact-μ render of the ray-cast corridor against the ray-cast view of the path, both
+    ways of taking the colours: gathering beats the splat."""
     pair, model, img_i, img_j, mu_i, mu_j = small_corridor
     truth = pair.render_at(0.5).image
-    out = render_view(model, img_i, mu_i, 0.5, image_j=img_j, mu_j=mu_j)
-    psnr = 10 * np.log10(1 / np.mean((out - truth) ** 2))
-    # measured 32.7 dB at 128×96, where depth edges are a larger share of the pixels
-    # (512×384: 38.0 dB, python -m bench.splat_quality)
-    assert psnr > 31
+    psnr = {}
+    for resample in ("splat", "gather"):
+        out = render_view(model, img_i, mu_i, 0.5, image_j=img_j, mu_j=mu_j, resample=resample)
+        psnr[resample] = 10 * np.log10(1 / np.mean((out - truth) ** 2))
+    # measured 31.4 / 33.8 dB at 128×96, where depth edges are a larger share of the pixels
+    # (512×384: 37.96 / 39.2 dB, docs/images.md)
+    assert psnr["splat"] > 31 and psnr["gather"] > psnr["splat"] + 1.5
 
 
 # ------------------------------------------------------------------ dtypes, holes
@@ -388,13 +503,14 @@ def test_output_shape_and_odd_sizes(rng):
 # ------------------------------------------------------------------ render loop
 
 
+@pytest.mark.parametrize("resample", ["splat", "gather"])
 @pytest.mark.parametrize("device", DEVICES)
-def test_every_device_renders_and_replays_a_graph(rng, device):
+def test_every_device_renders_and_replays_a_graph(rng, device, resample):
     image = texture(rng, (40, 52), 3, np.uint8)
     mu = np.ones((40, 52), np.float32)
     image_j = image[:, ::-1].copy()  # view j: view i moved 10 px (its first 10 columns unseen in i)
     image_j[:, 10:] = image[:, :-10]
-    plan = RenderPlan(translation(10.0), image, mu, image_j=image_j, mu_j=mu, device=device)
+    plan = RenderPlan(translation(10.0), image, mu, image_j=image_j, mu_j=mu, device=device, resample=resample)
     np.testing.assert_array_equal(plan.render(0.0).numpy(), image)
     np.testing.assert_array_equal(plan.render(1.0).numpy(), image_j)
     plan.set_time(0.4)  # a frame captured at one t, replayed at others
@@ -409,19 +525,22 @@ def test_every_device_renders_and_replays_a_graph(rng, device):
     # twin pipeline's within 1 level (the twins, not a CPU plan: a CUDA-only Warp has no CPU)
     k, (h, w) = (-0.3, 0.05), image.shape[:2]
     options = dict(image_j=image_j, mu_j=mu, exposure=(0.9, 5.0), vignetting=k)
-    lens = RenderPlan(translation(10.0), image, mu, device=device, **options)
-    direct = {t: lens.render(t).numpy().copy() for t in (0.3, 0.7)}
+    lens = RenderPlan(translation(10.0), image, mu, device=device, resample=resample, **options)
+    direct = {t: lens.render(t).numpy().copy() for t in (0.35, 0.7)}  # 3.5 and 7 px
     rows, cols = np.divmod(np.arange(h * w), w)
     at = lambda x, y: vignetting(k, (h, w), x, y)  # noqa: E731
     with wp.ScopedCapture(device=device) as capture:
         lens.launch()
-    for t in (0.3, 0.7):
+    for t in (0.35, 0.7):
         lens.set_time(t)
         wp.capture_launch(capture.graph)
         np.testing.assert_array_equal(lens.output.numpy(), direct[t])
-        sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3), *g, at(cols, rows)]
-                   for v, g in zip(lens._views, exposure_at(0.9, 5.0, t))]  # fmt: skip
-        want = twins.render(sources, (h, w), lens.z_tolerance, True, np.uint8, at(cols, rows), at)
+        if resample == "gather":
+            want = gathered(lens)
+        else:
+            sources = [[a.numpy() for a in v["uvzq"]] + [v["image"][0].numpy().reshape(h * w, 3), *g, at(cols, rows)]
+                       for v, g in zip(lens._views, exposure_at(0.9, 5.0, t))]  # fmt: skip
+            want = twins.render(sources, (h, w), lens.z_tolerance, True, np.uint8, at(cols, rows), at)
         assert np.abs(direct[t].astype(float) - want).max() <= 1
 
 
@@ -502,6 +621,7 @@ def test_bad_input(rng):
         (dict(exposure=1.0), "exposure: expected \\(gain, offset\\)"),
         (dict(vignetting=(-2.0, 0.0)), "vignetting: expected finite \\(k1, k2\\)"),
         (dict(vignetting=0.1), "vignetting: expected \\(k1, k2\\), two numbers"),
+        (dict(resample="bicubic"), "resample: expected one of \\('gather', 'splat'\\), got 'bicubic'"),
     ]
     for change, message in cases:
         args = dict(model=M, image_i=image, mu_i=mu) | change

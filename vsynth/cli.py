@@ -134,6 +134,9 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--exposure", action=argparse.BooleanOptionalAction, default=True,
                         help="move the exposure from view i's to view j's with t and give the virtual view "
                         "the lens's vignetting, both fitted to the matched pixels (default: on)")  # fmt: skip
+    render.add_argument("--resample", choices=("gather", "splat"), default="gather",
+                        help="gather: each view sampled backwards at the splatted depth by a cubic; splat: "
+                        "colours splatted forwards, bilinear (default: %(default)s)")  # fmt: skip
     render.add_argument("--video", type=output_file, default=None, metavar="FILE.mp4|FILE.gif",
                         help="also write a video")  # fmt: skip
     render.add_argument("--fps", type=positive_float(1000.0), default=10.0,

@@ -15,7 +15,9 @@
    columns, entirely 0 or broken, take no part: :func:`blank_border`); the exposure moves from view
    i's to view j's with t and the lens's vignetting is taken off the views and given to the
    virtual one (:func:`vsynth.exposure.estimate_exposure` on the matched pixels, said on
-   stderr; ``--no-exposure``: neither); ``--video`` adds an
+   stderr; ``--no-exposure``: neither); each view's colours sampled backwards at the depth the
+   z-buffer finds (``--resample gather``, the default) or splatted forwards (``splat``);
+   ``--video`` adds an
    .mp4 (ffmpeg, H.264; odd sizes padded to even by the encoder's block size) or a .gif.
 
 Nothing half-written: the output folder and the video are checked before any work
@@ -217,10 +219,10 @@ def off_border(conf, image) -> np.ndarray:
 
 
 def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=None, fps: float = 10.0,
-                  device=None, progress: bool = True, exposure=None) -> list[str]:  # fmt: skip
+                  device=None, progress: bool = True, exposure=None, resample: str = "gather") -> list[str]:  # fmt: skip
     """Render and write one frame per t (see the module docstring) → the frame paths.
     ``exposure``: a :class:`vsynth.exposure.Exposure` of view j against view i (its exposure
-    and vignetting), or None."""
+    and vignetting), or None; ``resample``: :class:`vsynth.RenderPlan`'s."""
     import imageio.v3 as iio
     from tqdm import tqdm
 
@@ -229,7 +231,7 @@ def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=
     conf_i, conf_j = off_border(dense.conf_i, image_i), off_border(dense.conf_j, image_j)
     options = {} if exposure is None else exposure.options()
     plan = RenderPlan(model, image_i, dense.mu_i, conf_i=conf_i, image_j=image_j, mu_j=dense.mu_j, conf_j=conf_j,
-                      device=device, **options)  # fmt: skip
+                      device=device, resample=resample, **options)  # fmt: skip
     names = check_outputs(out_dir, video, len(times))  # (again: run_render checked before the fit)
     with contextlib.ExitStack() as stack:  # contexts close last in, first out:
         video_path = stack.enter_context(atomic_path(video)) if video is not None else None  # renamed last,
@@ -307,7 +309,7 @@ def run_render(args) -> str:
         exposure = fit_exposure(model, image_i, image_j, dense)
         print(f"vsynth: {exposure.note}", file=sys.stderr)
     paths = render_frames(model, image_i, image_j, dense, times, args.out, video=args.video, fps=args.fps,
-                          device=args.device, exposure=exposure)  # fmt: skip
+                          device=args.device, exposure=exposure, resample=args.resample)  # fmt: skip
     h, w = image_i.shape[:2]
     video = f" and {args.video}" if args.video else ""
     return (f"{args.out}: {len(paths)} frame(s) {w}×{h}, {c_i} channel(s){video}; A∞ {model.method}, dense "

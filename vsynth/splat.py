@@ -56,6 +56,14 @@ from .splat_twins import pyramid_shapes
 from .workers import available
 
 Z_TOLERANCE = 0.02
+#: How a frame takes the views' colours: "gather" (the default; their inverse depths splatted,
+#: then each view sampled backwards at the exact point by a cubic, ``kernels/gathering.py``)
+#: or "splat" (their colours splatted forwards with bilinear weights, ``kernels/splatting.py``).
+RESAMPLING = ("gather", "splat")
+#: A view counts at an output pixel, gathering, where the μ of its nearest pixel to the
+#: back-projected point agrees with the point's μ within this fraction (it sees that point).
+#: Measured with 0.02 / 0.05 / 0.1 (docs/images.md, "Gathering").
+VISIBILITY = 0.05
 _MAX_VALUES = 2**31 - 1  # values of one output frame (Warp's arrays: int32 lengths)
 
 _POOL = ThreadPoolExecutor(2, thread_name_prefix="vsynth-splat")
@@ -116,6 +124,9 @@ class RenderPlan:
     threads : CPU threads (1 or 2; default: 2 where the CPU has them): view i and view j (or
         the two halves of view i) scatter into separate buffers, merged by gathers.
     z_tolerance : the soft z-buffer's relative tolerance (see the module docstring).
+    resample : ``"gather"`` (default: each view sampled backwards through its M at the
+        splatted inverse depth, by Keys's cubic, where it sees the point) or ``"splat"``
+        (colours splatted forwards with bilinear weights); see :data:`RESAMPLING`.
     exposure : (gain, offset), each a number or C numbers, with view j ≈ gain · view i + offset
         in the images' units (e.g. :func:`vsynth.exposure.estimate_exposure`), or None (equal
         exposures): the virtual view's exposure moves from view i's to view j's with t
@@ -133,9 +144,12 @@ class RenderPlan:
     def __init__(
         self, model, image_i, mu_i, *, conf_i=None, image_j=None, mu_j=None, conf_j=None, shape=None,
         fill: bool = True, device=None, threads: int | None = None, z_tolerance: float = Z_TOLERANCE,
-        exposure=None, vignetting=None,
+        exposure=None, vignetting=None, resample: str = "gather",
     ):  # fmt: skip
         M = _motion_matrix(model)
+        if resample not in RESAMPLING:
+            raise InvalidInput(f"resample: expected one of {RESAMPLING}, got {resample!r}")
+        self.resample = resample
         self.device = device_of(device, image_i, mu_i, image_j, mu_j)
         self._log, self._d = balanced_logarithm(M)  # raises NoPrincipalLogarithm once, here
         if (image_j is None) != (mu_j is None):
@@ -165,7 +179,7 @@ class RenderPlan:
         self._warm = True  # one thread of each launch on this thread: Warp builds overloads
         self.launch()  # and loads modules at the first launch, which threads must not race
         self._warm = False
-        for acc in self._acc:  # what the partial launches left
+        for acc in self._acc + getattr(self, "_zacc", []):  # what the partial launches left
             acc.zero_()
 
     # ------------------------------------------------------------------ set-up
@@ -185,7 +199,8 @@ class RenderPlan:
         else:
             inv_v = 1.0 / falloff(self.vignetting, hw, np.arange(hw[1])[None, :], np.arange(hw[0])[:, None])
             inv_v = wp.array(inv_v.astype(np.float32).ravel(), dtype=wp.float32, device=self.device)
-        return dict(image=img, mu=mu, conf=conf, n=n, width=hw[1], shape=hw, uvzq=uvzq, ndim=ndim, inv_v=inv_v)
+        return dict(image=img, mu=mu, conf=conf, n=n, width=hw[1], shape=hw, uvzq=uvzq, ndim=ndim, inv_v=inv_v,
+                    lens=lens_of(self.vignetting, hw))  # fmt: skip
 
     def _exposure(self, exposure):
         """(gain, offset) as two (C,) float64 arrays (gain > 0, finite), or None."""
@@ -223,21 +238,25 @@ class RenderPlan:
         self.pixels = h * w
         self._k = kern = kernels.colour_kernels(self.channels)
         mat34d = kernels.transfer.mat34d
-        kinds = (mat34d, wp.float32, kern.vec)  # per frame: M^t and M^(t−1), view weights, gains and offsets
+        # per frame: M^t and M^(t−1), view weights, gains and offsets, the inverses of the two M
+        kinds, sizes = (mat34d, wp.float32, kern.vec, kernels.mat44d), (2, 2, 4, 2)
         if dev.is_cpu:  # the kernels read the host buffers themselves
-            self._host = [tuple(wp.zeros(n, dtype=k, device="cpu") for n, k in zip((2, 2, 4), kinds))]
-            self._mats, self._weights, self._gains = self._host[0]
+            self._host = [tuple(wp.zeros(n, dtype=k, device="cpu") for n, k in zip(sizes, kinds))]
+            self._mats, self._weights, self._gains, self._inverses = self._host[0]
         else:
-            self._host = [tuple(wp.zeros(n, dtype=k, device="cpu", pinned=True) for n, k in zip((2, 2, 4), kinds))
+            self._host = [tuple(wp.zeros(n, dtype=k, device="cpu", pinned=True) for n, k in zip(sizes, kinds))
                           for _ in range(2)]  # fmt: skip
-            self._mats, self._weights, self._gains = (
-                wp.zeros(n, dtype=k, device=dev) for n, k in zip((2, 2, 4), kinds)
+            self._mats, self._weights, self._gains, self._inverses = (
+                wp.zeros(n, dtype=k, device=dev) for n, k in zip(sizes, kinds)
             )
         self._host_views = [tuple(a.numpy() for a in slot) for slot in self._host]
         self._copied = [None] * len(self._host)
         self._slot = 0
         self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
         self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(self.lanes)]
+        if self.resample == "gather":  # the inverse-depth sums of each lane, cleared by gather_colour
+            self._kg = kernels.gather_kernels(self.channels)
+            self._zacc = [wp.zeros(self.pixels, dtype=wp.vec2f, device=dev) for _ in range(self.lanes)]
         self._lens_out = lens_of(self.vignetting, self.shape)
         self._range = (0.5, 0.0, 255.0) if self.dtype == np.uint8 else (0.0, -3.0e38, 3.0e38)  # rounding, lo, hi
         # the sources of each lane: view i | view j, or the halves of view i, or all
@@ -257,6 +276,10 @@ class RenderPlan:
         out_shape = (*self.shape, self.channels) if self._channel_axis else self.shape
         self.output = wp.zeros(out_shape, dtype=IMAGE_DTYPES[self.dtype], device=dev)
         self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
+        if self.resample == "gather":
+            views = [[v["image"][0], v["mu"], v["conf"], v["shape"][1], v["shape"][0], v["lens"]] for v in self._views]
+            self._gather_inputs = [self._inverses, self._weights, self._gains, len(views), *views[0], *views[-1],
+                                   self._range[2], self._lens_out, VISIBILITY, self._acc[0]]  # fmt: skip
 
     def _split(self, n):
         """Pixel ranges for a gather: halves on two CPU lanes (if worth a thread), else all."""
@@ -272,11 +295,13 @@ class RenderPlan:
         colour_args = [v["inv_v"][a:b] if scaled else v["inv_v"], int(scaled), top, self._lens_out, w, h,
                        self.z_tolerance, self._zbuf[0]]  # fmt: skip
         transform = [v["mu"][a:b], v["conf"][a:b], self._mats, self._weights, view, float(a), width, 1.0 / width]
+        zacc = self._zacc[lane] if self.resample == "gather" else None
         return dict(
             count=b - a,
             transform=[*transform, float(w), float(h), u, v_, z, q],
             depth=[u, v_, z, w, h, self._zbuf[lane]],
             colour=[u, v_, z, q, v["image"][0][C * a : C * b], self._gains, view, *colour_args, self._acc[lane]],
+            inverse_depth=[u, v_, z, q, w, h, self.z_tolerance, self._zbuf[0], zacc],
         )
 
     # ------------------------------------------------------------------ per frame
@@ -294,8 +319,9 @@ class RenderPlan:
         if self._copied[self._slot] is not None:  # its previous copy must have read it
             wp.synchronize_event(self._copied[self._slot])
             self._copied[self._slot] = None
-        m_host, w_host, g_host = self._host_views[self._slot]
+        m_host, w_host, g_host, n_host = self._host_views[self._slot]
         m_host[:] = mats
+        n_host[:] = np.linalg.inv(np.concatenate([mats, np.broadcast_to([[[0.0, 0.0, 0.0, 1.0]]], (2, 1, 4))], 1))
         w_host[:] = weights
         g_host[:] = 0.0
         g_host[0::2, :-1] = 1.0  # gains 1, offsets 0
@@ -305,7 +331,7 @@ class RenderPlan:
         self.t = float(t)
         if self.device.is_cpu:
             return
-        for dst, src in zip((self._mats, self._weights, self._gains), self._host[self._slot]):
+        for dst, src in zip((self._mats, self._weights, self._gains, self._inverses), self._host[self._slot]):
             wp.copy(dst, src, stream=stream)
         if not self.device.is_capturing:
             self._copied[self._slot] = (stream or wp.get_stream(self.device)).record_event()
@@ -354,16 +380,26 @@ class RenderPlan:
             for seg in self._lanes[lane]:
                 self._launch(k.splat_colour, seg["count"], seg["colour"])
 
+        def inverse_depth(lane):
+            for seg in self._lanes[lane]:
+                self._launch(kernels.splat_inverse_depth, seg["count"], seg["inverse_depth"])
+
         lanes = list(range(self.lanes))
         self._parallel(depth, lanes)
         if self.lanes == 2:
             z0, z1 = self._zbuf
             merge = lambda r: self._launch(kernels.merge_depth, r[1] - r[0], [z0[r[0] : r[1]], z1[r[0] : r[1]]])  # noqa: E731
             self._parallel(merge, self._split(self.pixels))
-        self._parallel(colour, lanes)
         (h, w), (h1, w1), level1 = self.shape, self._levels[0], self._pyramid[0]
+        if self.resample == "splat":
+            self._parallel(colour, lanes)
+            acc = [self._acc[0], self._acc[-1], self.lanes, w, h, w1]
+        else:
+            self._parallel(inverse_depth, lanes)
+            self._gather(self._kg.gather_colour, self.pixels, [self._zacc[0], self._zacc[-1], self.lanes, w],
+                         self._gather_inputs)  # fmt: skip
+            acc = [self._acc[0], self._acc[0], 1, w, h, w1]  # one accumulator, written whole
         offset, lo, hi = self._range
-        acc = [self._acc[0], self._acc[-1], self.lanes, w, h, w1]
         self._gather(k.normalise, len(level1), acc, [offset, lo, hi, self._lens_out, out, level1, self._reached])
         if not self.fill:
             return
@@ -386,7 +422,7 @@ class RenderPlan:
 
 def render_view(
     model, image_i, mu_i, t, *, image_j=None, mu_j=None, conf_i=None, conf_j=None, shape=None, fill: bool = True,
-    device=None, exposure=None, vignetting=None,
+    device=None, exposure=None, vignetting=None, resample: str = "gather",
 ) -> np.ndarray:  # fmt: skip
     """The virtual view at t (or at each of K values of t) as NumPy image(s).
 
@@ -397,7 +433,7 @@ def render_view(
     times = check_times(t)
     plan = RenderPlan(
         model, image_i, mu_i, conf_i=conf_i, image_j=image_j, mu_j=mu_j, conf_j=conf_j, shape=shape, fill=fill,
-        device=device, exposure=exposure, vignetting=vignetting,
+        device=device, exposure=exposure, vignetting=vignetting, resample=resample,
     )  # fmt: skip
     frames = np.stack([plan.render(tk).numpy().copy() for tk in times])  # .numpy() aliases the CPU output
     if np.ndim(t) == 0:
@@ -405,4 +441,4 @@ def render_view(
     return frames
 
 
-__all__ = ["RenderPlan", "Z_TOLERANCE", "check_frame_times", "render_view"]
+__all__ = ["RESAMPLING", "RenderPlan", "VISIBILITY", "Z_TOLERANCE", "check_frame_times", "render_view"]
