@@ -327,6 +327,9 @@ def speed(set_dir: str) -> dict:
     return out
 
 
+#: The image renderer's GPU run (folder under bench, file): both ways of taking the colours
+#: (H200, request 169).
+IMAGE_RUN = ("gpu-h200/request-169", "images-cuda.json")
 #: The 4K match's JSON, newest first: the fields' download through the matcher's page-locked
 #: result, the code of now, on the H200 hosts of requests 167 (twice), 166 and 164 (twice)
 #: (``CURRENT_MATCH_RUNS`` of them); then earlier code: the defaults' run (packed sums, 4 threads a
@@ -355,7 +358,7 @@ def _numpy_median(match: dict) -> float:
 
 def gpu_rows() -> list[str]:
     """The GPU targets' rows from the JSON of the last GPU runs (this machine has no GPU): the
-    1080p colour frame of two views, graph-captured (``bench/gpu-h100``), and the 4K match
+    1080p colour frame of two views, graph-captured (:data:`IMAGE_RUN`), and the 4K match
     (the newest of :data:`MATCH_RUNS`), each with its card."""
     import json
 
@@ -364,14 +367,18 @@ def gpu_rows() -> list[str]:
             return json.load(f)
 
     try:
-        images = read("gpu-h100", "images-cuda.json")
+        images = read(*IMAGE_RUN)
         folder, name = next(r for r in MATCH_RUNS if os.path.exists(os.path.join(ROOT, "bench", *r)))
         match = read(folder, name)
     except (OSError, StopIteration):
         return ["| 1080p frames/s graph-captured, GPU | not run (bench/RESULTS.md, section GPU) | | | ≥ 1,000 frames/s |",
                 "| matching a 4K pair, GPU | not run (bench/RESULTS.md, section GPU) | | | ≤ 100 ms |"]  # fmt: skip
-    r = next(r for r in images["rows"] if r["size"] == "1920x1080" and r["channels"] == 3 and r["views"] == 2
-             and r["mode"] == "graph+lens")  # fmt: skip
+    frame = {r.get("resample", "splat"): r for r in images["rows"] if r["size"] == "1920x1080" and r["channels"] == 3
+             and r["views"] == 2 and r["mode"] == "graph+lens"}  # fmt: skip
+    r = frame.get("gather", frame.get("splat"))
+    splat = (
+        f"; colours splatted {frame['splat']['fps']:,.0f} frames/s" if "gather" in frame and "splat" in frame else ""
+    )
     m, stages, also = match["median_s"], match["stages_s_threads1"], ""
     runs = {(r.get("input", "numpy"), r["output"]): r for r in match.get("runs", [])}
     if ("numpy", "numpy") in runs:  # the verdict on what most users call: NumPy images in, NumPy fields out
@@ -393,8 +400,9 @@ def gpu_rows() -> list[str]:
 
     return [
         f"| 1920 × 1080 colour uint8, two views, exposure and vignetting, CUDA graph, {images['name']} "
-        f"(`bench/gpu-h100`, 2026-12-23) | {r['ms']:.2f} ms = {r['fps']:,.0f} frames/s | {r['bytes'] / 1e6:.0f} MB a "
-        f"frame | {r['copy_ms']:.2f} ms ({r['x_copy']:.1f}×) | ≥ 1,000 frames/s {'✓' if r['fps'] >= 1000 else '✗'} |",
+        f"(`bench/{IMAGE_RUN[0]}`) | {r['ms']:.2f} ms = {r['fps']:,.0f} frames/s{' gathered' if splat else ''}{splat} | "
+        f"{r['bytes'] / 1e6:.0f} MB a frame | {r['copy_ms']:.2f} ms ({r['x_copy']:.1f}×) | ≥ 1,000 frames/s "
+        f"{'✓' if r['fps'] >= 1000 else '✗'} |",
         f"| matching a 3840 × 2160 planar pair, both views, {match['directions']} paths ({match['aggregation']}), "
         f"{_card(folder)} (`bench/{folder}/{name}`) | {m * 1e3:.0f} ms NumPy in and out, {'median of ' + str(match['repeats']) if 'repeats' in match else 'median'} "
         f"(the stages, timed one at a time: aggregation {stages['aggregate'] * 1e3:.0f} ms, {rest}){also} | "

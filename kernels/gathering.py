@@ -50,7 +50,7 @@ from typing import Any
 
 import warp as wp
 
-from .splatting import _MARGIN, Vignetting, colour_kernels, vignetting_at
+from .splatting import Vignetting, colour_kernels, footprint, vignetting_at
 
 wp.set_module_options({"enable_backward": False})  # no adjoints: halves compile time
 
@@ -73,16 +73,9 @@ def splat_inverse_depth(
     zacc: wp.array(dtype=wp.vec2f),  # (P,) in/out: Σ weight·z, Σ weight
 ):
     n = wp.tid()
-    if not (z[n] >= 0.0 and u[n] >= -_MARGIN and v[n] >= -_MARGIN):  # (NaN included)
+    x0, y0, ax, ay, inside = footprint(u[n], v[n], z[n], out_w, out_h)
+    if inside == 0:
         return
-    x = u[n] + _MARGIN  # >= 0: the truncation is a floor
-    y = v[n] + _MARGIN
-    x0 = int(x) - int(_MARGIN)
-    y0 = int(y) - int(_MARGIN)
-    if x0 < -1 or y0 < -1 or x0 >= out_w or y0 >= out_h:
-        return
-    ax = x - float(x0 + int(_MARGIN))
-    ay = y - float(y0 + int(_MARGIN))
     d = z[n]
     qn = q[n]
     near = d * (1.0 + tolerance)

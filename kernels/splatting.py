@@ -104,6 +104,24 @@ def vignetting_at(lens: Vignetting, x: float, y: float):
     return 1.0 + rho2 * (lens.k1 + lens.k2 * rho2)
 
 
+@wp.func
+def footprint(u: float, v: float, z: float, out_w: int, out_h: int):
+    """The bilinear footprint of a source at (u, v) of inverse depth z: its top-left target
+    pixel (x0, y0), its fractions (ax, ay) there, and 1 if the source takes part (z >= 0, not
+    NaN) and any of its 4 pixels is in the output, else 0."""
+    if not (z >= 0.0 and u >= -_MARGIN and v >= -_MARGIN):  # (NaN included)
+        return 0, 0, 0.0, 0.0, 0
+    x = u + _MARGIN  # >= 0: the truncation is a floor
+    y = v + _MARGIN
+    x0 = int(x) - int(_MARGIN)
+    y0 = int(y) - int(_MARGIN)
+    ax = x - float(x0 + int(_MARGIN))
+    ay = y - float(y0 + int(_MARGIN))
+    if x0 < -1 or y0 < -1 or x0 >= out_w or y0 >= out_h:
+        return x0, y0, ax, ay, 0
+    return x0, y0, ax, ay, 1
+
+
 @wp.kernel
 def transform_pixels(
     mu: wp.array(dtype=wp.float32),  # (N,) μ of each source pixel (Eq. 11), row-major
@@ -216,16 +234,9 @@ def colour_kernels(channels: int):
         acc: wp.array(dtype=vec),  # (P,) in/out accumulator
     ):
         n = wp.tid()
-        if not (z[n] >= 0.0 and u[n] >= -_MARGIN and v[n] >= -_MARGIN):  # (NaN included)
+        x0, y0, ax, ay, inside = footprint(u[n], v[n], z[n], out_w, out_h)
+        if inside == 0:
             return
-        x = u[n] + _MARGIN  # >= 0: the truncation is a floor
-        y = v[n] + _MARGIN
-        x0 = int(x) - int(_MARGIN)
-        y0 = int(y) - int(_MARGIN)
-        if x0 < -1 or y0 < -1 or x0 >= out_w or y0 >= out_h:
-            return
-        ax = x - float(x0 + int(_MARGIN))
-        ay = y - float(y0 + int(_MARGIN))
         col = vec()
         qn = q[n]
         gain = exposure[2 * view]

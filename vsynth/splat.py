@@ -1,4 +1,4 @@
-"""Dense view synthesis of whole images: forward splatting of one or two views to x(t).
+"""Dense view synthesis of whole images: one or two views splatted to x(t), then gathered.
 
 :func:`render_view` is the one-call form (NumPy in, NumPy out); :class:`RenderPlan` the
 render loop: images and μ fields uploaded (or aliased) once, every buffer preallocated, one
@@ -14,6 +14,15 @@ pixel, the nearest inverse depth μ/w in the virtual view of the sources that la
 bilinear weight × view weight (1 − t, t) × confidence of the contributions within a
 relative tolerance of it (the soft z-buffer), and normalises. Pixels no source reached are
 filled by a push–pull pyramid; reached pixels keep their normalised colour exactly.
+
+That is ``resample="splat"``. By default (``resample="gather"``, ``kernels/gathering.py``)
+the second pass accumulates the inverse depths instead, and each output pixel, at their
+mean, goes back into each view through the inverse of its M (Eq. 29 backwards) and takes the
+view's colour there by Keys's cubic convolution where the view's own μ agrees within
+:data:`VISIBILITY` (it sees the point); elsewhere a hole for the push–pull. It is sharper where
+a view is magnified or shifted by a fraction of a pixel: +0.6-1.3 dB against the ray-cast
+ground truth with exact μ, +0.45 dB on VGG Corridor (docs/images.md, "Gathering"), at 2.4×
+the splat's CPU time.
 
 Design choices, measured against the ray-cast ground truth of :mod:`vsynth.groundtruth`
 with exact μ (``python -m bench.splat_quality``, 512×384):
@@ -179,7 +188,7 @@ class RenderPlan:
         self._warm = True  # one thread of each launch on this thread: Warp builds overloads
         self.launch()  # and loads modules at the first launch, which threads must not race
         self._warm = False
-        for acc in self._acc + getattr(self, "_zacc", []):  # what the partial launches left
+        for acc in self._acc + self._zacc:  # what the partial launches left
             acc.zero_()
 
     # ------------------------------------------------------------------ set-up
@@ -254,7 +263,8 @@ class RenderPlan:
         self._slot = 0
         self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
         self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(self.lanes)]
-        if self.resample == "gather":  # the inverse-depth sums of each lane, cleared by gather_colour
+        self._zacc = []  # gathering: the inverse-depth sums of each lane, cleared by gather_colour
+        if self.resample == "gather":
             self._kg = kernels.gather_kernels(self.channels)
             self._zacc = [wp.zeros(self.pixels, dtype=wp.vec2f, device=dev) for _ in range(self.lanes)]
         self._lens_out = lens_of(self.vignetting, self.shape)
