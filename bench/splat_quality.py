@@ -1,12 +1,13 @@
 """Quality of the image renderer against the ray-cast ground truth (``vsynth.groundtruth``).
 
 ``python -m bench.splat_quality [--size 512 384] [--setups corridor_3.7 corridor_7.4 cube]
-[--tolerances 0.01 0.02 0.05 0.1]``
+[--tolerances 0.01 0.02 0.05 0.1] [--resample gather splat]``
 
 For each set-up, the exact μ fields of both views (``TexturedPair.view_synthesis``) and the
 renderer's frames at t ∈ {0.25, 0.5, 0.75} against the ray-cast view of the path's camera
 at t (Eq. 22): PSNR (RGB in [0, 1]) over the whole image and over the pixels seen in both
-views, for several soft z-buffer tolerances, from view i alone, and for a linear morph — the
+views, for several soft z-buffer tolerances, from view i alone, each way of taking the
+colours (``RenderPlan(resample=...)``: gathered, splatted), and for a linear morph — the
 same splat (the float64 twin) with every pixel moved along the straight line between its
 exact positions in the two views, occlusions ordered by the exact depth at t.
 """
@@ -52,7 +53,8 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.splat_quality", description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, nargs=2, default=[512, 384], metavar=("W", "H"))
     parser.add_argument("--setups", nargs="+", default=list(SETUPS), choices=list(SETUPS))
-    parser.add_argument("--tolerances", type=float, nargs="+", default=[0.01, 0.02, Z_TOLERANCE, 0.1])
+    parser.add_argument("--tolerances", type=float, nargs="+", default=sorted({0.01, Z_TOLERANCE, 0.05, 0.1}))
+    parser.add_argument("--resample", nargs="+", choices=["gather", "splat"], default=["gather", "splat"])
     args = parser.parse_args(argv)
     for name in args.setups:
         pair = SETUPS[name](tuple(args.size))
@@ -72,11 +74,13 @@ def main(argv=None) -> None:
             ]
             print(f"  {label:30s} " + "  ".join(cells))
 
-        for tol in args.tolerances:
-            plan = RenderPlan(exact.fit, pair.view_i.image, mu_i, image_j=pair.view_j.image, mu_j=mu_j, z_tolerance=tol)
-            row(f"two views, z_tolerance {tol:g}", {t: plan.render(t).numpy().copy() for t in TIMES})
-        plan = RenderPlan(exact.fit, pair.view_i.image, mu_i)
-        row("view i alone", {t: plan.render(t).numpy().copy() for t in TIMES})
+        for resample in args.resample:
+            for tol in args.tolerances:
+                plan = RenderPlan(exact.fit, pair.view_i.image, mu_i, image_j=pair.view_j.image, mu_j=mu_j,
+                                  z_tolerance=tol, resample=resample)  # fmt: skip
+                row(f"{resample}, two views, z_tolerance {tol:g}", {t: plan.render(t).numpy().copy() for t in TIMES})
+            plan = RenderPlan(exact.fit, pair.view_i.image, mu_i, resample=resample)
+            row(f"{resample}, view i alone", {t: plan.render(t).numpy().copy() for t in TIMES})
         row("linear morph, two views", {t: linear_morph(pair, t, Z_TOLERANCE) for t in TIMES})
 
 

@@ -62,5 +62,5 @@ def test_splat_quality_bench_runs(capsys):
         sys.path.remove(ROOT)
     main(["--size", "64", "48", "--setups", "corridor_3.7", "--tolerances", "0.02"])
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].startswith("corridor_3.7 64×48") and len(lines) == 5
+    assert lines[0].startswith("corridor_3.7 64×48") and len(lines) == 7  # gathered, splatted: 2 rows each
     assert all(len(line.split("/")) == 4 for line in lines[2:])  # three times, whole / seen

@@ -32,10 +32,11 @@ with exact μ (``python -m bench.splat_quality``, 512×384):
   target pixel come from sources up to ~2 px from the one that set its depth, so one
   slanted surface must pass: 2 % admits a relative inverse-depth gradient up to 1 %/px (a
   plane whose vanishing line is ≥ 100 px away) and keeps apart surfaces ≥ 2 % nearer. PSNR
-  at t = 0.5 for tolerances 0.01 / 0.02 / 0.05 / 0.1: corridor 3.7° 37.45 / 37.96 / 38.00 /
-  38.01 dB (its floor and walls are slanted); cube, over the pixels both views see,
+  at t = 0.5 for tolerances 0.01 / 0.02 / 0.05 / 0.1, splatting: corridor 3.7° 37.45 / 37.96 /
+  38.00 / 38.01 dB (its floor and walls are slanted); cube, over the pixels both views see,
   35.27 / 34.29 / 32.61 / 31.07 dB (a side face seen at a grazing angle by one view passes
-  behind the front face near their shared edge).
+  behind the front face near their shared edge). Gathering (2026-12-24, 0.01 / 0.02 / 0.1):
+  corridor 39.21 / 39.22 / 39.23 dB, cube 37.42 / 36.95 / 32.50 dB — the tolerance kept.
 * Which sources set a pixel's depth: only those that land in it (its nearest sources).
   Variants tried during development on a NumPy-ray-cast corridor and dropped: every
   bilinear target within 0.6, 0.75 or 1 px, and the source's pixel square mapped by the
