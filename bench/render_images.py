@@ -30,7 +30,7 @@ import numpy as np
 import warp as wp
 
 from bench.peers import copy_same_bytes
-from vsynth.splat import RenderPlan
+from vsynth.splat import RESAMPLE, RESAMPLING, RenderPlan
 
 
 def synthetic_model(width: int, height: int) -> np.ndarray:
@@ -108,7 +108,7 @@ LENS = dict(exposure=(0.98, -1.0), vignetting=(-0.1, -0.08))
 
 
 def measure(device, width, height, channels, views, dtype, frames, threads, rng, lens=False,
-            resample="gather") -> list[dict]:  # fmt: skip
+            resample=RESAMPLE) -> list[dict]:  # fmt: skip
     image, mu = scene(width, height, channels, dtype, rng)
     second = dict(image_j=image[::-1].copy(), mu_j=mu[::-1].copy()) if views == 2 else {}
     options = LENS if lens else {}
@@ -190,7 +190,7 @@ def main(argv=None) -> None:
     parser.add_argument("--views", type=int, nargs="+", default=[1, 2], choices=[1, 2])
     parser.add_argument("--profile", action="store_true", help="CPU: per-kernel CPU time per frame, one lane")
     parser.add_argument("--lens", action="store_true", help="also each row with exposure and vignetting on (LENS)")
-    parser.add_argument("--resample", nargs="+", choices=["gather", "splat"], default=["gather", "splat"],
+    parser.add_argument("--resample", nargs="+", choices=RESAMPLING, default=list(RESAMPLING),
                         help="how the frames take the views' colours (default: both)")  # fmt: skip
     parser.add_argument("--json", help="also write the rows as JSON")
     args = parser.parse_args(argv)

@@ -20,7 +20,7 @@ import numpy as np
 
 from vsynth import splat_twins
 from vsynth.groundtruth import corridor_pair, cube_pair
-from vsynth.splat import Z_TOLERANCE, RenderPlan
+from vsynth.splat import RESAMPLING, Z_TOLERANCE, RenderPlan
 
 TIMES = (0.25, 0.5, 0.75)
 SETUPS = {
@@ -54,7 +54,7 @@ def main(argv=None) -> None:
     parser.add_argument("--size", type=int, nargs=2, default=[512, 384], metavar=("W", "H"))
     parser.add_argument("--setups", nargs="+", default=list(SETUPS), choices=list(SETUPS))
     parser.add_argument("--tolerances", type=float, nargs="+", default=sorted({0.01, Z_TOLERANCE, 0.05, 0.1}))
-    parser.add_argument("--resample", nargs="+", choices=["gather", "splat"], default=["gather", "splat"])
+    parser.add_argument("--resample", nargs="+", choices=RESAMPLING, default=list(RESAMPLING))
     args = parser.parse_args(argv)
     for name in args.setups:
         pair = SETUPS[name](tuple(args.size))

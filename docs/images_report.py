@@ -88,17 +88,25 @@ def synthetic(deg: float) -> dict:
     return dict(rows=rows, seconds=seconds, matched=seen, planes=(len(ds.info["planes_i"]), len(ds.info["planes_j"])))
 
 
+def in_view_i(model, mu_j):
+    """Where each pixel of view j lies in view i by its own μ_j, ``x_i ≅ A∞⁻¹ x_j + μ_j e'``
+    → the pixel grid of view j (H_j, W_j, 3), x_i (H_j, W_j, 2) and the third coordinate (H_j, W_j)."""
+    A, e = np.asarray(model.A_inf, np.float64), np.asarray(model.epipole, np.float64)
+    A_inv = np.linalg.inv(A)
+    H, W = mu_j.shape
+    grid = np.stack([*np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float)), np.ones((H, W))], -1)
+    q = grid @ A_inv.T + np.asarray(mu_j, np.float64)[..., None] * (-A_inv @ e)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return grid, q[..., :2] / q[..., 2:], q[..., 2]
+
+
 def covisible(model, ds) -> np.ndarray:
     """The co-visible pixels of view j (the module docstring) → (H_j, W_j) bool."""
     A, e = np.asarray(model.A_inf, np.float64), np.asarray(model.epipole, np.float64)
-    A_inv = np.linalg.inv(A)
     H, W = ds.mu_j.shape
     Hi, Wi = ds.mu_i.shape
-    grid = np.stack([*np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float)), np.ones((H, W))], -1)
-    q = grid @ A_inv.T + ds.mu_j[..., None].astype(np.float64) * (-A_inv @ e)  # x_i ≅ A∞⁻¹ x_j + μ_j e'
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xi = q[..., :2] / q[..., 2:]
-    inside = (q[..., 2] > 0) & (xi[..., 0] >= 0) & (xi[..., 0] <= Wi - 1) & (xi[..., 1] >= 0) & (xi[..., 1] <= Hi - 1)
+    grid, xi, w = in_view_i(model, ds.mu_j)
+    inside = (w > 0) & (xi[..., 0] >= 0) & (xi[..., 0] <= Wi - 1) & (xi[..., 1] >= 0) & (xi[..., 1] <= Hi - 1)
     xi = np.where(inside[..., None], xi, 0.0)
     r, c = np.round(xi[..., 1]).astype(int), np.round(xi[..., 0]).astype(int)
     back = np.concatenate([xi, np.ones((H, W, 1))], -1) @ A.T + ds.mu_i[r, c][..., None].astype(np.float64) * e
@@ -217,13 +225,9 @@ def ceilings(set_dir: str) -> dict:
     r = at_one(set_dir, "000", "004")
     model, ds, cov, exposure = r["model"], r["ds"], r["cov"], r["exposure"]
     image_i, image_j = r["image_i"].astype(np.float32), r["image_j"].astype(np.float64)
-    A, e = np.asarray(model.A_inf, np.float64), np.asarray(model.epipole, np.float64)
-    A_inv = np.linalg.inv(A)
-    H, W = image_j.shape
-    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
-    q = np.stack([u, v, np.ones_like(u)], -1) @ A_inv.T + ds.mu_j[..., None].astype(np.float64) * (-A_inv @ e)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x, y = (np.nan_to_num(q[..., k] / q[..., 2]).astype(np.float32) for k in (0, 1))
+    grid, xi, _ = in_view_i(model, ds.mu_j)
+    u, v = grid[..., 0], grid[..., 1]
+    x, y = (np.nan_to_num(xi[..., k]).astype(np.float32) for k in (0, 1))
     gain, offset = (float(np.ravel(a)[0]) for a in exposure.pair())
     k = exposure.vignetting
     lens_i = 1.0 if k is None else vignetting(k, image_i.shape, x, y)

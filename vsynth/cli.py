@@ -32,6 +32,7 @@ from .cliargs import (
 from .cliruntime import run, start_warp
 from .experiments import EXPERIMENTS
 from .pipeline import METHODS, MOTIONS
+from .splat import RESAMPLE, RESAMPLING
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -134,7 +135,7 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--exposure", action=argparse.BooleanOptionalAction, default=True,
                         help="move the exposure from view i's to view j's with t and give the virtual view "
                         "the lens's vignetting, both fitted to the matched pixels (default: on)")  # fmt: skip
-    render.add_argument("--resample", choices=("gather", "splat"), default="gather",
+    render.add_argument("--resample", choices=RESAMPLING, default=RESAMPLE,
                         help="gather: each view sampled backwards at the splatted depth by a cubic; splat: "
                         "colours splatted forwards, bilinear (default: %(default)s)")  # fmt: skip
     render.add_argument("--video", type=output_file, default=None, metavar="FILE.mp4|FILE.gif",

@@ -45,6 +45,7 @@ import numpy as np
 from ._checks import check_times
 from ._io import atomic_path, check_not_an_input, check_output_dir, check_output_file, staged_outputs
 from .errors import DegenerateConfiguration, InvalidInput
+from .splat import RESAMPLE
 
 VIDEO_EXTENSIONS = (".mp4", ".gif")
 SET_METHODS = ("pln", "plnvp", "ppm")  # vsynth real's; without --method tried in this order
@@ -219,7 +220,7 @@ def off_border(conf, image) -> np.ndarray:
 
 
 def render_frames(model, image_i, image_j, dense, times, out_dir: str, *, video=None, fps: float = 10.0,
-                  device=None, progress: bool = True, exposure=None, resample: str = "gather") -> list[str]:  # fmt: skip
+                  device=None, progress: bool = True, exposure=None, resample: str = RESAMPLE) -> list[str]:  # fmt: skip
     """Render and write one frame per t (see the module docstring) → the frame paths.
     ``exposure``: a :class:`vsynth.exposure.Exposure` of view j against view i (its exposure
     and vignetting), or None; ``resample``: :class:`vsynth.RenderPlan`'s."""

@@ -66,10 +66,12 @@ from .splat_twins import pyramid_shapes
 from .workers import available
 
 Z_TOLERANCE = 0.02
-#: How a frame takes the views' colours: "gather" (the default; their inverse depths splatted,
-#: then each view sampled backwards at the exact point by a cubic, ``kernels/gathering.py``)
-#: or "splat" (their colours splatted forwards with bilinear weights, ``kernels/splatting.py``).
+#: How a frame takes the views' colours: "gather" (their inverse depths splatted, then each
+#: view sampled backwards at the exact point by a cubic, ``kernels/gathering.py``) or "splat"
+#: (their colours splatted forwards with bilinear weights, ``kernels/splatting.py``).
 RESAMPLING = ("gather", "splat")
+#: The default of :data:`RESAMPLING` (``RenderPlan``, ``render_view``, ``vsynth render``).
+RESAMPLE = "gather"
 #: A view counts at an output pixel, gathering, where the μ of its nearest pixel to the
 #: back-projected point agrees with the point's μ within this fraction (it sees that point).
 #: Measured with 0.02 / 0.05 / 0.1 (docs/images.md, "Gathering").
@@ -132,7 +134,7 @@ class RenderPlan:
     fill : fill the pixels no source reached (push–pull); else they are 0.
     device : Warp device; default that of array inputs, else Warp's default.
     threads : CPU threads (1 or 2; default: 2 where the CPU has them): view i and view j (or
-        the two halves of view i) scatter into separate buffers, merged by gathers.
+        the two halves of view i) scatter into separate buffers, merged by per-pixel launches.
     z_tolerance : the soft z-buffer's relative tolerance (see the module docstring).
     resample : ``"gather"`` (default: each view sampled backwards through its M at the
         splatted inverse depth, by Keys's cubic, where it sees the point) or ``"splat"``
@@ -154,7 +156,7 @@ class RenderPlan:
     def __init__(
         self, model, image_i, mu_i, *, conf_i=None, image_j=None, mu_j=None, conf_j=None, shape=None,
         fill: bool = True, device=None, threads: int | None = None, z_tolerance: float = Z_TOLERANCE,
-        exposure=None, vignetting=None, resample: str = "gather",
+        exposure=None, vignetting=None, resample: str = RESAMPLE,
     ):  # fmt: skip
         M = _motion_matrix(model)
         if resample not in RESAMPLING:
@@ -204,7 +206,7 @@ class RenderPlan:
         else:
             conf = field_input(conf, f"conf_{which}", hw, self.device, "conf")
         uvzq = [wp.empty(n, dtype=wp.float32, device=self.device) for _ in range(4)]
-        if self.vignetting is None:
+        if self.vignetting is None or self.resample == "gather":  # (gathering computes V at x_v)
             inv_v = wp.zeros(1, dtype=wp.float32, device=self.device)  # not read
         else:
             inv_v = 1.0 / falloff(self.vignetting, hw, np.arange(hw[1])[None, :], np.arange(hw[0])[:, None])
@@ -248,23 +250,26 @@ class RenderPlan:
         self.pixels = h * w
         self._k = kern = kernels.colour_kernels(self.channels)
         mat34d = kernels.transfer.mat34d
-        # per frame: M^t and M^(t−1), view weights, gains and offsets, the inverses of the two M
+        # per frame: M^t and M^(t−1), view weights, gains and offsets; gathering, their inverses
         kinds, sizes = (mat34d, wp.float32, kern.vec, kernels.mat44d), (2, 2, 4, 2)
+        kinds, sizes = (kinds, sizes) if self.resample == "gather" else (kinds[:3], sizes[:3])
         if dev.is_cpu:  # the kernels read the host buffers themselves
             self._host = [tuple(wp.zeros(n, dtype=k, device="cpu") for n, k in zip(sizes, kinds))]
-            self._mats, self._weights, self._gains, self._inverses = self._host[0]
+            self._per_frame = self._host[0]
         else:
             self._host = [tuple(wp.zeros(n, dtype=k, device="cpu", pinned=True) for n, k in zip(sizes, kinds))
                           for _ in range(2)]  # fmt: skip
-            self._mats, self._weights, self._gains, self._inverses = (
-                wp.zeros(n, dtype=k, device=dev) for n, k in zip(sizes, kinds)
-            )
+            self._per_frame = tuple(wp.zeros(n, dtype=k, device=dev) for n, k in zip(sizes, kinds))
+        self._mats, self._weights, self._gains, *inverses = self._per_frame
         self._host_views = [tuple(a.numpy() for a in slot) for slot in self._host]
         self._copied = [None] * len(self._host)
         self._slot = 0
         self._zbuf = [wp.zeros(self.pixels, dtype=wp.float32, device=dev) for _ in range(self.lanes)]
-        self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(self.lanes)]
-        self._zacc = []  # gathering: the inverse-depth sums of each lane, cleared by gather_colour
+        # splatting: the colour sums of each lane; gathering: one, written whole, and the inverse-depth
+        # sums of each lane, cleared by gather_colour
+        lanes = 1 if self.resample == "gather" else self.lanes
+        self._acc = [wp.zeros(self.pixels, dtype=kern.vec, device=dev) for _ in range(lanes)]
+        self._zacc = []
         if self.resample == "gather":
             self._kg = kernels.gather_kernels(self.channels)
             self._zacc = [wp.zeros(self.pixels, dtype=wp.vec2f, device=dev) for _ in range(self.lanes)]
@@ -289,11 +294,11 @@ class RenderPlan:
         self._out = output_array(self.output, "output", self.shape, self.channels, self.dtype, dev)
         if self.resample == "gather":
             views = [[v["image"][0], v["mu"], v["conf"], v["shape"][1], v["shape"][0], v["lens"]] for v in self._views]
-            self._gather_inputs = [self._inverses, self._weights, self._gains, len(views), *views[0], *views[-1],
+            self._gather_inputs = [*inverses, self._weights, self._gains, len(views), *views[0], *views[-1],
                                    self._range[2], self._lens_out, VISIBILITY, self._acc[0]]  # fmt: skip
 
     def _split(self, n):
-        """Pixel ranges for a gather: halves on two CPU lanes (if worth a thread), else all."""
+        """Pixel ranges of a launch over pixels: halves on two CPU lanes (if worth a thread), else all."""
         return [(0, n)] if self.lanes == 1 or n < 4096 else [(0, n // 2), (n // 2, n)]
 
     def _segment(self, lane, view, a, b):
@@ -301,19 +306,18 @@ class RenderPlan:
         (h, w), v, C = self.shape, self._views[view], self.channels
         u, v_, z, q = (x[a:b] for x in v["uvzq"])
         width = float(v["width"])
+        transform = [v["mu"][a:b], v["conf"][a:b], self._mats, self._weights, view, float(a), width, 1.0 / width]
+        seg = dict(count=b - a, transform=[*transform, float(w), float(h), u, v_, z, q],
+                   depth=[u, v_, z, w, h, self._zbuf[lane]])  # fmt: skip
+        if self.resample == "gather":
+            seg["inverse_depth"] = [u, v_, z, q, w, h, self.z_tolerance, self._zbuf[0], self._zacc[lane]]
+            return seg
         scaled = self.vignetting is not None
         top = self._range[2]  # the images' (and the output's) top: a channel there is clipped
         colour_args = [v["inv_v"][a:b] if scaled else v["inv_v"], int(scaled), top, self._lens_out, w, h,
                        self.z_tolerance, self._zbuf[0]]  # fmt: skip
-        transform = [v["mu"][a:b], v["conf"][a:b], self._mats, self._weights, view, float(a), width, 1.0 / width]
-        zacc = self._zacc[lane] if self.resample == "gather" else None
-        return dict(
-            count=b - a,
-            transform=[*transform, float(w), float(h), u, v_, z, q],
-            depth=[u, v_, z, w, h, self._zbuf[lane]],
-            colour=[u, v_, z, q, v["image"][0][C * a : C * b], self._gains, view, *colour_args, self._acc[lane]],
-            inverse_depth=[u, v_, z, q, w, h, self.z_tolerance, self._zbuf[0], zacc],
-        )
+        seg["colour"] = [u, v_, z, q, v["image"][0][C * a : C * b], self._gains, view, *colour_args, self._acc[lane]]
+        return seg
 
     # ------------------------------------------------------------------ per frame
 
@@ -330,9 +334,12 @@ class RenderPlan:
         if self._copied[self._slot] is not None:  # its previous copy must have read it
             wp.synchronize_event(self._copied[self._slot])
             self._copied[self._slot] = None
-        m_host, w_host, g_host, n_host = self._host_views[self._slot]
+        m_host, w_host, g_host, *n_host = self._host_views[self._slot]
         m_host[:] = mats
-        n_host[:] = np.linalg.inv(np.concatenate([mats, np.broadcast_to([[[0.0, 0.0, 0.0, 1.0]]], (2, 1, 4))], 1))
+        if n_host:  # gathering: [x; 1; μ] of each view back from the virtual view's [x; 1; z]
+            n_host[0][:] = np.linalg.inv(
+                np.concatenate([mats, np.broadcast_to([[[0.0, 0.0, 0.0, 1.0]]], (2, 1, 4))], 1)
+            )
         w_host[:] = weights
         g_host[:] = 0.0
         g_host[0::2, :-1] = 1.0  # gains 1, offsets 0
@@ -342,7 +349,7 @@ class RenderPlan:
         self.t = float(t)
         if self.device.is_cpu:
             return
-        for dst, src in zip((self._mats, self._weights, self._gains, self._inverses), self._host[self._slot]):
+        for dst, src in zip(self._per_frame, self._host[self._slot]):
             wp.copy(dst, src, stream=stream)
         if not self.device.is_capturing:
             self._copied[self._slot] = (stream or wp.get_stream(self.device)).record_event()
@@ -407,33 +414,34 @@ class RenderPlan:
             acc = [self._acc[0], self._acc[-1], self.lanes, w, h, w1]
         else:
             self._parallel(inverse_depth, lanes)
-            self._gather(self._kg.gather_colour, self.pixels, [self._zacc[0], self._zacc[-1], self.lanes, w],
+            self._over_pixels(self._kg.gather_colour, self.pixels, [self._zacc[0], self._zacc[-1], self.lanes, w],
                          self._gather_inputs)  # fmt: skip
             acc = [self._acc[0], self._acc[0], 1, w, h, w1]  # one accumulator, written whole
         offset, lo, hi = self._range
-        self._gather(k.normalise, len(level1), acc, [offset, lo, hi, self._lens_out, out, level1, self._reached])
+        self._over_pixels(k.normalise, len(level1), acc, [offset, lo, hi, self._lens_out, out, level1, self._reached])
         if not self.fill:
             return
         # push–pull: pull the reached pixels up the pyramid, push the filled levels down
         shapes, levels = self._levels, self._pyramid
         for i in range(1, len(levels)):
             (hf, wf), (hc, wc) = shapes[i - 1], shapes[i]
-            self._gather(k.pull, hc * wc, [levels[i - 1], wf, hf, wc], [levels[i]])
+            self._over_pixels(k.pull, hc * wc, [levels[i - 1], wf, hf, wc], [levels[i]])
         for i in range(len(levels) - 1, 0, -1):
             (hf, wf), (hc, wc) = shapes[i - 1], shapes[i]
-            self._gather(k.push, hf * wf, [levels[i], wc, hc, wf], [levels[i - 1]])
+            self._over_pixels(k.push, hf * wf, [levels[i], wc, hc, wf], [levels[i - 1]])
         holes = [self._reached, level1, w1, h1, w]
-        self._gather(k.fill_holes, len(level1), holes, [offset, lo, hi, self._lens_out, out])
+        self._over_pixels(k.fill_holes, len(level1), holes, [offset, lo, hi, self._lens_out, out])
 
-    def _gather(self, kernel, n, before, after) -> None:
-        """A gather over n pixels, split over the lanes' threads: inputs [*before, first, *after]."""
+    def _over_pixels(self, kernel, n, before, after) -> None:
+        """A launch over n pixels (each thread reads its own), split over the lanes' threads: inputs
+        [*before, first, *after]."""
         ranges = self._split(n)
         self._parallel(lambda r: self._launch(kernel, r[1] - r[0], [*before, r[0], *after]), ranges)
 
 
 def render_view(
     model, image_i, mu_i, t, *, image_j=None, mu_j=None, conf_i=None, conf_j=None, shape=None, fill: bool = True,
-    device=None, exposure=None, vignetting=None, resample: str = "gather",
+    device=None, exposure=None, vignetting=None, resample: str = RESAMPLE,
 ) -> np.ndarray:  # fmt: skip
     """The virtual view at t (or at each of K values of t) as NumPy image(s).
 
@@ -452,4 +460,4 @@ def render_view(
     return frames
 
 
-__all__ = ["RESAMPLING", "RenderPlan", "VISIBILITY", "Z_TOLERANCE", "check_frame_times", "render_view"]
+__all__ = ["RESAMPLE", "RESAMPLING", "RenderPlan", "VISIBILITY", "Z_TOLERANCE", "check_frame_times", "render_view"]
